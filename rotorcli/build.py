@@ -1,0 +1,186 @@
+"""Stage `build`: rig YAML -> finite-element model artifact with its modal properties.
+
+``build_model(rig)`` does the computing and returns a :class:`BuildResult`; ``write_model``
+stores it; ``summary`` is the JSON the CLI prints. Nothing here draws.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import h5py
+import numpy as np
+
+from .artifacts import atomic_h5, write_array, write_text
+from .config import Rig
+from .fe.assembly import Model, assemble
+from .fe.modal import Campbell, Modes, campbell, coupled_modes, member_modes
+from .fe.model_io import save_model
+from .fe.response import max_singular_value, orbit_radii, rms_over_nodes, unbalance_response
+
+FORMAT = "rotor-model"
+VERSION = 1
+
+Progress = Callable[[str, int, int], None]
+
+
+@dataclass
+class UnbalanceCase:
+    """Steady unbalance response over speed for one coupling state."""
+
+    couplings: str  # 'active' | 'all' | 'none'
+    rms_rotor_m: np.ndarray  # (s,) RMS over rotor nodes of orbit major semi-axis
+    node_major_m: np.ndarray  # (s, rotor nodes)
+
+
+@dataclass
+class BuildResult:
+    rig: Rig
+    config_text: str
+    model: Model
+    members: dict[str, Modes]
+    coupled: Modes
+    campbell: Campbell
+    response_speeds_hz: np.ndarray
+    unbalance: dict[str, UnbalanceCase] = field(default_factory=dict)
+    sv_freqs_hz: np.ndarray | None = None
+    sv_speed_hz: float = 0.0
+    sv: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def states(self) -> int:
+        return 2 * self.model.n_dof
+
+
+def _noop(stage: str, i: int, n: int) -> None:
+    pass
+
+
+def build_model(rig: Rig, config_text: str = "", progress: Progress = _noop) -> BuildResult:
+    """Assemble ``rig`` and compute modes, Campbell data, unbalance response and SVs."""
+    model = assemble(rig)
+    a = rig.analysis
+    progress("modes", 0, 1)
+    members = {m.name: member_modes(model, m.name, a.n_modes) for m in model.members}
+    coupled = coupled_modes(model, 0.0, a.n_modes)
+    progress("modes", 1, 1)
+
+    sr = rig.speed_range
+    speeds = np.linspace(sr.min, sr.max, a.campbell_speeds)
+    camp = campbell(model, speeds, a.n_modes)
+    progress("campbell", 1, 1)
+
+    rmax = a.response_max_hz if a.response_max_hz is not None else sr.max
+    rspeeds = np.linspace(min(sr.min, rmax), rmax, a.response_speeds)
+    result = BuildResult(rig, config_text, model, members, coupled, camp, rspeeds)
+    if rig.unbalance:
+        ub = [(u.node, u.mass * u.radius, u.phase) for u in rig.unbalance]
+        cases = {"declared": "active"}
+        if np.any(model.K_inactive) or np.any(model.C_inactive):
+            cases["all_couplings_on"] = "all"
+        if np.any(model.K_active) or np.any(model.C_active):
+            cases["couplings_off"] = "none"
+        rotor = model.rotor
+        first = rotor.first_dof + 4 * np.arange(len(rotor.nodes))
+        for name, cpl in cases.items():
+            Q = unbalance_response(model, rspeeds, ub, couplings=cpl)  # type: ignore[arg-type]
+            major, _ = orbit_radii(Q, first)
+            result.unbalance[name] = UnbalanceCase(cpl, rms_over_nodes(Q, model), major)
+        progress("unbalance", 1, 1)
+
+    fmax = a.sv_max_hz if a.sv_max_hz is not None else sr.max
+    if fmax > 0:
+        freqs = np.linspace(fmax / a.sv_points, fmax, a.sv_points)
+        sv_speed = a.sv_speed if a.sv_speed is not None else sr.max
+        result.sv_freqs_hz = freqs
+        result.sv_speed_hz = sv_speed
+        result.sv["rotor_alone"] = max_singular_value(model, freqs, sv_speed, rotor_alone=True)
+        if len(model.members) > 1:
+            result.sv["coupled"] = max_singular_value(model, freqs, sv_speed, rotor_alone=False,
+                                                      couplings="all")
+        progress("singular values", 1, 1)
+    return result
+
+
+def _write_modes(g: h5py.Group, m: Modes) -> None:
+    write_array(g, "frequency_hz", m.frequency_hz, "Hz")
+    write_array(g, "damping_ratio", m.damping_ratio, "1")
+    write_array(g, "eigenvalues", m.eigenvalues, "rad/s")
+    write_array(g, "plane", np.array(m.plane, dtype=object), "1")
+    write_array(g, "whirl", np.array(m.whirl, dtype=object), "1")
+    write_array(g, "shapes", m.shapes, "1", note="columns are unit-norm DOF vectors")
+
+
+def write_model(result: BuildResult, path: str, prov: dict) -> None:
+    """Write the model artifact atomically."""
+    with atomic_h5(path, FORMAT, VERSION, prov) as f:
+        write_text(f, "config", result.config_text)
+        f.attrs["rig"] = result.rig.name
+        f.attrs["states"] = result.states
+        save_model(f, result.model)
+        sr = result.rig.speed_range
+        f.attrs["speed_min_hz"] = sr.min
+        f.attrs["speed_max_hz"] = sr.max
+        modal = f.create_group("modal")
+        for name, m in result.members.items():
+            _write_modes(modal.require_group(f"members/{name}"), m)
+        _write_modes(modal.create_group("coupled"), result.coupled)
+        c = f.create_group("campbell")
+        write_array(c, "speeds_hz", result.campbell.speeds_hz, "Hz")
+        write_array(c, "frequency_hz", result.campbell.frequency_hz, "Hz")
+        write_array(c, "damping_ratio", result.campbell.damping_ratio, "1")
+        write_array(c, "whirl", result.campbell.whirl.astype(object), "1")
+        write_array(c, "rotor_fraction", result.campbell.rotor_fraction, "1")
+        crit = result.campbell.critical_speeds()
+        write_array(c, "critical_speeds_hz", np.array([s for s, _ in crit]), "Hz")
+        write_array(c, "critical_whirl", np.array([w for _, w in crit], dtype=object), "1")
+        if result.unbalance:
+            u = f.create_group("unbalance")
+            write_array(u, "speeds_hz", result.response_speeds_hz, "Hz")
+            for name, case in result.unbalance.items():
+                g = u.create_group(name)
+                g.attrs["couplings"] = case.couplings
+                write_array(g, "rms_rotor_m", case.rms_rotor_m, "m")
+                write_array(g, "node_major_m", case.node_major_m, "m",
+                            note="orbit major semi-axis at each rotor node")
+        if result.sv_freqs_hz is not None:
+            s = f.create_group("singular_values")
+            s.attrs["speed_hz"] = result.sv_speed_hz
+            write_array(s, "frequency_hz", result.sv_freqs_hz, "Hz")
+            for name, v in result.sv.items():
+                write_array(s, name, v, "m/N (mixed: rotations rad/N m)")
+
+
+def _distinct(freqs: np.ndarray, rtol: float = 1e-4) -> list[float]:
+    out: list[float] = []
+    for f in np.sort(freqs):
+        if not out or abs(f - out[-1]) > rtol * max(f, 1e-9):
+            out.append(float(f))
+    return out
+
+
+def summary(result: BuildResult) -> dict:
+    """The `--json` object: states, members' and coupled natural frequencies, and more."""
+    members = {}
+    for name, m in result.members.items():
+        members[name] = {
+            "natural_frequencies_hz": [round(f, 4) for f in _distinct(m.frequency_hz)],
+            "by_plane_hz": {p: [round(float(f), 4) for f, q in zip(m.frequency_hz, m.plane,
+                                                                  strict=True) if q == p]
+                            for p in ("x", "y", "xy") if p in m.plane},
+        }
+    out = {
+        "states": result.states,
+        "members": members,
+        "coupled_natural_frequencies_hz": [round(f, 4) for f in
+                                           _distinct(result.coupled.frequency_hz)],
+        "critical_speeds_hz": [{"speed_hz": round(s, 3), "whirl": w}
+                               for s, w in result.campbell.critical_speeds()],
+    }
+    if result.unbalance:
+        out["unbalance_peak"] = {
+            name: {"speed_hz": round(float(result.response_speeds_hz[np.argmax(c.rms_rotor_m)]), 3),
+                   "rms_rotor_m": float(c.rms_rotor_m.max())}
+            for name, c in result.unbalance.items()}
+    return out

@@ -1,0 +1,24 @@
+"""The `rotor` command: one small module per stage, each a thin layer over the library.
+
+Heavy imports happen inside the commands so that `rotor --help` stays instant.
+"""
+
+from __future__ import annotations
+
+import typer
+
+app = typer.Typer(
+    name="rotor",
+    help="Flexible rotors coupled through magnetic bearings to flexible secondary shafts: "
+    "build -> reduce -> measure -> identify -> diagnose -> balance -> synth -> rundown -> report.",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+)
+
+from . import build as _build  # noqa: E402,F401  (registers commands)
+from . import inspect as _inspect  # noqa: E402,F401
+
+
+def main() -> None:
+    app()

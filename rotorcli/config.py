@@ -1,0 +1,565 @@
+"""Rig description: the YAML schema, its validation, and clear errors.
+
+A rig is one rotating rotor plus any number of non-rotating secondary shafts, joined by
+couplings (eq. 3.19) and magnetic bearings (eq. 5.9-5.12), supported to ground, fitted with
+discs, unbalance and sensors. All numbers are SI; a field may also be written with an explicit
+unit (``"10 N/mm"``, see :mod:`rotorcli.units`).
+
+``load_rig(path)`` returns a validated :class:`Rig` or raises :class:`~rotorcli.errors.InputError`
+naming the file, the YAML path of the field, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Annotated, Any
+
+import yaml
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    model_validator,
+)
+
+from .errors import InputError
+from .units import parse_quantity
+
+MU0 = 4e-7 * math.pi  # permeability of free space, N/A^2 (Section 5.1)
+AXIS_RE = re.compile(r"^[xy][1-9]$")
+
+
+def _quantity(dimension: str):
+    return BeforeValidator(lambda v: parse_quantity(v, dimension))
+
+
+def _positive(v: float) -> float:
+    if not v > 0 or not math.isfinite(v):
+        raise ValueError(f"must be a finite number > 0, got {v!r}")
+    return v
+
+
+def _non_negative(v: float) -> float:
+    if not v >= 0 or not math.isfinite(v):
+        raise ValueError(f"must be a finite number >= 0, got {v!r}")
+    return v
+
+
+def _finite(v: float) -> float:
+    if not math.isfinite(v):
+        raise ValueError(f"must be finite, got {v!r}")
+    return v
+
+
+def Q(dimension: str, check=_finite):  # noqa: N802 - reads like a type
+    """An SI float of ``dimension`` parsed from a number or a '<number> <unit>' string."""
+    return Annotated[float, _quantity(dimension), AfterValidator(check)]
+
+
+Length = Q("length", _positive)
+LengthNN = Q("length", _non_negative)
+Mass = Q("mass", _positive)
+MassNN = Q("mass", _non_negative)
+InertiaNN = Q("inertia", _non_negative)
+Modulus = Q("modulus", _positive)
+Density = Q("density", _positive)
+Stiffness = Q("stiffness")
+StiffnessNN = Q("stiffness", _non_negative)
+Damping = Q("damping")
+DampingNN = Q("damping", _non_negative)
+RotStiffnessNN = Q("rot_stiffness", _non_negative)
+RotDampingNN = Q("rot_damping", _non_negative)
+FreqNN = Q("frequency", _non_negative)
+Current = Q("current", _positive)
+CurrentNN = Q("current", _non_negative)
+CurrentGain = Q("current_gain", _positive)
+Area = Q("area", _positive)
+Angle = Q("angle")
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Material(Strict):
+    E: Modulus = Field(description="Young's modulus, Pa")
+    density: Density = Field(description="density, kg/m^3")
+
+
+class Element(Strict):
+    """One or ``repeat`` identical Euler-Bernoulli beam elements (Appendix A)."""
+
+    length: Length
+    od: Length = Field(description="outer diameter, m")
+    id: LengthNN = Field(0.0, description="inner diameter, m; 0 for a solid section")
+    material: str | None = None
+    repeat: int = Field(1, ge=1, le=1000)
+
+    @model_validator(mode="after")
+    def _bore(self) -> Element:
+        if self.id >= self.od:
+            raise ValueError(
+                f"inner diameter id = {self.id:g} m must be less than outer diameter "
+                f"od = {self.od:g} m"
+            )
+        return self
+
+
+class RayleighDamping(Strict):
+    """Structural damping C = mass * M + stiffness * K of one member."""
+
+    mass: float = Field(0.0, ge=0, description="1/s")
+    stiffness: float = Field(0.0, ge=0, description="s")
+
+
+class Member(Strict):
+    name: str
+    rotating: bool = False
+    material: str
+    elements: list[Element] = Field(min_length=1)
+    nodes: list[str] | None = Field(None, description="node names, one more than elements")
+    node_prefix: str | None = Field(None, description="names nodes PREFIX1..PREFIXn if no list")
+    z0: float = Field(0.0, description="axial position of the first node, m")
+    damping: RayleighDamping = RayleighDamping()
+
+    @property
+    def n_elements(self) -> int:
+        return sum(e.repeat for e in self.elements)
+
+    def node_names(self) -> list[str]:
+        if self.nodes is not None:
+            return list(self.nodes)
+        prefix = self.node_prefix if self.node_prefix is not None else self.name + "."
+        return [f"{prefix}{i + 1}" for i in range(self.n_elements + 1)]
+
+    @model_validator(mode="after")
+    def _count(self) -> Member:
+        if self.nodes is not None and len(self.nodes) != self.n_elements + 1:
+            raise ValueError(
+                f"nodes lists {len(self.nodes)} names but {self.n_elements} elements need "
+                f"{self.n_elements + 1}"
+            )
+        return self
+
+
+class Disc(Strict):
+    """Lumped disc or mass at a node (eq. 3.15-3.16).
+
+    Give ``mass`` and either ``Id``/``Ip`` or disc geometry (``diameter``, ``thickness``,
+    optional ``bore``) from which a uniform annular disc's inertias follow.
+    """
+
+    name: str
+    node: str
+    mass: Mass
+    Id: InertiaNN | None = Field(None, description="diametral inertia, kg m^2")
+    Ip: InertiaNN | None = Field(None, description="polar inertia, kg m^2")
+    diameter: Length | None = None
+    thickness: LengthNN | None = None
+    bore: LengthNN = 0.0
+
+    @model_validator(mode="after")
+    def _inertia(self) -> Disc:
+        if self.diameter is None and (self.Id is None or self.Ip is None):
+            if self.Id is None and self.Ip is None:
+                return self  # a point mass
+            raise ValueError("give both Id and Ip, or the disc geometry (diameter, thickness)")
+        if self.diameter is not None and self.bore >= self.diameter:
+            raise ValueError(f"bore {self.bore:g} m must be less than diameter {self.diameter:g} m")
+        return self
+
+    def inertias(self) -> tuple[float, float]:
+        """(Id, Ip) in kg m^2: given, or those of a uniform annular disc."""
+        if self.Id is not None and self.Ip is not None:
+            return self.Id, self.Ip
+        if self.diameter is None:
+            return 0.0, 0.0
+        r2 = (self.diameter / 2) ** 2 + (self.bore / 2) ** 2
+        h = self.thickness or 0.0
+        ip = self.mass * r2 / 2
+        id_ = self.mass * (3 * r2 + h**2) / 12
+        return id_, ip
+
+
+class Support(Strict):
+    """Support of a node to ground: lateral (eq. 3.17) and rotational stiffness and damping.
+
+    ``k``/``c`` set kxx = kyy (cxx = cyy); ``kr``/``cr`` set both rotational terms. ``krx``
+    resists rotation in the x-z plane (the slope dx/dz), ``kry`` in the y-z plane.
+    """
+
+    name: str | None = None
+    node: str
+    k: StiffnessNN | None = None
+    kxx: StiffnessNN | None = None
+    kyy: StiffnessNN | None = None
+    kxy: Stiffness = 0.0
+    kyx: Stiffness = 0.0
+    c: DampingNN | None = None
+    cxx: DampingNN | None = None
+    cyy: DampingNN | None = None
+    cxy: Damping = 0.0
+    cyx: Damping = 0.0
+    kr: RotStiffnessNN | None = None
+    krx: RotStiffnessNN | None = None
+    kry: RotStiffnessNN | None = None
+    cr: RotDampingNN = 0.0
+
+    def lateral(self) -> tuple[list[list[float]], list[list[float]]]:
+        """(2x2 stiffness N/m, 2x2 damping N s/m) in (x, y)."""
+        kxx = _first(self.kxx, self.k, 0.0)
+        kyy = _first(self.kyy, self.k, 0.0)
+        cxx = _first(self.cxx, self.c, 0.0)
+        cyy = _first(self.cyy, self.c, 0.0)
+        return [[kxx, self.kxy], [self.kyx, kyy]], [[cxx, self.cxy], [self.cyx, cyy]]
+
+    def rotational(self) -> tuple[float, float]:
+        """(krx, kry) in N m/rad."""
+        return _first(self.krx, self.kr, 0.0), _first(self.kry, self.kr, 0.0)
+
+
+def _first(*values):
+    for v in values:
+        if v is not None:
+            return v
+    return None
+
+
+class Coupling(Strict):
+    """Spring and damper between two nodes (eq. 3.19), lateral, isotropic unless kxx/kyy."""
+
+    name: str
+    nodes: tuple[str, str]
+    k: StiffnessNN = 0.0
+    kxx: StiffnessNN | None = None
+    kyy: StiffnessNN | None = None
+    c: DampingNN = 0.0
+    active: bool = True
+
+
+class MagneticBearing(Strict):
+    """Opposed-pole magnetic bearing acting between a rotor node and a shaft node.
+
+    Either coil ``turns`` N, ``pole_area`` Ag and ``bias_current`` ib with the nominal ``gap``
+    g0, from which Ky = -N^2 Ag mu0 ib^2 / g0^3 and Ki = N^2 Ag mu0 ib / g0^2 (eq. 5.12), or
+    ``ky`` (<= 0, the open-loop negative stiffness) and ``ki`` directly at ``bias_current``.
+    """
+
+    name: str
+    rotor_node: str
+    shaft_node: str
+    axes: tuple[str, str] = Field(description="axis names of the bearing's x and y, e.g. [x1, y1]")
+    gap: Length = Field(description="nominal air gap g0, m")
+    bias_current: CurrentNN
+    turns: int | None = Field(None, ge=1)
+    pole_area: Area | None = None
+    ky: Stiffness | None = None
+    ki: CurrentGain | None = None
+    current_limit: Current = Field(description="amplifier limit on each coil current, A")
+    clearance: Length = Field(description="touchdown clearance, m")
+
+    @model_validator(mode="after")
+    def _law(self) -> MagneticBearing:
+        physical = self.turns is not None or self.pole_area is not None
+        direct = self.ky is not None or self.ki is not None
+        if physical == direct:
+            raise ValueError("give either (turns, pole_area) or (ky, ki), not both or neither")
+        if physical and (self.turns is None or self.pole_area is None):
+            raise ValueError("turns and pole_area go together")
+        if direct and (self.ky is None or self.ki is None):
+            raise ValueError("ky and ki go together")
+        if self.ky is not None and self.ky > 0:
+            raise ValueError(
+                f"ky = {self.ky:g} N/m: the open-loop stiffness of eq. 5.12 is negative; "
+                "give ky <= 0"
+            )
+        if direct and self.bias_current == 0:
+            raise ValueError("ky and ki given directly need the bias_current they belong to (> 0)")
+        for a in self.axes:
+            if not AXIS_RE.match(a):
+                raise ValueError(f"axis name {a!r} must look like x1, y1, x2, y2")
+        if self.axes[0][0] != "x" or self.axes[1][0] != "y":
+            raise ValueError(f"axes {list(self.axes)} must be [x<end>, y<end>]")
+        if self.clearance >= self.gap:
+            raise ValueError(
+                f"touchdown clearance {self.clearance:g} m must be below the gap {self.gap:g} m"
+            )
+        return self
+
+    def bearing_constant(self) -> float:
+        """k0 = N^2 Ag mu0, in N m^2/A^2, so that Ky = -k0 ib^2/g0^3 and Ki = k0 ib/g0^2."""
+        if self.turns is not None and self.pole_area is not None:
+            return self.turns**2 * self.pole_area * MU0
+        assert self.ki is not None
+        return self.ki * self.gap**2 / self.bias_current
+
+    def gains(self, bias_current: float | None = None) -> tuple[float, float]:
+        """(Ky N/m (<= 0), Ki N/A) at ``bias_current`` (default: the nominal one), eq. 5.12.
+
+        With Ky and Ki given directly they scale as ib^2 and ib, as eq. 5.12 says they do.
+        """
+        ib0 = self.bias_current
+        ib = ib0 if bias_current is None else bias_current
+        if self.ky is not None and self.ki is not None:
+            return self.ky * (ib / ib0) ** 2, self.ki * (ib / ib0)
+        k0 = self.bearing_constant()
+        return -k0 * ib**2 / self.gap**3, k0 * ib / self.gap**2
+
+
+class InternalSensor(Strict):
+    """Relative displacement sensor: rotor node minus shaft node, in x and y."""
+
+    name: str
+    rotor_node: str
+    shaft_node: str
+    axes: tuple[str, str]
+
+
+class ExternalSensor(Strict):
+    """Absolute rotor displacement sensor at a rotor node, in x and y."""
+
+    name: str
+    rotor_node: str
+    axes: tuple[str, str]
+
+
+class Sensors(Strict):
+    internal: list[InternalSensor] = []
+    external: list[ExternalSensor] = []
+
+
+class SpeedRange(Strict):
+    min: FreqNN = 0.0
+    max: FreqNN
+
+    @model_validator(mode="after")
+    def _order(self) -> SpeedRange:
+        if self.min > self.max:
+            raise ValueError(f"min = {self.min:g} Hz is above max = {self.max:g} Hz")
+        if self.max <= 0:
+            raise ValueError("max must be > 0 Hz")
+        return self
+
+
+class Unbalance(Strict):
+    """Unbalance m e at a rotor node, at ``phase`` (degrees) from the x axis."""
+
+    node: str
+    mass: Mass
+    radius: Length
+    phase: Angle = 0.0
+
+
+class Analysis(Strict):
+    """What `rotor build` computes beyond the matrices."""
+
+    n_modes: int = Field(12, ge=1, le=200)
+    campbell_speeds: int = Field(51, ge=2, le=2000)
+    response_speeds: int = Field(400, ge=2, le=20000)
+    response_max_hz: FreqNN | None = None
+    sv_max_hz: FreqNN | None = None
+    sv_points: int = Field(600, ge=2, le=20000)
+    sv_speed: FreqNN | None = Field(
+        None, description="rotor speed for the receptance singular values; default max speed"
+    )
+
+
+class Rig(Strict):
+    name: str
+    description: str = ""
+    materials: dict[str, Material] = Field(min_length=1)
+    members: list[Member] = Field(min_length=1)
+    discs: list[Disc] = []
+    supports: list[Support] = []
+    couplings: list[Coupling] = []
+    magnetic_bearings: list[MagneticBearing] = []
+    sensors: Sensors = Sensors()
+    speed_range: SpeedRange
+    unbalance: list[Unbalance] = []
+    analysis: Analysis = Analysis()
+    truth: dict[str, Any] | None = Field(
+        None, description="effects of a virtual rig that the nominal model does not declare"
+    )
+
+    # -- lookups used after validation -------------------------------------------------
+    @property
+    def rotor(self) -> Member:
+        return next(m for m in self.members if m.rotating)
+
+    def node_member(self) -> dict[str, str]:
+        """node name -> member name."""
+        return {n: m.name for m in self.members for n in m.node_names()}
+
+
+# ---------------------------------------------------------------------------------------
+def _loc(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out or "(top level)"
+
+
+def _value_at(data: Any, loc: tuple) -> Any:
+    cur = data
+    try:
+        for part in loc:
+            cur = cur[part]
+    except (KeyError, IndexError, TypeError):
+        return None
+    return cur
+
+
+def _cross_check(rig: Rig, file: str) -> None:
+    """Checks that span several sections: names, node references, members, axes."""
+
+    def fail(field: str, msg: str) -> None:
+        raise InputError(msg, file=file, field=field)
+
+    rotating = [i for i, m in enumerate(rig.members) if m.rotating]
+    if len(rotating) != 1:
+        fail("members", f"exactly one member must have rotating: true, found {len(rotating)}")
+    if rotating[0] != 0:
+        fail(f"members[{rotating[0]}]", "the rotating rotor must be the first member (eq. 3.18)")
+
+    def unique(kind: str, names: list[str]) -> None:
+        seen: set[str] = set()
+        for i, n in enumerate(names):
+            if n in seen:
+                fail(f"{kind}[{i}].name", f"duplicate name {n!r}; names must be unique")
+            seen.add(n)
+
+    unique("members", [m.name for m in rig.members])
+    unique("discs", [d.name for d in rig.discs])
+    unique("couplings", [c.name for c in rig.couplings])
+    unique("magnetic_bearings", [b.name for b in rig.magnetic_bearings])
+    unique("sensors.internal", [s.name for s in rig.sensors.internal])
+    unique("sensors.external", [s.name for s in rig.sensors.external])
+
+    owner: dict[str, str] = {}
+    for i, m in enumerate(rig.members):
+        for j, e in enumerate(m.elements):
+            if e.material is not None and e.material not in rig.materials:
+                fail(
+                    f"members[{i}].elements[{j}].material",
+                    f"unknown material {e.material!r}; defined: {sorted(rig.materials)}",
+                )
+        if m.material not in rig.materials:
+            fail(f"members[{i}].material",
+                 f"unknown material {m.material!r}; defined: {sorted(rig.materials)}")
+        for n in m.node_names():
+            if n in owner:
+                fail(f"members[{i}].nodes", f"duplicate node name {n!r} (also in {owner[n]!r})")
+            owner[n] = m.name
+    rotor = rig.members[0].name
+
+    def node(field: str, name: str, member_kind: str | None = None) -> str:
+        if name not in owner:
+            fail(field, f"unknown node {name!r}; known nodes: {', '.join(owner)}")
+        if member_kind == "rotor" and owner[name] != rotor:
+            fail(field, f"node {name!r} is on {owner[name]!r}, not on the rotor {rotor!r}")
+        if member_kind == "shaft" and owner[name] == rotor:
+            fail(field, f"node {name!r} is on the rotor; a secondary-shaft node is needed")
+        return owner[name]
+
+    for i, d in enumerate(rig.discs):
+        node(f"discs[{i}].node", d.node)
+    for i, s in enumerate(rig.supports):
+        node(f"supports[{i}].node", s.node)
+    for i, c in enumerate(rig.couplings):
+        a = node(f"couplings[{i}].nodes[0]", c.nodes[0])
+        b = node(f"couplings[{i}].nodes[1]", c.nodes[1])
+        if a == b:
+            fail(f"couplings[{i}].nodes", f"both nodes {list(c.nodes)} are on member {a!r}")
+    for i, b in enumerate(rig.magnetic_bearings):
+        r = node(f"magnetic_bearings[{i}].rotor_node", b.rotor_node)
+        s = node(f"magnetic_bearings[{i}].shaft_node", b.shaft_node)
+        if r == s:
+            fail(
+                f"magnetic_bearings[{i}]",
+                f"rotor_node {b.rotor_node!r} and shaft_node {b.shaft_node!r} are both on "
+                f"member {r!r}; a magnetic bearing acts between two different members",
+            )
+        node(f"magnetic_bearings[{i}].rotor_node", b.rotor_node, "rotor")
+        node(f"magnetic_bearings[{i}].shaft_node", b.shaft_node, "shaft")
+    for i, s in enumerate(rig.sensors.internal):
+        node(f"sensors.internal[{i}].rotor_node", s.rotor_node, "rotor")
+        node(f"sensors.internal[{i}].shaft_node", s.shaft_node, "shaft")
+    for i, s in enumerate(rig.sensors.external):
+        node(f"sensors.external[{i}].rotor_node", s.rotor_node, "rotor")
+    for i, u in enumerate(rig.unbalance):
+        node(f"unbalance[{i}].node", u.node, "rotor")
+
+    axes_seen: dict[str, str] = {}
+    for kind, items in (("magnetic_bearings", rig.magnetic_bearings),
+                        ("sensors.internal", rig.sensors.internal),
+                        ("sensors.external", rig.sensors.external)):
+        per_kind: set[str] = set()
+        for i, item in enumerate(items):
+            for a in item.axes:
+                if not AXIS_RE.match(a) or (a[0] != "x" and a[0] != "y"):
+                    fail(f"{kind}[{i}].axes", f"axis name {a!r} must look like x1, y1, x2, y2")
+                if a in per_kind:
+                    fail(f"{kind}[{i}].axes", f"axis {a!r} is used twice in {kind}")
+                per_kind.add(a)
+                axes_seen.setdefault(a, kind)
+            if item.axes[0][1:] != item.axes[1][1:]:
+                fail(f"{kind}[{i}].axes", f"axes {list(item.axes)} must name one end, e.g. [x1, y1]")
+    bearing_axes = {a for b in rig.magnetic_bearings for a in b.axes}
+    internal_axes = {a for s in rig.sensors.internal for a in s.axes}
+    if rig.magnetic_bearings and rig.sensors.internal and bearing_axes != internal_axes:
+        fail("sensors.internal",
+             f"internal sensor axes {sorted(internal_axes)} do not match the magnetic bearing "
+             f"axes {sorted(bearing_axes)}")
+
+
+def parse_rig(text: str, file: str = "<config>") -> Rig:
+    """Validate rig YAML ``text``; ``file`` names it in error messages."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise InputError(f"not valid YAML: {exc}", file=file) from None
+    if not isinstance(data, dict):
+        raise InputError("the top level must be a mapping of rig fields", file=file)
+    try:
+        rig = Rig.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = tuple(err["loc"])
+        field = _loc(loc)
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden":
+            parent = _value_at(data, loc[:-1])
+            msg = f"unknown key {loc[-1]!r}"
+            if isinstance(parent, dict):
+                msg += " (check the spelling; see README for the allowed fields)"
+        elif err["type"] == "missing":
+            msg = "required field is missing"
+        else:
+            value = _value_at(data, loc)
+            if value is not None and not isinstance(value, dict | list):
+                msg = f"value {value!r}: {msg}"
+        more = len(exc.errors()) - 1
+        if more:
+            msg += f" (and {more} more problem{'s' if more > 1 else ''})"
+        raise InputError(msg, file=file, field=field) from None
+    _cross_check(rig, file)
+    return rig
+
+
+def load_rig(path: str | Path) -> tuple[Rig, str]:
+    """Read and validate a rig YAML file. Returns (rig, the file's text)."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise InputError(f"cannot read the file: {exc.strerror}", file=str(p)) from None
+    return parse_rig(text, str(p)), text
+

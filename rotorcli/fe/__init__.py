@@ -1,0 +1,1 @@
+"""Finite-element model of the multi-shaft system (thesis Chapter 3, Appendix A)."""

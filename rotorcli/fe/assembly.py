@@ -1,0 +1,254 @@
+"""Global assembly of the multi-shaft finite-element model (eq. 3.14-3.19, Figures 3.3, 3.4, 6.2).
+
+DOFs: the rotor's nodes first, then each secondary shaft's, four per node [x, y, theta, phi].
+The model keeps its parts apart so that later stages can rebuild the system for another speed,
+bias current or coupling state without re-assembling:
+
+    M q'' + (C - Omega G) q' + (K - Bf diag(kn) Bf^T) q = Bf diag(ki) i + f
+
+``K`` and ``C`` hold members and supports; couplings are kept apart (active and inactive ones)
+and added by :func:`rotorcli.fe.modal.system_matrices`. ``kn = -Ky`` (>= 0) is the
+magnetic bearings' negative stiffness acting on the relative rotor-minus-shaft displacement
+``Bf^T q`` and ``Bf`` distributes a bearing force equally and oppositely onto rotor and shaft
+(B_R, B_S of eq. 3.18).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config import Rig
+from .elements import (
+    DOF_NAMES,
+    disc_matrices,
+    gyroscopic_matrix,
+    mass_matrix,
+    section_properties,
+    stiffness_matrix,
+)
+
+X, Y, THETA, PHI = range(4)
+
+
+@dataclass
+class MemberInfo:
+    """Where one member sits in the global DOF vector."""
+
+    name: str
+    rotating: bool
+    nodes: list[str]
+    z: np.ndarray  # (n_nodes,) axial node positions, m
+    first_dof: int
+
+    @property
+    def n_dof(self) -> int:
+        return 4 * len(self.nodes)
+
+    @property
+    def dofs(self) -> slice:
+        return slice(self.first_dof, self.first_dof + self.n_dof)
+
+
+@dataclass
+class Model:
+    """Assembled matrices and the tables that say what each row means.
+
+    Shapes: n = number of DOFs; a = number of bearing axes; all matrices SI.
+    """
+
+    name: str
+    members: list[MemberInfo]
+    dof_labels: list[str]
+    M: np.ndarray  # (n, n) kg
+    K: np.ndarray  # (n, n) N/m, members + supports (no couplings)
+    C: np.ndarray  # (n, n) N s/m, structural + supports (no couplings)
+    G: np.ndarray  # (n, n) gyroscopic, rotor block only; equation uses -Omega G
+    K_active: np.ndarray  # (n, n) stiffness of the couplings marked active
+    C_active: np.ndarray  # (n, n) damping of the active couplings
+    K_inactive: np.ndarray  # (n, n) stiffness of the couplings marked inactive
+    C_inactive: np.ndarray  # (n, n) damping of the inactive couplings
+    axes: list[str]  # bearing/internal-sensor axis names, e.g. [x1, y1, x2, y2]
+    Bf: np.ndarray  # (n, a) bearing force distribution (+rotor, -shaft)
+    kn: np.ndarray  # (a,) negative stiffness -Ky at the nominal bias, N/m
+    ki: np.ndarray  # (a,) current gain Ki at the nominal bias, N/A
+    bias_current: np.ndarray  # (a,) nominal bias current, A
+    bearing_constant: np.ndarray  # (a,) k0 = N^2 Ag mu0 so Ky = -k0 ib^2/g0^3
+    gap: np.ndarray  # (a,) nominal gap g0, m
+    current_limit: np.ndarray  # (a,) A
+    clearance: np.ndarray  # (a,) touchdown clearance, m
+    C_internal: np.ndarray  # (a, n) relative displacement rotor - shaft at internal sensors
+    external_axes: list[str]
+    C_external: np.ndarray  # (e, n) absolute rotor displacement at external sensors
+    node_index: dict[str, int] = field(default_factory=dict)  # node -> first global DOF
+
+    @property
+    def n_dof(self) -> int:
+        return self.M.shape[0]
+
+    @property
+    def rotor(self) -> MemberInfo:
+        return self.members[0]
+
+    def dof(self, node: str, direction: str) -> int:
+        """Global index of ``direction`` (x, y, theta, phi) at ``node``."""
+        return self.node_index[node] + DOF_NAMES.index(direction)
+
+    def member(self, name: str) -> MemberInfo:
+        return next(m for m in self.members if m.name == name)
+
+
+def _element_rows(first: int, e: int) -> np.ndarray:
+    return np.arange(first + 4 * e, first + 4 * e + 8)
+
+
+def assemble(rig: Rig) -> Model:
+    """Assemble the global model of ``rig`` (already validated)."""
+    members: list[MemberInfo] = []
+    offset = 0
+    for m in rig.members:
+        z = [m.z0]
+        for e in m.elements:
+            for _ in range(e.repeat):
+                z.append(z[-1] + e.length)
+        members.append(MemberInfo(m.name, m.rotating, m.node_names(), np.array(z), offset))
+        offset += 4 * (m.n_elements + 1)
+    n = offset
+    M = np.zeros((n, n))
+    K = np.zeros((n, n))
+    C = np.zeros((n, n))
+    G = np.zeros((n, n))
+    node_index = {name: info.first_dof + 4 * i for info in members for i, name in
+                  enumerate(info.nodes)}
+
+    for m, info in zip(rig.members, members, strict=True):
+        Mm = np.zeros((info.n_dof, info.n_dof))
+        Km = np.zeros_like(Mm)
+        Gm = np.zeros_like(Mm)
+        e_idx = 0
+        for e in m.elements:
+            mat = rig.materials[e.material or m.material]
+            area, inertia = section_properties(e.od, e.id)
+            mu = mat.density * area
+            me = mass_matrix(mu, e.length)
+            ke = stiffness_matrix(mat.E, inertia, e.length)
+            ge = gyroscopic_matrix(mu, e.length, e.od, e.id) if m.rotating else None
+            for _ in range(e.repeat):
+                r = _element_rows(0, e_idx)
+                Mm[np.ix_(r, r)] += me
+                Km[np.ix_(r, r)] += ke
+                if ge is not None:
+                    Gm[np.ix_(r, r)] += ge
+                e_idx += 1
+        s = info.dofs
+        # structural (Rayleigh) damping of the bare member, before discs and supports
+        C[s, s] += m.damping.mass * Mm + m.damping.stiffness * Km
+        M[s, s] += Mm
+        K[s, s] += Km
+        G[s, s] += Gm
+
+    rotor_name = members[0].name
+    owner = rig.node_member()
+    for d in rig.discs:
+        i = node_index[d.node]
+        Id, Ip = d.inertias()
+        md, gd = disc_matrices(d.mass, Id, Ip)
+        M[i:i + 4, i:i + 4] += md
+        if owner[d.node] == rotor_name:
+            G[i:i + 4, i:i + 4] += gd
+
+    for sp in rig.supports:
+        i = node_index[sp.node]
+        kl, cl = sp.lateral()
+        K[i:i + 2, i:i + 2] += np.array(kl)
+        C[i:i + 2, i:i + 2] += np.array(cl)
+        krx, kry = sp.rotational()
+        K[i + PHI, i + PHI] += krx
+        K[i + THETA, i + THETA] += kry
+        C[i + PHI, i + PHI] += sp.cr
+        C[i + THETA, i + THETA] += sp.cr
+
+    Kc_on, Cc_on, Kc_off, Cc_off = (np.zeros((n, n)) for _ in range(4))
+    for c in rig.couplings:
+        a, b = node_index[c.nodes[0]], node_index[c.nodes[1]]
+        kx = c.kxx if c.kxx is not None else c.k
+        ky = c.kyy if c.kyy is not None else c.k
+        Kt, Ct = (Kc_on, Cc_on) if c.active else (Kc_off, Cc_off)
+        for d, kk in ((X, kx), (Y, ky)):
+            _spring(Kt, a + d, b + d, kk)
+            _spring(Ct, a + d, b + d, c.c)
+
+    # magnetic bearings: one column per axis, in the order x1, y1, x2, y2, ...
+    bearing_axes: list[tuple[str, object, int]] = []
+    for b in rig.magnetic_bearings:
+        for d, axis in zip((X, Y), b.axes, strict=True):
+            bearing_axes.append((axis, b, d))
+    bearing_axes.sort(key=lambda t: _axis_key(t[0]))
+    axes = [t[0] for t in bearing_axes]
+    Bf = np.zeros((n, len(axes)))
+    kn, ki, ib, k0, g0, ilim, clr = (np.zeros(len(axes)) for _ in range(7))
+    for j, (_, b, d) in enumerate(bearing_axes):
+        Bf[node_index[b.rotor_node] + d, j] = 1.0  # type: ignore[attr-defined]
+        Bf[node_index[b.shaft_node] + d, j] = -1.0  # type: ignore[attr-defined]
+        ky, kij = b.gains()  # type: ignore[attr-defined]
+        kn[j], ki[j] = -ky, kij
+        ib[j] = b.bias_current  # type: ignore[attr-defined]
+        k0[j] = b.bearing_constant()  # type: ignore[attr-defined]
+        g0[j] = b.gap  # type: ignore[attr-defined]
+        ilim[j] = b.current_limit  # type: ignore[attr-defined]
+        clr[j] = b.clearance  # type: ignore[attr-defined]
+
+    int_rows = sorted(
+        ((axis, s, d) for s in rig.sensors.internal for d, axis in zip((X, Y), s.axes, strict=True)),
+        key=lambda t: _axis_key(t[0]),
+    )
+    internal_axes = [t[0] for t in int_rows]
+    if not axes:
+        axes = internal_axes
+    C_int = np.zeros((len(int_rows), n))
+    for r, (_, s, d) in enumerate(int_rows):
+        C_int[r, node_index[s.rotor_node] + d] = 1.0
+        C_int[r, node_index[s.shaft_node] + d] = -1.0
+    ext_rows = sorted(
+        ((axis, s, d) for s in rig.sensors.external for d, axis in zip((X, Y), s.axes, strict=True)),
+        key=lambda t: _axis_key(t[0]),
+    )
+    C_ext = np.zeros((len(ext_rows), n))
+    for r, (_, s, d) in enumerate(ext_rows):
+        C_ext[r, node_index[s.rotor_node] + d] = 1.0
+
+    labels = [f"{node}.{dn}" for info in members for node in info.nodes for dn in DOF_NAMES]
+    return Model(
+        name=rig.name, members=members, dof_labels=labels, M=M, K=K, C=C, G=G,
+        K_active=Kc_on, C_active=Cc_on, K_inactive=Kc_off, C_inactive=Cc_off, axes=axes, Bf=Bf, kn=kn, ki=ki,
+        bias_current=ib, bearing_constant=k0, gap=g0, current_limit=ilim, clearance=clr,
+        C_internal=C_int, external_axes=[t[0] for t in ext_rows], C_external=C_ext,
+        node_index=node_index,
+    )
+
+
+def _spring(K: np.ndarray, i: int, j: int, k: float) -> None:
+    K[i, i] += k
+    K[j, j] += k
+    K[i, j] -= k
+    K[j, i] -= k
+
+
+def _axis_key(axis: str) -> tuple[int, int]:
+    return int(axis[1:]), 0 if axis[0] == "x" else 1
+
+
+def unbalance_vector(model: Model, node: str, me: float, phase_deg: float) -> np.ndarray:
+    """Complex force phasor per unit Omega^2, (n,): F = m e Omega^2 e^{j psi} [1, -j] at node.
+
+    The physical force is Re(F e^{j Omega t}) = m e Omega^2 (cos(Omega t + psi),
+    sin(Omega t + psi)): a force rotating from x towards y, the spin direction for which the
+    gyroscopic matrices of Appendix A stiffen forward whirl.
+    """
+    f = np.zeros(model.n_dof, dtype=complex)
+    i = model.node_index[node]
+    p = np.exp(1j * np.deg2rad(phase_deg))
+    f[i + X] = me * p
+    f[i + Y] = -1j * me * p
+    return f

@@ -1,0 +1,87 @@
+"""Write an assembled :class:`~rotorcli.fe.assembly.Model` to HDF5 and read it back.
+
+Layout under the model artifact's root:
+``/matrices/{M,K,C,G,K_active,C_active,K_inactive,C_inactive,Bf,C_internal,C_external}``,
+``/dofs/labels``, ``/members/<name>/{nodes,z,first_dof}`` (+ attr ``rotating``),
+``/bearings/{axes,kn,ki,bias_current,bearing_constant,gap,current_limit,clearance}``,
+``/sensors/external_axes``.
+"""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+
+from ..artifacts import Artifact, write_array
+from ..errors import InputError
+from .assembly import MemberInfo, Model
+
+MATRIX_UNITS = {
+    "M": "kg", "K": "N/m", "C": "N s/m", "G": "kg m^2 (x Omega -> N s/m)",
+    "K_active": "N/m", "C_active": "N s/m", "K_inactive": "N/m", "C_inactive": "N s/m",
+    "Bf": "1", "C_internal": "1", "C_external": "1",
+}
+BEARING_UNITS = {"kn": "N/m", "ki": "N/A", "bias_current": "A", "bearing_constant": "N m^2/A^2",
+                 "gap": "m", "current_limit": "A", "clearance": "m"}
+
+
+def save_model(f: h5py.Group, model: Model) -> None:
+    g = f.create_group("matrices")
+    for name, units in MATRIX_UNITS.items():
+        write_array(g, name, getattr(model, name), units)
+    write_array(f.require_group("dofs"), "labels", np.array(model.dof_labels, dtype=object), "1")
+    mg = f.create_group("members")
+    for i, m in enumerate(model.members):
+        gm = mg.create_group(m.name)
+        gm.attrs["rotating"] = m.rotating
+        gm.attrs["order"] = i
+        write_array(gm, "nodes", np.array(m.nodes, dtype=object), "1")
+        write_array(gm, "z", m.z, "m")
+        gm.attrs["first_dof"] = m.first_dof
+    b = f.create_group("bearings")
+    write_array(b, "axes", np.array(model.axes, dtype=object), "1")
+    for name, units in BEARING_UNITS.items():
+        write_array(b, name, getattr(model, name), units)
+    write_array(f.require_group("sensors"), "external_axes",
+                np.array(model.external_axes, dtype=object), "1")
+    f.attrs["model_name"] = model.name
+
+
+def load_model(art: Artifact) -> Model:
+    """Rebuild the model stored in an open artifact, checking the shapes agree."""
+    f = art.f
+    if "matrices" not in f or "members" not in f:
+        raise InputError("group /matrices or /members is missing: not a model", file=art.path)
+    M = art.array("matrices/M")
+    if M.ndim != 2 or M.shape[0] != M.shape[1]:
+        raise InputError(f"dataset /matrices/M has shape {M.shape}, expected square",
+                         file=art.path)
+    n = M.shape[0]
+    mats = {k: art.array(f"matrices/{k}", (n, n)) for k in
+            ("K", "C", "G", "K_active", "C_active", "K_inactive", "C_inactive")}
+    axes = [str(a) for a in art.array("bearings/axes")] if "bearings/axes" in f else []
+    a = len(axes)
+    Bf = art.array("matrices/Bf", (n, a))
+    C_int = art.array("matrices/C_internal", (None, n))
+    C_ext = art.array("matrices/C_external", (None, n))
+    bearing = {k: art.array(f"bearings/{k}", (a,)) for k in BEARING_UNITS}
+    members = []
+    for name in f["members"]:
+        gm = f["members"][name]
+        nodes = [str(x) for x in art.array(f"members/{name}/nodes")]
+        members.append((int(gm.attrs["order"]), MemberInfo(
+            name, bool(gm.attrs["rotating"]), nodes, art.array(f"members/{name}/z"),
+            int(gm.attrs["first_dof"]))))
+    members = [m for _, m in sorted(members, key=lambda t: t[0])]
+    if sum(m.n_dof for m in members) != n:
+        raise InputError(f"members hold {sum(m.n_dof for m in members)} DOFs but /matrices/M "
+                         f"is {n}x{n}", file=art.path)
+    labels = [str(x) for x in art.array("dofs/labels", (n,))]
+    ext_axes = [str(x) for x in art.array("sensors/external_axes")]
+    node_index = {nd: m.first_dof + 4 * i for m in members for i, nd in enumerate(m.nodes)}
+    name = f.attrs.get("model_name", "")
+    return Model(
+        name=name.decode() if isinstance(name, bytes) else str(name), members=members,
+        dof_labels=labels, M=M, **mats, axes=axes, Bf=Bf, C_internal=C_int,
+        external_axes=ext_axes, C_external=C_ext, node_index=node_index, **bearing,
+    )

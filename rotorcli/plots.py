@@ -1,0 +1,99 @@
+"""Figures (matplotlib, Agg). Each function takes data and returns a Figure; nothing computes.
+
+``save_png(fig, path)`` writes it atomically and closes it.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+WHIRL_STYLE = {"forward": ("tab:red", "^"), "backward": ("tab:blue", "v"),
+               "planar": ("tab:gray", "o")}
+
+
+def save_png(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".png", dir=p.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
+        os.replace(tmp, p)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return p
+
+
+def campbell_figure(c, title: str = "Campbell diagram", fmax: float | None = None) -> Figure:
+    """Damped natural frequencies against speed, marked by whirl; the 1x line dashed."""
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for whirl, (color, marker) in WHIRL_STYLE.items():
+        mask = c.whirl == whirl
+        if mask.any():
+            S = np.broadcast_to(c.speeds_hz[:, None], c.frequency_hz.shape)
+            ax.plot(S[mask], c.frequency_hz[mask], marker, color=color, ms=3, ls="none",
+                    label=whirl)
+    top = fmax if fmax is not None else float(np.nanmax(c.frequency_hz)) * 1.05
+    ax.plot(c.speeds_hz, c.speeds_hz, "k--", lw=1, label="1x")
+    for s, _ in c.critical_speeds():
+        ax.axvline(s, color="k", lw=0.5, alpha=0.4)
+    ax.set_ylim(0, top)
+    ax.set_xlabel("rotor speed (Hz)")
+    ax.set_ylabel("natural frequency (Hz)")
+    ax.set_title(title)
+    ax.legend(loc="upper left")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def unbalance_figure(speeds_hz: np.ndarray, curves: dict[str, np.ndarray],
+                     title: str = "Unbalance response (RMS over rotor nodes)") -> Figure:
+    """Figure 3.8: RMS rotor response against speed for each coupling state."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for (label, y), ls in zip(curves.items(), ("-", "--", ":", "-."), strict=False):
+        ax.semilogy(speeds_hz, y, ls, label=label)
+    ax.set_xlabel("rotor speed (Hz)")
+    ax.set_ylabel("RMS amplitude (m)")
+    ax.set_title(title)
+    ax.legend()
+    ax.grid(alpha=0.3, which="both")
+    return fig
+
+
+def singular_value_figure(freqs_hz: np.ndarray, curves: dict[str, np.ndarray], speed_hz: float,
+                          title: str = "Maximum singular value of the rotor receptance") -> Figure:
+    """Figure 3.7 / 6.10: largest singular value against frequency."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for (label, y), ls in zip(curves.items(), ("-", "--", ":"), strict=False):
+        ax.semilogy(freqs_hz, y, ls, label=label)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("max singular value")
+    ax.set_title(f"{title} at {speed_hz:g} Hz")
+    ax.legend()
+    ax.grid(alpha=0.3, which="both")
+    return fig
+
+
+def mode_shape_figure(members: list[tuple[str, np.ndarray, np.ndarray]], title: str) -> Figure:
+    """Deflected shapes: (member name, z (nodes,) m, lateral amplitude (nodes,)) per member."""
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for name, z, amp in members:
+        ax.plot(z, amp, "-o", ms=3, label=name)
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel("axial position (m)")
+    ax.set_ylabel("lateral displacement (normalised)")
+    ax.set_title(title)
+    ax.legend()
+    ax.grid(alpha=0.3)
+    return fig
