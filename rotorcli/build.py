@@ -160,21 +160,29 @@ def _distinct(freqs: np.ndarray, rtol: float = 1e-4) -> list[float]:
     return out
 
 
+def oscillatory(m: Modes) -> np.ndarray:
+    """Mask of the modes that have a natural frequency: underdamped or rigid-body (0 Hz)."""
+    return (m.damping_ratio < 1.0) | (np.abs(m.eigenvalues) < 1e-6)
+
+
 def summary(result: BuildResult) -> dict:
     """The `--json` object: states, members' and coupled natural frequencies, and more."""
     members = {}
     for name, m in result.members.items():
+        ok = oscillatory(m)
+        f, planes = m.frequency_hz[ok], [p for p, k in zip(m.plane, ok, strict=True) if k]
         members[name] = {
-            "natural_frequencies_hz": [round(f, 4) for f in _distinct(m.frequency_hz)],
-            "by_plane_hz": {p: [round(float(f), 4) for f, q in zip(m.frequency_hz, m.plane,
-                                                                  strict=True) if q == p]
-                            for p in ("x", "y", "xy") if p in m.plane},
+            "natural_frequencies_hz": [round(v, 4) for v in _distinct(f)],
+            "by_plane_hz": {p: [round(float(v), 4) for v, q in zip(f, planes, strict=True)
+                                if q == p] for p in ("x", "y", "xy") if p in planes},
+            "damping_ratio": [round(float(z), 5) for z in m.damping_ratio[ok]],
         }
     out = {
         "states": result.states,
         "members": members,
-        "coupled_natural_frequencies_hz": [round(f, 4) for f in
-                                           _distinct(result.coupled.frequency_hz)],
+        "coupled_natural_frequencies_hz": [
+            round(f, 4) for f in
+            _distinct(result.coupled.frequency_hz[oscillatory(result.coupled)])],
         "critical_speeds_hz": [{"speed_hz": round(s, 3), "whirl": w}
                                for s, w in result.campbell.critical_speeds()],
     }

@@ -141,7 +141,8 @@ def damped_modes(M: np.ndarray, D: np.ndarray, K: np.ndarray, n_modes: int | Non
     """Modes of the state matrix of eq. 3.21 (damping and gyroscopics included).
 
     One eigenvalue of each conjugate pair (Im > 0) is kept, with real (overdamped or rigid)
-    eigenvalues counted at 0 Hz. Sorted by damped frequency.
+    eigenvalues reported at 0 Hz damped frequency. Sorted by |lambda| (undamped natural
+    frequency), so heavily damped high modes do not come first.
     """
     n = M.shape[0]
     A = state_matrix(M, D, K)
@@ -151,7 +152,7 @@ def damped_modes(M: np.ndarray, D: np.ndarray, K: np.ndarray, n_modes: int | Non
     real = np.abs(lam.imag) <= 1e-9 * scale
     lam_k = np.concatenate([lam[keep], lam[real]])
     V_k = np.concatenate([V[:n, keep], V[:n, real]], axis=1)
-    order = np.lexsort((lam_k.real, np.abs(lam_k.imag)))
+    order = np.lexsort((np.abs(lam_k.imag), np.abs(lam_k)))
     if n_modes is not None:
         order = order[:n_modes]
     lam_k, V_k = lam_k[order], V_k[:, order]
@@ -183,7 +184,39 @@ def member_modes(model: Model, name: str, n_modes: int = 12) -> Modes:
     M, C, K = member_matrices(model, name)
     if not np.any(C):
         return undamped_modes(M, K, n_modes)
-    return damped_modes(M, C, K, n_modes)
+    return planar_damped_modes(M, C, K, n_modes)
+
+
+def planar_damped_modes(M: np.ndarray, D: np.ndarray, K: np.ndarray, n_modes: int,
+                        rotor_rows: int | None = None) -> Modes:
+    """Damped modes, solving the x-z and y-z planes apart when nothing couples them.
+
+    With the planes uncoupled (no gyroscopics, no cross-coupled supports) every mode then
+    lies in one plane, as Table 6.2 lists them, even where x and y frequencies coincide.
+    """
+    n = M.shape[0]
+    xz, yz = _planes(n)
+    coupled = any(np.abs(A[np.ix_(xz, yz)]).max(initial=0) > 0 or
+                  np.abs(A[np.ix_(yz, xz)]).max(initial=0) > 0 for A in (M, D, K))
+    if coupled:
+        return damped_modes(M, D, K, n_modes, rotor_rows)
+    parts = []
+    for g in (xz, yz):
+        m = damped_modes(M[np.ix_(g, g)], D[np.ix_(g, g)], K[np.ix_(g, g)], n_modes)
+        full = np.zeros((n, m.shapes.shape[1]), dtype=complex)
+        full[g] = m.shapes
+        parts.append((m, full, "x" if g is xz else "y"))
+    lam = np.concatenate([p[0].eigenvalues for p in parts])
+    V = np.concatenate([p[1] for p in parts], axis=1)
+    order = np.lexsort((np.abs(lam.imag), np.abs(lam)))[:n_modes]
+    lam, V = lam[order], V[:, order]
+    planes = [p for m, _, p in parts for _ in m.eigenvalues]
+    planes = [planes[i] for i in order]
+    nr = rotor_rows if rotor_rows is not None else n
+    mag = np.abs(lam)
+    zeta = np.where(mag > 0, -lam.real / np.where(mag > 0, mag, 1.0), 0.0)
+    return Modes(np.abs(lam.imag) / TWO_PI, zeta, lam, V, planes, ["planar"] * len(lam),
+                 rotor_fraction(V, M, nr))
 
 
 def coupled_modes(model: Model, speed_hz: float = 0.0, n_modes: int = 12,
@@ -192,6 +225,8 @@ def coupled_modes(model: Model, speed_hz: float = 0.0, n_modes: int = 12,
     M, D, K = system_matrices(model, speed_hz, couplings=couplings, bearings=bearings)
     if speed_hz == 0 and not np.any(D):
         return undamped_modes(M, K, n_modes)
+    if speed_hz == 0:
+        return planar_damped_modes(M, D, K, n_modes, rotor_rows=model.rotor.n_dof)
     return damped_modes(M, D, K, n_modes, rotor_rows=model.rotor.n_dof)
 
 
