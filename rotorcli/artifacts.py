@@ -80,7 +80,8 @@ def provenance(config_text: str | None = None, inputs: list[str | Path] = ()) ->
 
 
 @contextlib.contextmanager
-def atomic_h5(path: str | Path, fmt: str, version: int, prov: dict[str, Any]) -> Iterator[h5py.File]:
+def atomic_h5(path: str | Path, fmt: str, version: int,
+              prov: dict[str, Any]) -> Iterator[h5py.File]:
     """Open a temporary HDF5 file that becomes ``path`` only if the block completes."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)

@@ -511,7 +511,8 @@ def _cross_check(rig: Rig, file: str) -> None:
                 per_kind.add(a)
                 axes_seen.setdefault(a, kind)
             if item.axes[0][1:] != item.axes[1][1:]:
-                fail(f"{kind}[{i}].axes", f"axes {list(item.axes)} must name one end, e.g. [x1, y1]")
+                fail(f"{kind}[{i}].axes",
+                     f"axes {list(item.axes)} must name one end, e.g. [x1, y1]")
     bearing_axes = {a for b in rig.magnetic_bearings for a in b.axes}
     internal_axes = {a for s in rig.sensors.internal for a in s.axes}
     if rig.magnetic_bearings and rig.sensors.internal and bearing_axes != internal_axes:

@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 WHIRL_STYLE = {"forward": ("tab:red", "^"), "backward": ("tab:blue", "v"),
-               "planar": ("tab:gray", "o")}
+               "planar": ("tab:gray", "o"), "none": ("tab:green", ".")}
 
 
 def save_png(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
@@ -43,7 +43,7 @@ def campbell_figure(c, title: str = "Campbell diagram", fmax: float | None = Non
         if mask.any():
             S = np.broadcast_to(c.speeds_hz[:, None], c.frequency_hz.shape)
             ax.plot(S[mask], c.frequency_hz[mask], marker, color=color, ms=3, ls="none",
-                    label=whirl)
+                    label="no rotor motion" if whirl == "none" else whirl)
     top = fmax if fmax is not None else float(np.nanmax(c.frequency_hz)) * 1.05
     ax.plot(c.speeds_hz, c.speeds_hz, "k--", lw=1, label="1x")
     for s, _ in c.critical_speeds():

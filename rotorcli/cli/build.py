@@ -92,3 +92,21 @@ def campbell_cmd(
     if json_out:
         emit_json({"critical_speeds_hz": [{"speed_hz": s, "whirl": w} for s, w in crit],
                    "figure": str(out)})
+
+
+@app.command()
+@handle_errors
+def figures(
+    model: Path = typer.Argument(..., help="model artifact from `rotor build`"),
+    outdir: Path = typer.Option(None, "-d", "--outdir", help="folder for the PNGs"),
+    json_out: bool = JSON_OPTION,
+) -> None:
+    """Campbell, unbalance response (Figure 3.8), singular values (Figure 3.7) and mode shapes."""
+    from ..figures_model import model_figures
+
+    out = outdir or Path(model).parent
+    written = model_figures(model, out)
+    for p in written:
+        typer.echo(f"written {p}")
+    if json_out:
+        emit_json({"figures": [str(p) for p in written]})

@@ -199,10 +199,9 @@ def assemble(rig: Rig) -> Model:
         ilim[j] = b.current_limit  # type: ignore[attr-defined]
         clr[j] = b.clearance  # type: ignore[attr-defined]
 
-    int_rows = sorted(
-        ((axis, s, d) for s in rig.sensors.internal for d, axis in zip((X, Y), s.axes, strict=True)),
-        key=lambda t: _axis_key(t[0]),
-    )
+    int_rows = sorted(((axis, s, d) for s in rig.sensors.internal
+                       for d, axis in zip((X, Y), s.axes, strict=True)),
+                      key=lambda t: _axis_key(t[0]))
     internal_axes = [t[0] for t in int_rows]
     if not axes:
         axes = internal_axes
@@ -210,10 +209,9 @@ def assemble(rig: Rig) -> Model:
     for r, (_, s, d) in enumerate(int_rows):
         C_int[r, node_index[s.rotor_node] + d] = 1.0
         C_int[r, node_index[s.shaft_node] + d] = -1.0
-    ext_rows = sorted(
-        ((axis, s, d) for s in rig.sensors.external for d, axis in zip((X, Y), s.axes, strict=True)),
-        key=lambda t: _axis_key(t[0]),
-    )
+    ext_rows = sorted(((axis, s, d) for s in rig.sensors.external
+                       for d, axis in zip((X, Y), s.axes, strict=True)),
+                      key=lambda t: _axis_key(t[0]))
     C_ext = np.zeros((len(ext_rows), n))
     for r, (_, s, d) in enumerate(ext_rows):
         C_ext[r, node_index[s.rotor_node] + d] = 1.0
@@ -221,7 +219,8 @@ def assemble(rig: Rig) -> Model:
     labels = [f"{node}.{dn}" for info in members for node in info.nodes for dn in DOF_NAMES]
     return Model(
         name=rig.name, members=members, dof_labels=labels, M=M, K=K, C=C, G=G,
-        K_active=Kc_on, C_active=Cc_on, K_inactive=Kc_off, C_inactive=Cc_off, axes=axes, Bf=Bf, kn=kn, ki=ki,
+        K_active=Kc_on, C_active=Cc_on, K_inactive=Kc_off, C_inactive=Cc_off, axes=axes,
+        Bf=Bf, kn=kn, ki=ki,
         bias_current=ib, bearing_constant=k0, gap=g0, current_limit=ilim, clearance=clr,
         C_internal=C_int, external_axes=[t[0] for t in ext_rows], C_external=C_ext,
         node_index=node_index,

@@ -15,6 +15,7 @@ from .assembly import PHI, THETA, Model, X, Y
 
 Couplings = Literal["active", "all", "none"]
 TWO_PI = 2.0 * np.pi
+NO_ROTOR = 0.01  # below this share of kinetic energy in the rotor a mode has no whirl
 
 
 def system_matrices(
@@ -62,7 +63,7 @@ class Modes:
     eigenvalues: np.ndarray  # (k,) rad/s, Im >= 0
     shapes: np.ndarray  # (n, k)
     plane: list[str]  # 'x', 'y' or 'xy': where the mode's strain energy lies
-    whirl: list[str]  # 'forward', 'backward' or 'planar' (rotor motion)
+    whirl: list[str]  # 'forward', 'backward', 'planar' (rotor motion) or 'none' (no rotor)
     rotor_fraction: np.ndarray | None = None  # (k,) share of kinetic energy in the rotor
 
 
@@ -161,8 +162,9 @@ def damped_modes(M: np.ndarray, D: np.ndarray, K: np.ndarray, n_modes: int | Non
     zeta = np.where(mag > 0, -lam_k.real / np.where(mag > 0, mag, 1.0), 0.0)
     nr = rotor_rows if rotor_rows is not None else n
     planes, whirls = _classify(V_k, K, nr)
-    return Modes(np.abs(lam_k.imag) / TWO_PI, zeta, lam_k, V_k, planes, whirls,
-                 rotor_fraction(V_k, M, nr))
+    frac = rotor_fraction(V_k, M, nr)
+    whirls = [w if f >= NO_ROTOR else "none" for w, f in zip(whirls, frac, strict=True)]
+    return Modes(np.abs(lam_k.imag) / TWO_PI, zeta, lam_k, V_k, planes, whirls, frac)
 
 
 def rotor_fraction(V: np.ndarray, M: np.ndarray, rotor_rows: int) -> np.ndarray:
@@ -304,4 +306,5 @@ def campbell(model: Model, speeds_hz: np.ndarray, n_modes: int = 12,
         q = m.shapes
         total = np.real(np.sum(q.conj() * (Mr @ q), axis=0))
         R[i, :k] = np.real(np.sum(q.conj() * (Mrot @ q), axis=0)) / total
+        W[i, :k][R[i, :k] < NO_ROTOR] = "none"
     return Campbell(speeds_hz, F, Z, W.astype(str), R)

@@ -1,0 +1,46 @@
+# rotor: `make reproduce` and `make test` do all set-up on a fresh machine.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+ROTOR := $(VENV)/bin/rotor
+STAMP := $(VENV)/.installed-stamp
+RESULTS ?= results
+# one BLAS thread per process: several processes share the two cores
+export OPENBLAS_NUM_THREADS ?= 1
+export MPLBACKEND ?= Agg
+
+.PHONY: all install reproduce test bench lint clean help
+all: reproduce
+
+help:
+	@echo "make reproduce  - install, then run the whole chain on the bundled rigs"
+	@echo "make test       - install, then run the tests"
+	@echo "make bench      - install, then run the benchmarks"
+	@echo "make lint       - ruff"
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet --upgrade pip
+	$(VENV)/bin/pip install --quiet -e '.[dev]'
+	touch $@
+
+install: $(STAMP)
+
+include pipelines/case_study.mk
+include pipelines/thesis_rig.mk
+
+reproduce: $(STAMP) case_study thesis_rig
+	@echo "reproduction complete: see $(RESULTS)/"
+
+test: $(STAMP)
+	$(PY) -m pytest
+
+bench: $(STAMP)
+	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check rotorcli tests benchmarks
+
+clean:
+	rm -rf $(RESULTS)/case_study $(RESULTS)/thesis_rig

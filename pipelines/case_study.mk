@@ -1,0 +1,12 @@
+# Thesis Section 3.2 case study: build (Tables 3.2, 3.3; Figures 3.7, 3.8) and its figures.
+CS := $(RESULTS)/case_study
+
+.PHONY: case_study
+case_study: $(CS)/model.h5 $(CS)/campbell.png
+
+$(CS)/model.h5: configs/case_study.yaml | $(STAMP)
+	@mkdir -p $(CS)
+	set -o pipefail; $(ROTOR) build $< -o $@ --json | tail -n 1 > $(CS)/build.json
+
+$(CS)/campbell.png: $(CS)/model.h5
+	$(ROTOR) figures $< -d $(CS)
