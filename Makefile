@@ -10,7 +10,7 @@ RESULTS ?= results
 export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: all install reproduce test bench lint clean help
+.PHONY: all install reproduce test bench lint clean help check-golden ci
 all: reproduce
 
 help:
@@ -35,6 +35,13 @@ reproduce: $(STAMP) case_study thesis_rig
 
 test: $(STAMP)
 	$(PY) -m pytest
+
+# compare this run's metrics with the committed golden copies
+check-golden: reproduce
+	$(ROTOR) diff $(RESULTS)/case_study $(RESULTS)/golden/case_study
+	$(ROTOR) diff $(RESULTS)/thesis_rig $(RESULTS)/golden/thesis_rig
+
+ci: test check-golden
 
 bench: $(STAMP)
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done

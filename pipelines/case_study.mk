@@ -2,7 +2,7 @@
 CS := $(RESULTS)/case_study
 
 .PHONY: case_study
-case_study: $(CS)/model.h5 $(CS)/campbell.png
+case_study: $(CS)/model.h5 $(CS)/campbell.png $(CS)/metrics.json
 
 $(CS)/model.h5: configs/case_study.yaml | $(STAMP)
 	@mkdir -p $(CS)
@@ -10,3 +10,6 @@ $(CS)/model.h5: configs/case_study.yaml | $(STAMP)
 
 $(CS)/campbell.png: $(CS)/model.h5
 	$(ROTOR) figures $< -d $(CS)
+
+$(CS)/metrics.json: $(CS)/model.h5
+	$(ROTOR) metrics $(CS)

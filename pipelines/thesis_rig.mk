@@ -2,7 +2,7 @@
 TR := $(RESULTS)/thesis_rig
 
 .PHONY: thesis_rig
-thesis_rig: $(TR)/model.h5 $(TR)/campbell.png
+thesis_rig: $(TR)/model.h5 $(TR)/campbell.png $(TR)/metrics.json
 
 $(TR)/model.h5: configs/thesis_rig.yaml | $(STAMP)
 	@mkdir -p $(TR)
@@ -10,3 +10,6 @@ $(TR)/model.h5: configs/thesis_rig.yaml | $(STAMP)
 
 $(TR)/campbell.png: $(TR)/model.h5
 	$(ROTOR) figures $< -d $(TR)
+
+$(TR)/metrics.json: $(TR)/model.h5
+	$(ROTOR) metrics $(TR)

@@ -84,6 +84,16 @@ class Model:
     node_index: dict[str, int] = field(default_factory=dict)  # node -> first global DOF
 
     @property
+    def B_unbalance(self) -> np.ndarray:
+        """(n, 2 r) input matrix of lateral forces [Fx, Fy] at each of the r rotor nodes."""
+        r = self.rotor
+        B = np.zeros((self.n_dof, 2 * len(r.nodes)))
+        for i in range(len(r.nodes)):
+            B[r.first_dof + 4 * i + X, 2 * i] = 1.0
+            B[r.first_dof + 4 * i + Y, 2 * i + 1] = 1.0
+        return B
+
+    @property
     def n_dof(self) -> int:
         return self.M.shape[0]
 

@@ -42,6 +42,8 @@ def save_model(f: h5py.Group, model: Model) -> None:
     write_array(b, "axes", np.array(model.axes, dtype=object), "1")
     for name, units in BEARING_UNITS.items():
         write_array(b, name, getattr(model, name), units)
+    write_array(g, "B_unbalance", model.B_unbalance, "1",
+                note="columns: Fx, Fy at each rotor node in order")
     write_array(f.require_group("sensors"), "external_axes",
                 np.array(model.external_axes, dtype=object), "1")
     f.attrs["model_name"] = model.name

@@ -1,0 +1,121 @@
+"""Key metrics of a results folder, and their comparison against golden copies.
+
+``collect(results_dir)`` reads every artifact in the folder and, for each known format,
+extracts a few numbers that characterise it (flat ``{"model.coupled_hz[0]": 43.38, ...}``).
+``diff(current, golden, rtol, atol)`` lists what changed beyond tolerance. A new stage adds
+its extractor to ``EXTRACTORS``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from .errors import InputError
+
+Metrics = dict[str, float | int | str]
+
+
+def _distinct(values: np.ndarray, k: int) -> list[float]:
+    out: list[float] = []
+    for v in np.sort(values):
+        if v > 1e-6 and (not out or abs(v - out[-1]) > 1e-4 * v):
+            out.append(float(v))
+    return out[:k]
+
+
+def model_metrics(f: h5py.File) -> Metrics:
+    """rotor-model: state count, first natural frequencies, critical speeds, response peak."""
+    m: Metrics = {"states": int(f.attrs["states"])}
+    for name in f["modal/members"]:
+        g = f[f"modal/members/{name}"]
+        ok = g["damping_ratio"][()] < 1.0
+        for i, v in enumerate(_distinct(g["frequency_hz"][()][ok], 3)):
+            m[f"{name}_hz[{i}]"] = v
+    g = f["modal/coupled"]
+    ok = g["damping_ratio"][()] < 1.0
+    for i, v in enumerate(_distinct(g["frequency_hz"][()][ok], 4)):
+        m[f"coupled_hz[{i}]"] = v
+    for i, v in enumerate(f["campbell/critical_speeds_hz"][()][:4]):
+        m[f"critical_speed_hz[{i}]"] = float(v)
+    if "unbalance" in f:
+        sp = f["unbalance/speeds_hz"][()]
+        for case in f["unbalance"]:
+            if case == "speeds_hz":
+                continue
+            rms = f[f"unbalance/{case}/rms_rotor_m"][()]
+            m[f"unbalance_{case}_peak_hz"] = float(sp[np.argmax(rms)])
+            m[f"unbalance_{case}_peak_m"] = float(rms.max())
+    return m
+
+
+EXTRACTORS: dict[str, Callable[[h5py.File], Metrics]] = {"rotor-model": model_metrics}
+
+
+def collect(results_dir: str | Path) -> dict[str, Metrics]:
+    """{artifact stem: metrics} for every known artifact directly in ``results_dir``."""
+    d = Path(results_dir)
+    if not d.is_dir():
+        raise InputError("not a folder", file=str(d))
+    out: dict[str, Metrics] = {}
+    for p in sorted(d.glob("*.h5")):
+        if not h5py.is_hdf5(p):
+            raise InputError("not an HDF5 file", file=str(p))
+        with h5py.File(p, "r") as f:
+            fmt = f.attrs.get("format", "")
+            fmt = fmt.decode() if isinstance(fmt, bytes) else str(fmt)
+            if fmt in EXTRACTORS:
+                out[p.stem] = EXTRACTORS[fmt](f)
+    return out
+
+
+@dataclass
+class Change:
+    key: str
+    golden: Any
+    current: Any
+    rel: float
+    ok: bool
+
+
+def _flatten(metrics: dict[str, Metrics]) -> dict[str, Any]:
+    return {f"{a}.{k}": v for a, ms in metrics.items() for k, v in ms.items()}
+
+
+def diff(current: dict[str, Metrics], golden: dict[str, Metrics], rtol: float = 1e-3,
+         atol: float = 1e-12) -> list[Change]:
+    """Every key of either side, with its relative change and whether it is within tolerance.
+
+    A key present on one side only is a failure; strings must match exactly.
+    """
+    cur, gold = _flatten(current), _flatten(golden)
+    out = []
+    for key in sorted(set(cur) | set(gold)):
+        c, g = cur.get(key), gold.get(key)
+        if c is None or g is None:
+            out.append(Change(key, g, c, math.inf, False))
+        elif isinstance(c, str) or isinstance(g, str):
+            out.append(Change(key, g, c, 0.0 if c == g else math.inf, c == g))
+        else:
+            rel = abs(c - g) / max(abs(g), atol)
+            out.append(Change(key, g, c, rel, abs(c - g) <= atol + rtol * abs(g)))
+    return out
+
+
+def read_metrics(path: str | Path) -> dict[str, Metrics]:
+    p = Path(path)
+    if p.is_dir():
+        p = p / "metrics.json"
+    try:
+        return json.loads(p.read_text())
+    except FileNotFoundError:
+        raise InputError("metrics file does not exist", file=str(p)) from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"not valid JSON: {exc}", file=str(p)) from None
