@@ -19,7 +19,7 @@ members:
     material: steel
     node_prefix: R
     elements: [{length: 0.1, od: 0.05, repeat: 6}]
-supports: [{node: R1, k: 1.0e+8}, {node: R7, k: 1.0e+8}]
+supports: [{node: R1, k: 1.0e+13}, {node: R7, k: 1.0e+13}]
 discs: [{name: d, node: R4, mass: 3.0, diameter: 0.15, thickness: 0.02}]
 speed_range: {max: 200}
 unbalance: [{node: R4, mass: 0.001, radius: 0.05}]
@@ -47,10 +47,10 @@ def test_diff_passes_on_identical_run_and_catches_a_changed_parameter(tmp_path: 
     res = runner.invoke(app, ["diff", str(changed), str(golden)])
     assert res.exit_code == 1, res.output
     assert "beyond tolerance" in res.output and "rotor_hz[0]" in res.output
-    # the reported change of the first frequency is the physics: f ~ sqrt(E)
+    # the reported change of the first frequency is the physics: f ~ sqrt(E) on rigid supports
     line = next(ln for ln in res.output.splitlines() if ln.startswith("model.rotor_hz[0]"))
     rel = float(line.split()[3])
-    assert abs(rel - (1 - (2.0 / 2.1) ** 0.5)) < 1e-4
+    assert abs(rel - (1 - (2.0 / 2.1) ** 0.5)) < 5e-4  # printed to 3 digits
 
 
 def test_diff_refuses_missing_metrics(tmp_path: Path):
