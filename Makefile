@@ -30,7 +30,7 @@ install: $(STAMP)
 include pipelines/case_study.mk
 include pipelines/thesis_rig.mk
 
-reproduce: $(STAMP) case_study thesis_rig
+reproduce: $(STAMP) case_study thesis_rig $(RESULTS)/report.html
 	@echo "reproduction complete: see $(RESULTS)/"
 
 test: $(STAMP)
@@ -51,3 +51,6 @@ lint: $(STAMP)
 
 clean:
 	rm -rf $(RESULTS)/case_study $(RESULTS)/thesis_rig
+
+$(RESULTS)/report.html: $(CS)/metrics.json $(TR)/metrics.json
+	$(ROTOR) report $(RESULTS) -o $@

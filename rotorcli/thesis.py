@@ -1,0 +1,108 @@
+"""The thesis's reference numbers and the same quantities computed from a model.
+
+Each comparison row is (what, thesis value, this run, unit, note). The report shows them; the
+tests in tests/test_thesis_tables.py check the same quantities with stated tolerances.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import Rig
+from .fe.assembly import Model, assemble
+from .fe.modal import coupled_modes, member_modes
+from .fe.response import max_singular_value, rms_over_nodes, unbalance_response
+
+TABLE_3_2 = {"rotor": (85, 310, 590), "shaft": (12, 49, 109)}
+TABLE_3_2_ANALYTIC = {"rotor": (88, 352, 792), "shaft": (12, 49, 110)}
+TABLE_3_3 = {"rotor": (62, 234, 465), "shaft": (12, 49, 105)}
+TABLE_6_2 = {"rotor": (46.8, 366.5), "shaft_1": (103, 760), "shaft_2": (114, 774),
+             "shaft_y": (129, 805)}
+TABLE_6_3 = ((0.0, 47.7, 114.8), (2.0, 47.0, 114.5), (3.0, 44.1, 111.9), (4.0, 41.0, 109.2),
+             (5.0, 34.7, 108.5))
+
+
+@dataclass
+class Row:
+    what: str
+    thesis: str
+    ours: str
+    unit: str = "Hz"
+    note: str = ""
+
+
+def distinct(freqs: np.ndarray, k: int = 3) -> list[float]:
+    out: list[float] = []
+    for f in freqs:
+        if f > 1e-6 and (not out or abs(f - out[-1]) > 1e-6 * f):
+            out.append(float(f))
+    return out[:k]
+
+
+def _fmt(values, digits: int = 1) -> str:
+    return " / ".join(f"{v:.{digits}f}" for v in values)
+
+
+def case_study_rows(rig: Rig, model: Model) -> list[Row]:
+    """Tables 3.2, 3.3 and Figures 3.7, 3.8 for configs/case_study.yaml."""
+    rows = []
+    bare = assemble(rig.model_copy(update={"discs": []}))
+    for name in ("rotor", "shaft"):
+        f = distinct(member_modes(bare, name, 12).frequency_hz)
+        rows.append(Row(f"Table 3.2 {name}, numerical, no discs", _fmt(TABLE_3_2[name], 0),
+                        _fmt(f)))
+    for name in ("rotor", "shaft"):
+        f = distinct(member_modes(model, name, 12).frequency_hz)
+        note = ""
+        if name == "shaft":
+            note = ("the stated 30 kg bearing at mid-span cannot give this row; about 3-4 kg "
+                    "would (see configs/case_study.yaml)")
+        rows.append(Row(f"Table 3.3 {name}, with discs and bearing mass",
+                        _fmt(TABLE_3_3[name], 0), _fmt(f), note=note))
+    speeds = np.linspace(40, 90, 1001)
+    ub = [(u.node, u.mass * u.radius, u.phase) for u in rig.unbalance]
+    rms = rms_over_nodes(unbalance_response(model, speeds, ub, couplings="none"), model)
+    rows.append(Row("Figure 3.8 uncoupled unbalance peak", "62-63", f"{speeds[np.argmax(rms)]:.2f}",
+                    note="forward whirl only"))
+    at = np.array([62.0])
+    off = rms_over_nodes(unbalance_response(model, at, ub, couplings="none"), model)[0]
+    on = rms_over_nodes(unbalance_response(model, at, ub, couplings="all"), model)[0]
+    rows.append(Row("Figure 3.8 reduction at 62 Hz with coupling on", "about 10x",
+                    f"{off / on:.1f}x", unit="ratio"))
+    f = np.linspace(58, 66, 1601)
+    sv = max_singular_value(model, f, 62.0, rotor_alone=True)
+    peaks = [f[i] for i in range(1, len(f) - 1) if sv[i] > sv[i - 1] and sv[i] > sv[i + 1]]
+    rows.append(Row("Figure 3.7 rotor-alone split (backward / forward) at 62 Hz speed",
+                    "61 / 63", _fmt(peaks, 2)))
+    return rows
+
+
+def thesis_rig_rows(rig: Rig, model: Model) -> list[Row]:
+    """Section 6.2 state count, Table 6.2 and Table 6.3 for configs/thesis_rig.yaml."""
+    rows = [Row("Section 6.2 full-order states", "200", str(2 * model.n_dof), unit="states")]
+    f = distinct(member_modes(model, "rotor", 8).frequency_hz, 2)
+    rows.append(Row("Table 6.2 rotor first / second", _fmt(TABLE_6_2["rotor"]), _fmt(f)))
+    for shaft in [m.name for m in model.members[1:]]:
+        f = distinct(member_modes(model, shaft, 8).frequency_hz, 2)
+        rows.append(Row(f"Table 6.2 {shaft} first / second (x, y)",
+                        "103-129 / 760-805", _fmt(f),
+                        note="nominal rig symmetric in x/y and end to end"))
+    kn0 = model.kn.copy()
+    try:
+        for ib, rotor_hz, shaft_hz in TABLE_6_3:
+            model.kn = kn0 * (ib / rig.magnetic_bearings[0].bias_current) ** 2
+            m = coupled_modes(model, 0.0, 12)
+            rot = m.frequency_hz[m.rotor_fraction > 0.5][0]
+            sh = m.frequency_hz[(m.rotor_fraction < 0.5) & (m.frequency_hz > 1)][0]
+            rows.append(Row(f"Table 6.3 at {ib:g} A: rotor / shaft", f"{rotor_hz} / {shaft_hz}",
+                            f"{rot:.1f} / {sh:.1f}",
+                            note="bearing constant set from the 3 A rotor ratio only"
+                            if ib == 3.0 else ""))
+    finally:
+        model.kn = kn0
+    return rows
+
+
+ROWS = {"case_study": case_study_rows, "thesis_rig": thesis_rig_rows}
