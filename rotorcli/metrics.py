@@ -56,7 +56,21 @@ def model_metrics(f: h5py.File) -> Metrics:
     return m
 
 
-EXTRACTORS: dict[str, Callable[[h5py.File], Metrics]] = {"rotor-model": model_metrics}
+def reduced_metrics(f: h5py.File) -> Metrics:
+    """rotor-reduced: orders, worst band error per validation speed, DC gain error."""
+    m: Metrics = {"states_full": int(f.attrs["states_full"]), "states": int(f.attrs["states"]),
+                  "method": str(f.attrs["method"])}
+    speeds = f["validation/speeds_hz"][()]
+    err = f["validation/max_rel_error_band"][()]
+    for s, e in zip(speeds, err, strict=True):
+        m[f"max_rel_error_0_200hz@{s:g}hz"] = float(np.max(e))
+    # floored at 1e-9: below that it is round-off, which differs from machine to machine
+    m["dc_gain_rel_error_max"] = max(float(np.max(f["validation/dc_gain_rel_error"][()])), 1e-9)
+    return m
+
+
+EXTRACTORS: dict[str, Callable[[h5py.File], Metrics]] = {"rotor-model": model_metrics,
+                                                         "rotor-reduced": reduced_metrics}
 
 
 def collect(results_dir: str | Path) -> dict[str, Metrics]:
