@@ -10,7 +10,7 @@ RESULTS ?= results
 export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: all install reproduce test bench lint clean help check-golden ci
+.PHONY: all install reproduce test bench lint clean help check-golden ci screenshot
 all: reproduce
 
 help:
@@ -54,3 +54,10 @@ clean:
 
 $(RESULTS)/report.html: $(CS)/metrics.json $(TR)/metrics.json
 	$(ROTOR) report $(RESULTS) -o $@
+
+# look at the report as a browser shows it (needs Debian's chromium)
+screenshot: $(RESULTS)/report.html
+	chromium --headless --no-sandbox --disable-gpu --disable-quic --no-first-run \
+	  --disable-background-networking --disable-component-update --disable-sync \
+	  --user-data-dir=$$(mktemp -d) --window-size=1200,6000 \
+	  --screenshot=$(RESULTS)/report.png file://$(abspath $(RESULTS)/report.html)

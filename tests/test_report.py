@@ -37,3 +37,39 @@ def test_report_refuses_an_empty_folder(tmp_path: Path):
     res = runner.invoke(app, ["report", str(tmp_path), "-o", str(tmp_path / "r.html")])
     assert res.exit_code == 2 and "no rig folders" in res.output
     assert not (tmp_path / "r.html").exists()
+
+
+def test_report_renders_in_headless_chromium(tmp_path: Path):
+    """Issue 10: the report shows its figures in a browser. Skipped where no Chromium is
+    installed (Debian's `chromium` package)."""
+    import shutil
+    import subprocess
+
+    import pytest
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("no chromium on this machine")
+    rig = tmp_path / "results" / "case_study"
+    assert runner.invoke(app, ["build", str(CONFIGS / "case_study.yaml"), "-o",
+                               str(rig / "model.h5")]).exit_code == 0
+    assert runner.invoke(app, ["figures", str(rig / "model.h5"), "-d", str(rig)]).exit_code == 0
+    page = tmp_path / "report.html"
+    assert runner.invoke(app, ["report", str(tmp_path / "results"), "-o", str(page)]
+                         ).exit_code == 0
+    shot = tmp_path / "shot.png"
+    subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                    "--no-first-run", "--disable-background-networking",
+                    "--disable-component-update", "--disable-sync",
+                    f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1200,3000",
+                    f"--screenshot={shot}", page.as_uri()], check=True, timeout=120,
+                   capture_output=True)
+    import matplotlib.image as mpimg
+    import numpy as np
+
+    img = mpimg.imread(shot)
+    assert img.shape[0] == 3000 and img.shape[1] == 1200
+    # figures drawn: many non-white pixels with colour (plot lines), not a blank page
+    rgb = img[..., :3]
+    coloured = np.abs(rgb[..., 0] - rgb[..., 2]) > 0.2
+    assert coloured.mean() > 0.002
