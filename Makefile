@@ -52,7 +52,7 @@ lint: $(STAMP)
 clean:
 	rm -rf $(RESULTS)/case_study $(RESULTS)/thesis_rig
 
-$(RESULTS)/report.html: $(CS)/metrics.json $(TR)/metrics.json
+$(RESULTS)/report.html: $(CS_OUT) $(TR_OUT)
 	$(ROTOR) report $(RESULTS) -o $@
 
 # look at the report as a browser shows it (needs Debian's chromium)

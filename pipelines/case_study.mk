@@ -2,7 +2,8 @@
 CS := $(RESULTS)/case_study
 
 .PHONY: case_study
-case_study: $(CS)/model.h5 $(CS)/campbell.png $(CS)/metrics.json
+CS_OUT := $(CS)/model.h5 $(CS)/campbell.png $(CS)/metrics.json
+case_study: $(CS_OUT)
 
 $(CS)/model.h5: configs/case_study.yaml | $(STAMP)
 	@mkdir -p $(CS)

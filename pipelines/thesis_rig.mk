@@ -2,7 +2,8 @@
 TR := $(RESULTS)/thesis_rig
 
 .PHONY: thesis_rig
-thesis_rig: $(TR)/model.h5 $(TR)/campbell.png $(TR)/reduced.h5 $(TR)/metrics.json
+TR_OUT := $(TR)/model.h5 $(TR)/campbell.png $(TR)/reduced.h5 $(TR)/metrics.json
+thesis_rig: $(TR_OUT)
 
 $(TR)/model.h5: configs/thesis_rig.yaml | $(STAMP)
 	@mkdir -p $(TR)
