@@ -1,0 +1,444 @@
+"""Time-domain engine: the continuous plant, sampled sensors and a discrete controller slot.
+
+Equation (assembly conventions, :mod:`rotorcli.fe.assembly`):
+
+    M q'' + (C - Omega G) q' + K q = Bf F + f_unbalance + f0 + Omega^2 f2
+
+integrated on the modal basis of the structure (:mod:`.basis`), with F (a,) the bearing-axis
+forces on the rotor (the shaft gets -F through ``Bf``): the magnetic-bearing law of eq. 5.9 on
+the coil currents ib +/- i and the touchdown contact. See :mod:`.kernel` for the step.
+
+Use: ``plant = make_plant(model)``, then ``simulate(plant, duration_s, ...)`` with settings
+dataclasses :class:`Bearings`, :class:`Amplifier`, :class:`Touchdown`, :class:`Sensors` and
+an optional :class:`Controller`. Units SI; speeds in Hz at the interface.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..fe.assembly import Model
+from .basis import ModalBasis, modal_basis
+
+TWO_PI = 2.0 * np.pi
+LAWS = {"off": 0, "linear": 1, "nonlinear": 2}
+
+
+@dataclass
+class Bearings:
+    """Magnetic-bearing settings; ``None`` takes the model's nominal value.
+
+    law: 'nonlinear' (eq. 5.9 with clipping and current limit), 'linear' (F = kn d + ki i of
+    eq. 5.12 at the given bias, no clipping, no amplifier lag) or 'off'.
+    bias_a: scalar, (a,) or (n, a) per control period, A (0 switches an axis's coils off,
+    e.g. the idle end of a sweep); bearing_constant (a,) k0
+    N m^2/A^2; offset_m (a,) m: bearing-centre eccentricity, the law sees d + offset (a static
+    force kn offset growing as ib^2); current_limit_a (a,) A per coil; loss_damping (a,)
+    N s/m per A^2: eddy-current/hysteresis damping c ib^2 on the relative velocity (the damping
+    that grows with bias in Figure 6.12).
+    """
+
+    law: str = "nonlinear"
+    bias_a: np.ndarray | float | None = None
+    bearing_constant: np.ndarray | None = None
+    offset_m: np.ndarray | None = None
+    current_limit_a: np.ndarray | None = None
+    loss_damping: np.ndarray | None = None
+
+
+@dataclass
+class Amplifier:
+    """First-order amplifier lag (None: ideal) and loop delay in seconds (whole periods)."""
+
+    bandwidth_hz: float | None = None
+    delay_s: float = 0.0
+
+
+@dataclass
+class Touchdown:
+    """Contact at the clearance of each bearing (radial, x-y pair of one end).
+
+    stiffness N/m and damping N s/m of the contact, Coulomb ``friction`` coefficient with the
+    rotor surface at ``radius`` m sliding on the shaft (slip regularised by tanh(v /
+    ``slip_velocity``)); ``clearance_m`` per end (None: the model's).
+    """
+
+    enabled: bool = True
+    stiffness: float = 1.0e8
+    damping: float = 1000.0
+    friction: float = 0.1
+    radius: float = 0.04
+    slip_velocity: float = 0.01
+    clearance_m: np.ndarray | None = None
+
+
+@dataclass
+class Sensors:
+    """Sensor imperfections. Gains (calibration errors) multiply the true reading plus run-out.
+
+    internal_gain (ai,), external_gain (e,); noise RMS m; adc_lsb_m quantisation step (0: none);
+    run-out per sensor axis: amplitude m and phase rad of r cos(theta + phase) (the rotor
+    angle theta); give y axes a phase 90 degrees behind x for a circular run-out.
+    """
+
+    internal_gain: np.ndarray | None = None
+    external_gain: np.ndarray | None = None
+    internal_noise_m: float = 0.0
+    external_noise_m: float = 0.0
+    adc_lsb_m: float = 0.0
+    runout_internal: np.ndarray | None = None  # (ai, 2) [amplitude m, phase rad]
+    runout_external: np.ndarray | None = None  # (e, 2)
+
+
+@dataclass
+class Controller:
+    """Discrete state space at the control rate from internal-sensor samples (ai,) m to
+    current demands (a,) A: x[k+1] = Ad x + Bd y, u = Cd x + Dd y."""
+
+    Ad: np.ndarray
+    Bd: np.ndarray
+    Cd: np.ndarray
+    Dd: np.ndarray
+
+    def check(self, ai: int, a: int) -> None:
+        nc = self.Ad.shape[0]
+        shapes = {"Ad": (nc, nc), "Bd": (nc, ai), "Cd": (a, nc), "Dd": (a, ai)}
+        for name, shp in shapes.items():
+            if np.shape(getattr(self, name)) != shp:
+                raise ValueError(f"controller {name} has shape {np.shape(getattr(self, name))}, "
+                                 f"expected {shp}")
+
+
+@dataclass
+class Plant:
+    """A model ready to integrate: structural matrices, modal basis and projected rows.
+
+    K, C (n, n) structure used (members, supports, active couplings, any truth changes);
+    Pb (a, r) = Bf^T Phi; Pi (ai, r) = C_internal Phi; Pe (e, r) = C_external Phi.
+    """
+
+    model: Model
+    K: np.ndarray
+    C: np.ndarray
+    basis: ModalBasis
+    Pb: np.ndarray
+    Pi: np.ndarray
+    Pe: np.ndarray
+
+    @property
+    def r(self) -> int:
+        return self.basis.r
+
+    def modal(self, q: np.ndarray) -> np.ndarray:
+        """Modal coordinates Phi^T M q of physical DOFs q (n,) or (n, k)."""
+        return self.basis.phi.T @ (self.model.M @ q)
+
+
+def make_plant(model: Model, *, K: np.ndarray | None = None, C: np.ndarray | None = None,
+               f_max_hz: float | None = 3000.0, n_modes: int | None = None,
+               couplings: str = "active") -> Plant:
+    """Plant of ``model``: modes of the structure up to ``f_max_hz`` (None: all modes).
+
+    K, C override the structure's stiffness and damping (n, n); by default model.K, model.C
+    plus the couplings named by ``couplings`` ('active', 'all', 'none').
+    """
+    if K is None:
+        K = model.K.copy()
+        if couplings in ("active", "all"):
+            K = K + model.K_active
+        if couplings == "all":
+            K = K + model.K_inactive
+    if C is None:
+        C = model.C.copy()
+        if couplings in ("active", "all"):
+            C = C + model.C_active
+        if couplings == "all":
+            C = C + model.C_inactive
+    basis = modal_basis(model.M, K, C, model.G, f_max_hz=f_max_hz, n_modes=n_modes)
+    phi = basis.phi
+    return Plant(model, K, C, basis, model.Bf.T @ phi, model.C_internal @ phi,
+                 model.C_external @ phi)
+
+
+@dataclass
+class SimResult:
+    """Sampled outputs at the record rate (N samples from ``record_start_s``).
+
+    time (N,) s from the record start; current (N, a) A demanded control current (test signal
+    + controller, before delay and clipping); internal (N, ai) m; external (N, e) m; speed_hz
+    (N,); contacts: dict of (k,) arrays time_s, speed_hz, bearing (end index), penetration_m
+    (peak), force_n (peak normal), angle_deg (direction at the peak), duration_s; eta, deta
+    (N, r) modal state if requested.
+    """
+
+    time: np.ndarray
+    current: np.ndarray
+    internal: np.ndarray
+    external: np.ndarray
+    speed_hz: np.ndarray
+    contacts: dict[str, np.ndarray]
+    contacts_dropped: int
+    control_rate_hz: float
+    substeps: int
+    step_s: float
+    substeps_contact: int = 0
+    eta: np.ndarray | None = None
+    deta: np.ndarray | None = None
+    info: dict = field(default_factory=dict)
+
+    @property
+    def touchdown(self) -> bool:
+        return len(self.contacts["time_s"]) > 0
+
+    @property
+    def touchdown_time_s(self) -> float | None:
+        return float(self.contacts["time_s"][0]) if self.touchdown else None
+
+
+def _csr(A: np.ndarray, B: np.ndarray | None = None
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """CSR of the union pattern of A (and B): indptr, indices, values of A, values of B."""
+    mask = A != 0
+    if B is not None:
+        mask |= B != 0
+    indptr = np.concatenate([[0], np.cumsum(mask.sum(axis=1))]).astype(np.int64)
+    rows, cols = np.nonzero(mask)
+    va = A[rows, cols].astype(float)
+    vb = (B[rows, cols] if B is not None else np.zeros(len(rows))).astype(float)
+    return indptr, cols.astype(np.int64), np.ascontiguousarray(va), np.ascontiguousarray(vb)
+
+
+def contact_pairs(axes: list[str]) -> list[tuple[int, int, str]]:
+    """(x index, y index, end name) of each bearing end that has both axes, e.g. x1/y1."""
+    out = []
+    for j, ax in enumerate(axes):
+        if ax.startswith("x") and ("y" + ax[1:]) in axes:
+            out.append((j, axes.index("y" + ax[1:]), ax[1:]))
+    return out
+
+
+def step_frequency(plant: Plant, touchdown: Touchdown | None, max_speed_hz: float) -> float:
+    """Largest |eigenvalue| rad/s of the modal plant at the top speed, contact springs engaged."""
+    b = plant.basis
+    K = b.Kr.copy()
+    D = b.Cr - TWO_PI * max_speed_hz * b.Gr
+    if touchdown is not None and touchdown.enabled and plant.Pb.shape[0]:
+        K = K + touchdown.stiffness * plant.Pb.T @ plant.Pb
+        D = D + touchdown.damping * plant.Pb.T @ plant.Pb
+    r = b.r
+    A = np.block([[np.zeros((r, r)), np.eye(r)], [-K, -D]])
+    return float(np.max(np.abs(np.linalg.eigvals(A))))
+
+
+def _profile(value, t: np.ndarray, name: str) -> np.ndarray:
+    if callable(value):
+        out = np.asarray(value(t), dtype=float)
+    elif np.ndim(value) == 0:
+        out = np.full(len(t), float(value))
+    else:
+        out = np.asarray(value, dtype=float)
+    if out.shape[0] != len(t):
+        raise ValueError(f"{name} has {out.shape[0]} samples, expected {len(t)}")
+    return out
+
+
+def simulate(
+    plant: Plant,
+    duration_s: float,
+    *,
+    control_rate_hz: float = 10_000.0,
+    record_rate_hz: float | None = None,
+    record_start_s: float = 0.0,
+    speed_hz: float | np.ndarray | Callable[[np.ndarray], np.ndarray] = 0.0,
+    current: np.ndarray | Callable[[np.ndarray], np.ndarray] | None = None,
+    unbalance: list[tuple[str, float, float]] = (),
+    static_load: np.ndarray | None = None,
+    speed2_load: np.ndarray | None = None,
+    bearings: Bearings | None = None,
+    amplifier: Amplifier | None = None,
+    touchdown: Touchdown | None = None,
+    sensors: Sensors | None = None,
+    controller: Controller | None = None,
+    seed: int = 0,
+    q0: np.ndarray | None = None,
+    v0: np.ndarray | None = None,
+    record_state: bool = False,
+    max_wh: float = 1.8,
+) -> SimResult:
+    """Integrate ``duration_s`` seconds and sample the outputs.
+
+    speed_hz: constant, array (n + 1,) at the control instants k/control_rate_hz (k = 0..n,
+    n = round(duration * rate)) or a function of time (s) -> Hz. current: test-signal demand
+    (n, a) A at the control instants, or a function t (n,) -> (n, a); added to the controller
+    output. unbalance: (node, m e kg m, phase deg) rotating with the rotor (force m e Omega^2 at
+    angle theta + phase, plus the tangential term of the angular acceleration). static_load,
+    speed2_load (n_dof,): N and N/Hz^2 (force = speed2_load * speed_hz^2). record_rate_hz must
+    divide the control rate (default equal). The RK4 step is control period / substeps with
+    substeps = ceil(w_max * period / max_wh), w_max the largest eigenvalue magnitude (rad/s) of
+    the modal plant at the top speed; in periods where a bearing end is in or near contact,
+    w_max is that with the contact springs engaged (``substeps_contact``). q0, v0 (n_dof,) initial
+    physical state, projected on the basis.
+    """
+    from . import kernel
+
+    model = plant.model
+    bearings = bearings or Bearings()
+    amplifier = amplifier or Amplifier()
+    touchdown = touchdown if touchdown is not None else Touchdown()
+    sensors = sensors or Sensors()
+    a = plant.Pb.shape[0]
+    ai = plant.Pi.shape[0]
+    ne = plant.Pe.shape[0]
+    r = plant.r
+    n = int(round(duration_s * control_rate_hz))
+    if n < 1:
+        raise ValueError("duration shorter than one control period")
+    dtc = 1.0 / control_rate_hz
+    t_ctrl = np.arange(n + 1) * dtc
+    rec_rate = record_rate_hz or control_rate_hz
+    rec_every = int(round(control_rate_hz / rec_rate))
+    if rec_every < 1 or abs(rec_every * rec_rate - control_rate_hz) > 1e-6 * control_rate_hz:
+        raise ValueError(f"record rate {rec_rate} Hz must divide the control rate "
+                         f"{control_rate_hz} Hz")
+    rec_start = int(round(record_start_s * control_rate_hz))
+    if rec_start >= n:
+        raise ValueError("record_start_s is not before the end of the run")
+    n_rec = (n - rec_start + rec_every - 1) // rec_every
+
+    speed = _profile(speed_hz, t_ctrl, "speed_hz")
+    omega = np.ascontiguousarray(TWO_PI * speed)
+    if current is None:
+        itest = np.zeros((n, a))
+    elif callable(current):
+        itest = np.asarray(current(t_ctrl[:n]), dtype=float).reshape(n, a)
+    else:
+        itest = np.asarray(current, dtype=float)
+        if itest.shape != (n, a):
+            raise ValueError(f"current has shape {itest.shape}, expected {(n, a)}")
+    itest = np.ascontiguousarray(itest)
+
+    b = plant.basis
+    kp, kix, kv, _ = _csr(b.Kr)
+    dp, dix, dcv, dgv = _csr(b.Cr, b.Gr)
+
+    bp, bix, bv, _ = _csr(plant.Pb)
+    phi = b.phi
+    nu = len(unbalance)
+    urows = np.zeros((2 * nu, r))
+    ume = np.zeros(nu)
+    upsi = np.zeros(nu)
+    for k, (node, me, ph) in enumerate(unbalance):
+        i = model.node_index[node]
+        urows[2 * k], urows[2 * k + 1] = phi[i], phi[i + 1]
+        ume[k], upsi[k] = me, math.radians(ph)
+    up_, uix, uv, _ = _csr(urows)
+    f0 = phi.T @ static_load if static_load is not None else np.zeros(r)
+    f2 = phi.T @ speed2_load / TWO_PI**2 if speed2_load is not None else np.zeros(r)
+
+    law = LAWS[bearings.law]
+
+    def axis_array(v, default):
+        if v is None:
+            return np.asarray(default, dtype=float).copy()
+        return np.broadcast_to(np.asarray(v, dtype=float), (a,)).copy()
+
+    if bearings.bias_a is not None and np.ndim(bearings.bias_a) == 2:
+        bias = np.ascontiguousarray(np.asarray(bearings.bias_a, dtype=float))
+        if bias.shape != (n, a):
+            raise ValueError(f"bias_a has shape {bias.shape}, expected {(n, a)}")
+    else:
+        bias = np.ascontiguousarray(np.broadcast_to(
+            axis_array(bearings.bias_a, model.bias_current), (n, a)))
+    k0 = axis_array(bearings.bearing_constant, model.bearing_constant)
+    off = axis_array(bearings.offset_m, np.zeros(a))
+    ilim = axis_array(bearings.current_limit_a, model.current_limit)
+    closs = axis_array(bearings.loss_damping, np.zeros(a))
+    bpar = (np.ascontiguousarray(np.column_stack([k0, model.gap, off, closs])) if a
+            else np.zeros((0, 4)))
+    wc = TWO_PI * amplifier.bandwidth_hz if amplifier.bandwidth_hz else 0.0
+    delay = int(round(amplifier.delay_s * control_rate_hz))
+
+    pairs_l = contact_pairs(model.axes)
+    pairs = np.array([(x, y) for x, y, _ in pairs_l], dtype=np.int64).reshape(-1, 2)
+    clr = (np.asarray(touchdown.clearance_m, dtype=float) if touchdown.clearance_m is not None
+           else np.array([model.clearance[x] for x, _, _ in pairs_l]))
+    tdpar = np.array([touchdown.stiffness, touchdown.damping, touchdown.friction,
+                      touchdown.radius, touchdown.slip_velocity], dtype=float)
+    td = bool(touchdown.enabled and len(pairs_l))
+
+    if controller is not None:
+        controller.check(ai, a)
+        Ad, Bd, Cd, Dd = (np.ascontiguousarray(np.asarray(x, dtype=float)) for x in
+                          (controller.Ad, controller.Bd, controller.Cd, controller.Dd))
+    else:
+        Ad, Bd, Cd, Dd = np.zeros((0, 0)), np.zeros((0, ai)), np.zeros((a, 0)), np.zeros((a, ai))
+
+    gi = axis_array(sensors.internal_gain, np.ones(ai)) if ai == a else (
+        np.ones(ai) if sensors.internal_gain is None else np.asarray(sensors.internal_gain, float))
+    ge = np.ones(ne) if sensors.external_gain is None else np.asarray(sensors.external_gain, float)
+    roi = (np.zeros((ai, 2)) if sensors.runout_internal is None
+           else np.asarray(sensors.runout_internal, dtype=float).reshape(ai, 2))
+    roe = (np.zeros((ne, 2)) if sensors.runout_external is None
+           else np.asarray(sensors.runout_external, dtype=float).reshape(ne, 2))
+
+    eta0 = plant.modal(q0) if q0 is not None else np.zeros(r)
+    deta0 = plant.modal(v0) if v0 is not None else np.zeros(r)
+
+    top = float(np.max(np.abs(speed)))
+    w_max = step_frequency(plant, None, top)
+    nsub = max(1, int(math.ceil(w_max * dtc / max_wh)))
+    w_c = step_frequency(plant, touchdown, top) if td else w_max
+    nsub_c = max(nsub, int(math.ceil(w_c * dtc / max_wh)))
+
+    out_cur = np.zeros((n_rec, a))
+    out_int = np.zeros((n_rec, ai))
+    out_ext = np.zeros((n_rec, ne))
+    out_eta = np.zeros((n_rec if record_state else 0, r))
+    out_deta = np.zeros_like(out_eta)
+    ev = np.zeros((100_000, kernel.N_EV))
+    ev_n = np.zeros(2, dtype=np.int64)
+
+    status = kernel.run(
+        n, nsub, nsub_c, dtc, rec_every, rec_start,
+        kp, kix, kv, dp, dix, dcv, dgv,
+        bp, bix, bv, np.ascontiguousarray(plant.Pi), np.ascontiguousarray(plant.Pe),
+        up_, uix, uv, ume, upsi, np.ascontiguousarray(f0), np.ascontiguousarray(f2),
+        omega, itest,
+        law, bias, bpar, ilim, wc, delay,
+        td, pairs, clr, tdpar,
+        controller is not None, Ad, Bd, Cd, Dd,
+        gi, ge, float(sensors.internal_noise_m), float(sensors.external_noise_m),
+        float(sensors.adc_lsb_m), roi, roe, int(seed),
+        np.ascontiguousarray(eta0, dtype=float), np.ascontiguousarray(deta0, dtype=float),
+        out_cur, out_int, out_ext, out_eta, out_deta, bool(record_state),
+        ev, ev_n,
+    )
+    if status >= 0:
+        from ..errors import CheckFailed
+
+        raise CheckFailed(f"the simulation diverged at t = {status * dtc:.4f} s "
+                          f"(state not finite); an unstable loop or too large a step")
+    k_rec = rec_start + rec_every * np.arange(n_rec)
+    m = int(ev_n[0])
+    names = [p[2] for p in pairs_l]
+    contacts = {
+        "time_s": ev[:m, kernel.EV_T] - record_start_s,
+        "speed_hz": ev[:m, kernel.EV_SPEED],
+        "bearing": np.array([names[int(i)] for i in ev[:m, kernel.EV_BEARING]], dtype=object),
+        "penetration_m": ev[:m, kernel.EV_PEN],
+        "force_n": ev[:m, kernel.EV_FORCE],
+        "angle_deg": ev[:m, kernel.EV_ANGLE],
+        "duration_s": ev[:m, kernel.EV_DUR],
+    }
+    return SimResult(
+        time=(k_rec - rec_start) * dtc, current=out_cur, internal=out_int, external=out_ext,
+        speed_hz=speed[k_rec], contacts=contacts, contacts_dropped=int(ev_n[1]),
+        control_rate_hz=control_rate_hz, substeps=nsub, step_s=dtc / nsub,
+        substeps_contact=nsub_c,
+        eta=out_eta if record_state else None, deta=out_deta if record_state else None,
+        info={"w_max_rad_s": w_max, "modes": r},
+    )

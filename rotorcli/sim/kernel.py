@@ -1,0 +1,354 @@
+"""The compiled integrator: fixed-step RK4 on modal coordinates with a sampled controller.
+
+State: modal displacements ``eta`` and velocities ``deta`` (r,) of
+    eta'' + D(Omega) eta' + Kr eta = Pb^T F(d, d', i) + Phi^T (f_unbalance + f0 + Omega^2 f2),
+with d = Pb eta the bearing-axis relative displacements (a,), D = Cr - Omega Gr (sparse, CSR,
+evaluated once per control period at its mid-time), Kr (CSR). F holds the magnetic-bearing
+force law (eq. 5.9) on the coil currents and the touchdown contact forces. The rotor angle and
+speed are exact within each control period (speed linear in time between control instants).
+
+Per control period k (length dtc): sample the sensors at t_k (run-out, calibration gain,
+noise, ADC quantisation), run the discrete controller, add the test current, pass the demand
+through the loop delay (whole samples) and a zero-order hold; the coil currents ib +/- i,
+clipped to [0, limit], follow a first-order amplifier lag exactly (exponential within the
+period); then ``nsub`` RK4 steps of dtc/nsub, or ``nsub_c`` steps when a bearing end is in
+or may reach its touchdown clearance within the period (the stiff contact needs a finer step).
+
+All arrays are float64 (int64 for indices); shapes are given at :func:`run`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# indices into the touchdown parameter vector
+TD_K, TD_C, TD_MU, TD_R, TD_VEPS = range(5)
+# law codes
+LAW_OFF, LAW_LINEAR, LAW_NONLINEAR = 0, 1, 2
+# columns of the contact-event table
+EV_T, EV_SPEED, EV_BEARING, EV_PEN, EV_FORCE, EV_ANGLE, EV_DUR = range(7)
+N_EV = 7
+
+
+@njit(cache=True)
+def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
+        kp, kix, kv, dp, dix, dcv, dgv,
+        bp, bix, bv, Pi, Pe,
+        up_, uix, uv, ume, upsi, f0, f2,
+        omega, itest,
+        law, bias, bpar, ilim, wc, delay,
+        td, pairs, clr, tdpar,
+        has_ctrl, Ad, Bd, Cd, Dd,
+        gi, ge, ni, ne, lsb, roi, roe, seed,
+        eta0, deta0,
+        out_cur, out_int, out_ext, out_eta, out_deta, rec_state,
+        ev, ev_n):
+    """Integrate ``n_ctrl`` control periods; returns -1, or the period where the state diverged.
+
+    Shapes: r modes, a bearing axes, ai internal and e external sensor axes, nb contact pairs,
+    nu unbalances, nc controller states. kp/kix/kv and dp/dix CSR (r rows) of Kr and of
+    D = dcv - Omega dgv; bp/bix/bv CSR (a rows) of Pb = Bf^T Phi; Pi (ai, r), Pe (e, r);
+    up_/uix/uv CSR (2 nu rows: x then y of each) modal rows of the unbalance nodes' DOFs,
+    ume (nu,) kg m, upsi (nu,) rad; f0, f2 (r,) generalised static
+    and per-(rad/s)^2 loads; omega (n_ctrl + 1,) rad/s at the control instants; itest
+    (n_ctrl, a) A; bias (n_ctrl, a) A per period; ilim (a,) A; bpar (a, 4) [k0 N m^2/A^2,
+    g0 m, offset m, loss damping N s/m per A^2]; wc amplifier corner rad/s (<= 0: ideal);
+    delay whole periods; pairs (nb, 2) axis indices (x, y), clr (nb,) m,
+    tdpar (5,) [k N/m, c N s/m, mu, contact radius m, slip-velocity scale m/s]; Ad..Dd
+    controller (nc, nc), (nc, ai), (a, nc), (a, ai); gi (ai,), ge (e,) gains; ni, ne noise
+    RMS m; lsb ADC step m; roi (ai, 2), roe (e, 2) run-out [amplitude m, phase rad];
+    out_* (n_rec, .) filled at periods rec_start + j rec_every; ev (cap, 7) contact events,
+    ev_n (2,) [events stored, events dropped].
+    """
+    np.random.seed(seed)  # noqa: NPY002 - numba's own generator, seeded per run
+    r = eta0.shape[0]
+    a = bp.shape[0] - 1
+    ai = Pi.shape[0]
+    ne_ = Pe.shape[0]
+    nb = pairs.shape[0]
+    nc = Ad.shape[0]
+    n_rec = out_cur.shape[0]
+    eta = eta0.copy()
+    deta = deta0.copy()
+    nu = ume.shape[0]
+    xs = np.empty(r)
+    vs_ = np.empty(r)
+    VS = np.empty((4, r))
+    AS = np.empty((4, r))
+    d = np.empty(a)
+    dd = np.empty(a)
+    Fa = np.empty(a)
+    gen = np.empty(r)
+    dv = np.empty(dcv.shape[0])
+    yint = np.empty(ai)
+    yext = np.empty(ne_)
+    u = np.empty(a)
+    ua = np.empty(a)
+    xc = np.zeros(nc)
+    xn = np.zeros(nc)
+    L = delay + 1
+    buf = np.zeros((L, a))
+    ipd = np.empty(a)
+    imd = np.empty(a)
+    ip0 = np.empty(a)
+    im0 = np.empty(a)
+    for j in range(a):
+        ip0[j] = min(max(bias[0, j], 0.0), ilim[j])
+        im0[j] = ip0[j]
+    in_contact = np.zeros(nb, dtype=np.int64)
+    cur_ev = np.full(nb, -1, dtype=np.int64)
+    theta = 0.0
+    for k in range(n_ctrl):
+        t_k = k * dtc
+        om_k = omega[k]
+        alpha = (omega[k + 1] - om_k) / dtc
+        om_mid = om_k + 0.5 * alpha * dtc
+        for p in range(dv.shape[0]):
+            dv[p] = dcv[p] - om_mid * dgv[p]
+        # -- sensors at t_k
+        for j in range(ai):
+            s = 0.0
+            for i in range(r):
+                s += Pi[j, i] * eta[i]
+            s = gi[j] * (s + roi[j, 0] * math.cos(theta + roi[j, 1]))
+            if ni > 0.0:
+                s += ni * np.random.standard_normal()  # noqa: NPY002
+            if lsb > 0.0:
+                s = lsb * math.floor(s / lsb + 0.5)
+            yint[j] = s
+        for j in range(ne_):
+            s = 0.0
+            for i in range(r):
+                s += Pe[j, i] * eta[i]
+            s = ge[j] * (s + roe[j, 0] * math.cos(theta + roe[j, 1]))
+            if ne > 0.0:
+                s += ne * np.random.standard_normal()  # noqa: NPY002
+            if lsb > 0.0:
+                s = lsb * math.floor(s / lsb + 0.5)
+            yext[j] = s
+        # -- controller and test signal
+        for j in range(a):
+            u[j] = itest[k, j]
+        if has_ctrl:
+            for j in range(a):
+                s = 0.0
+                for m in range(nc):
+                    s += Cd[j, m] * xc[m]
+                for m in range(ai):
+                    s += Dd[j, m] * yint[m]
+                u[j] += s
+            for m in range(nc):
+                s = 0.0
+                for q in range(nc):
+                    s += Ad[m, q] * xc[q]
+                for q in range(ai):
+                    s += Bd[m, q] * yint[q]
+                xn[m] = s
+            for m in range(nc):
+                xc[m] = xn[m]
+        if k >= rec_start and (k - rec_start) % rec_every == 0:
+            jr = (k - rec_start) // rec_every
+            if jr < n_rec:
+                for j in range(a):
+                    out_cur[jr, j] = u[j]
+                for j in range(ai):
+                    out_int[jr, j] = yint[j]
+                for j in range(ne_):
+                    out_ext[jr, j] = yext[j]
+                if rec_state:
+                    for i in range(r):
+                        out_eta[jr, i] = eta[i]
+                        out_deta[jr, i] = deta[i]
+        # -- loop delay and coil demands (zero-order hold over the period)
+        for j in range(a):
+            buf[k % L, j] = u[j]
+        kd = (k + 1) % L  # the row holding the demand of period k - delay
+        for j in range(a):
+            ua[j] = buf[kd, j]
+        for j in range(a):
+            ipd[j] = min(max(bias[k, j] + ua[j], 0.0), ilim[j])
+            imd[j] = min(max(bias[k, j] - ua[j], 0.0), ilim[j])
+        # -- RK4 sub-steps; the four stages share one copy of the force code
+        lag_on = wc > 0.0
+        ns = nsub
+        if td and nsub_c > nsub:
+            for bb in range(nb):
+                jx = pairs[bb, 0]
+                jy = pairs[bb, 1]
+                sx = 0.0
+                sy = 0.0
+                vx = 0.0
+                vy = 0.0
+                for p in range(bp[jx], bp[jx + 1]):
+                    sx += bv[p] * eta[bix[p]]
+                    vx += bv[p] * deta[bix[p]]
+                for p in range(bp[jy], bp[jy + 1]):
+                    sy += bv[p] * eta[bix[p]]
+                    vy += bv[p] * deta[bix[p]]
+                reach = math.sqrt(sx * sx + sy * sy) + 2.0 * math.sqrt(vx * vx + vy * vy) * dtc
+                if reach > 0.98 * clr[bb]:
+                    ns = nsub_c
+        h = dtc / ns
+        for sstep in range(ns):
+            tau0 = sstep * h
+            for st in range(4):
+                if st == 0:
+                    ts = tau0
+                    for i in range(r):
+                        xs[i] = eta[i]
+                        vs_[i] = deta[i]
+                else:
+                    c = h if st == 3 else 0.5 * h
+                    ts = tau0 + c
+                    for i in range(r):
+                        xs[i] = eta[i] + c * VS[st - 1, i]
+                        vs_[i] = deta[i] + c * AS[st - 1, i]
+                for i in range(r):
+                    VS[st, i] = vs_[i]
+                om = om_k + alpha * ts
+                for j in range(a):
+                    sx = 0.0
+                    sv = 0.0
+                    for p in range(bp[j], bp[j + 1]):
+                        sx += bv[p] * xs[bix[p]]
+                        sv += bv[p] * vs_[bix[p]]
+                    d[j] = sx
+                    dd[j] = sv
+                    Fa[j] = 0.0
+                # magnetic bearings (eq. 5.9) or their linearisation (eq. 5.12)
+                if law == LAW_NONLINEAR:
+                    lag = math.exp(-wc * ts) if lag_on else 0.0
+                    for j in range(a):
+                        ip = ipd[j] + (ip0[j] - ipd[j]) * lag
+                        im = imd[j] + (im0[j] - imd[j]) * lag
+                        if ip == 0.0 and im == 0.0:
+                            continue
+                        g0 = bpar[j, 1]
+                        x = d[j] + bpar[j, 2]
+                        g1 = max(g0 - x, 0.02 * g0)
+                        g2 = max(g0 + x, 0.02 * g0)
+                        Fa[j] += 0.25 * bpar[j, 0] * (ip * ip / (g1 * g1) - im * im / (g2 * g2))
+                        Fa[j] -= bpar[j, 3] * bias[k, j] * bias[k, j] * dd[j]
+                elif law == LAW_LINEAR:
+                    for j in range(a):
+                        g0 = bpar[j, 1]
+                        kn = bpar[j, 0] * bias[k, j] * bias[k, j] / (g0 * g0 * g0)
+                        ki = bpar[j, 0] * bias[k, j] / (g0 * g0)
+                        Fa[j] += kn * (d[j] + bpar[j, 2]) + ki * ua[j]
+                        Fa[j] -= bpar[j, 3] * bias[k, j] * bias[k, j] * dd[j]
+                # touchdown: spring + damper beyond the clearance, regularised Coulomb friction
+                if td:
+                    for bb in range(nb):
+                        jx = pairs[bb, 0]
+                        jy = pairs[bb, 1]
+                        dx = d[jx]
+                        dy = d[jy]
+                        rr = math.sqrt(dx * dx + dy * dy)
+                        if rr > clr[bb]:
+                            nx = dx / rr
+                            ny = dy / rr
+                            vn = dd[jx] * nx + dd[jy] * ny
+                            fn = max(tdpar[TD_K] * (rr - clr[bb]) + tdpar[TD_C] * vn, 0.0)
+                            vslip = -dd[jx] * ny + dd[jy] * nx - tdpar[TD_R] * om
+                            ft = -tdpar[TD_MU] * fn * math.tanh(vslip / tdpar[TD_VEPS])
+                            Fa[jx] += -fn * nx - ft * ny
+                            Fa[jy] += -fn * ny + ft * nx
+                om2 = om * om
+                for i in range(r):
+                    gen[i] = f0[i] + om2 * f2[i]
+                for j in range(a):
+                    if Fa[j] != 0.0:
+                        for p in range(bp[j], bp[j + 1]):
+                            gen[bix[p]] += bv[p] * Fa[j]
+                if nu > 0:
+                    th = theta + om_k * ts + 0.5 * alpha * ts * ts
+                    for uu in range(nu):
+                        ph = th + upsi[uu]
+                        cph = math.cos(ph)
+                        sph = math.sin(ph)
+                        fx = ume[uu] * (om2 * cph + alpha * sph)
+                        fy = ume[uu] * (om2 * sph - alpha * cph)
+                        for p in range(up_[2 * uu], up_[2 * uu + 1]):
+                            gen[uix[p]] += uv[p] * fx
+                        for p in range(up_[2 * uu + 1], up_[2 * uu + 2]):
+                            gen[uix[p]] += uv[p] * fy
+                for i in range(r):
+                    sacc = gen[i]
+                    for p in range(kp[i], kp[i + 1]):
+                        sacc -= kv[p] * xs[kix[p]]
+                    for p in range(dp[i], dp[i + 1]):
+                        sacc -= dv[p] * vs_[dix[p]]
+                    AS[st, i] = sacc
+            h6 = h / 6.0
+            for i in range(r):
+                eta[i] += h6 * (VS[0, i] + 2.0 * VS[1, i] + 2.0 * VS[2, i] + VS[3, i])
+                deta[i] += h6 * (AS[0, i] + 2.0 * AS[1, i] + 2.0 * AS[2, i] + AS[3, i])
+            # -- contact bookkeeping at the end of the sub-step
+            if td:
+                t_end = t_k + tau0 + h
+                om_end = om_k + alpha * (tau0 + h)
+                for b in range(nb):
+                    jx = pairs[b, 0]
+                    jy = pairs[b, 1]
+                    sx = 0.0
+                    sy = 0.0
+                    vx = 0.0
+                    vy = 0.0
+                    for p in range(bp[jx], bp[jx + 1]):
+                        sx += bv[p] * eta[bix[p]]
+                        vx += bv[p] * deta[bix[p]]
+                    for p in range(bp[jy], bp[jy + 1]):
+                        sy += bv[p] * eta[bix[p]]
+                        vy += bv[p] * deta[bix[p]]
+                    rr = math.sqrt(sx * sx + sy * sy)
+                    if rr > clr[b]:
+                        pen = rr - clr[b]
+                        fn = tdpar[TD_K] * pen + tdpar[TD_C] * (vx * sx + vy * sy) / rr
+                        if fn < 0.0:
+                            fn = 0.0
+                        if in_contact[b] == 0:
+                            in_contact[b] = 1
+                            if ev_n[0] < ev.shape[0]:
+                                q = ev_n[0]
+                                ev_n[0] += 1
+                                cur_ev[b] = q
+                                ev[q, EV_T] = t_end
+                                ev[q, EV_SPEED] = om_end / (2.0 * math.pi)
+                                ev[q, EV_BEARING] = b
+                                ev[q, EV_PEN] = 0.0
+                                ev[q, EV_FORCE] = 0.0
+                                ev[q, EV_DUR] = 0.0
+                            else:
+                                ev_n[1] += 1
+                                cur_ev[b] = -1
+                        q = cur_ev[b]
+                        if q >= 0:
+                            if pen > ev[q, EV_PEN]:
+                                ev[q, EV_PEN] = pen
+                                ev[q, EV_ANGLE] = math.atan2(sy, sx) * 180.0 / math.pi
+                            if fn > ev[q, EV_FORCE]:
+                                ev[q, EV_FORCE] = fn
+                            ev[q, EV_DUR] = t_end - ev[q, EV_T]
+                    elif in_contact[b] == 1:
+                        in_contact[b] = 0
+                        cur_ev[b] = -1
+        # -- amplifier state at the end of the period
+        if wc > 0.0:
+            lagf = math.exp(-wc * dtc)
+            for j in range(a):
+                ip0[j] = ipd[j] + (ip0[j] - ipd[j]) * lagf
+                im0[j] = imd[j] + (im0[j] - imd[j]) * lagf
+        else:
+            for j in range(a):
+                ip0[j] = ipd[j]
+                im0[j] = imd[j]
+        theta += 0.5 * (om_k + omega[k + 1]) * dtc
+        s = 0.0
+        for i in range(r):
+            s += eta[i] + deta[i]
+        if not math.isfinite(s):
+            return k
+    return -1

@@ -1,0 +1,285 @@
+"""The ``truth:`` section of a rig YAML: what the virtual rig does that the nominal model omits.
+
+Every effect is parameterised and off by default, so an empty ``truth: {}`` is the nominal
+model. Schema (SI; numbers may carry units as elsewhere in the rig YAML)::
+
+    truth:
+      supports:            # stiffness scale factors of named supports, per plane (Table 6.2)
+        - {support: clamp_1a, x: 0.8, y: 1.2, rotational: true}
+      cross_coupling:      # added cross-coupled stiffness at a node, N/m
+        - {node: R1, kxy: 1.0e5, kyx: -1.0e5}
+      bearings:
+        eccentricity: {x1: 2.0e-5}      # bearing-centre offset per axis, m: static force ~ ib^2
+        constant_scale: {x1: 1.05}      # scale on k0 = N^2 Ag mu0 per axis (Ky, Ki follow)
+        loss_damping: 30                # N s/m at the nominal bias, growing as ib^2 (Fig. 6.12)
+      amplifier: {bandwidth_hz: 1500, delay_s: 1.0e-4}
+      sensors:
+        internal: {noise: 1.0e-6, scale: {x1: 1.0}}      # noise RMS m; calibration gain
+        external: {noise: 1.0e-6, scale: {x1: 1.6, y1: 1.7, x2: 1.4, y2: 1.4}}   # Table 4.5
+        adc_lsb: 1.0e-7                  # quantisation step of the sampled readings, m
+      runout:               # rotor run-out seen by both sensor sets of an end, r cos(theta + p)
+        - {end: 1, amplitude: 1.5e-5, phase: 40}
+      unbalance:            # the rig's actual unbalance (replaces the declared one)
+        - {node: R5, mass: 0.003, radius: 0.04, phase: 120}
+      aero:                 # static aerodynamic side load F = coefficient * speed^2, N/Hz^2
+        - {node: R7, coefficient: 1.0e-4, angle: 90}
+      touchdown: {stiffness: 1.0e8, damping: 1000, friction: 0.1, radius: 0.04}
+
+:func:`parse_truth` validates it against the rig (support, node, axis and end names) and
+raises :class:`~rotorcli.errors.InputError` naming the file and ``truth.<field>``;
+:func:`virtual_rig` turns it into the model and engine settings the virtual rig runs with.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Annotated, Any
+
+import numpy as np
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
+
+from ..config import Angle, DampingNN, LengthNN, Rig, Stiffness, StiffnessNN, Unbalance
+from ..config import Q as _Q
+from ..config import _loc as _field_path
+from ..errors import InputError
+from ..fe.assembly import Model, assemble
+from .engine import Amplifier, Bearings, Sensors, Touchdown, contact_pairs
+
+
+def _pos(v: float) -> float:
+    if not (v > 0 and math.isfinite(v)):
+        raise ValueError(f"must be a finite number > 0, got {v!r}")
+    return v
+
+
+Factor = Annotated[float, AfterValidator(_pos)]
+LengthAny = _Q("length")
+FreqPos = _Q("frequency", _pos)
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class SupportScale(_Strict):
+    """Scale the stiffness of support ``support`` in the x-z (``x``) and y-z (``y``) planes.
+
+    ``rotational``: scale the plane's rotational stiffness (krx with x, kry with y) too.
+    """
+
+    support: str
+    x: Factor = 1.0
+    y: Factor = 1.0
+    rotational: bool = True
+
+
+class CrossCoupling(_Strict):
+    node: str
+    kxy: Stiffness = 0.0
+    kyx: Stiffness = 0.0
+
+
+class BearingTruth(_Strict):
+    eccentricity: dict[str, LengthAny] = {}
+    constant_scale: dict[str, Factor] = {}
+    loss_damping: DampingNN = Field(0.0, description="N s/m at the nominal bias, ~ ib^2")
+
+
+class AmplifierTruth(_Strict):
+    bandwidth_hz: FreqPos | None = None
+    delay_s: float = Field(0.0, ge=0.0, le=0.1)
+
+
+class SensorSet(_Strict):
+    noise: LengthNN = 0.0
+    scale: dict[str, Factor] = {}
+
+
+class SensorTruth(_Strict):
+    internal: SensorSet = SensorSet()
+    external: SensorSet = SensorSet()
+    adc_lsb: LengthNN = 0.0
+
+
+class Runout(_Strict):
+    end: int = Field(ge=1)
+    amplitude: LengthNN
+    phase: Angle = 0.0
+
+
+class AeroLoad(_Strict):
+    node: str
+    coefficient: float = Field(description="N/Hz^2: force = coefficient * speed^2")
+    angle: Angle = 0.0
+
+
+class TouchdownTruth(_Strict):
+    enabled: bool = True
+    stiffness: StiffnessNN = 1.0e8
+    damping: DampingNN = 1000.0
+    friction: float = Field(0.1, ge=0.0, le=2.0)
+    radius: LengthNN = 0.04
+    slip_velocity: Factor = 0.01
+
+
+class Truth(_Strict):
+    supports: list[SupportScale] = []
+    cross_coupling: list[CrossCoupling] = []
+    bearings: BearingTruth = BearingTruth()
+    amplifier: AmplifierTruth = AmplifierTruth()
+    sensors: SensorTruth = SensorTruth()
+    runout: list[Runout] = []
+    unbalance: list[Unbalance] | None = None
+    aero: list[AeroLoad] = []
+    touchdown: TouchdownTruth = TouchdownTruth()
+
+
+def parse_truth(rig: Rig, file: str = "<config>") -> Truth:
+    """Validate ``rig.truth`` (None or {} -> no effects) and its references to the rig."""
+    data: Any = rig.truth or {}
+    try:
+        truth = Truth.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ("truth", *err["loc"])
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden":
+            msg = f"unknown key {err['loc'][-1]!r} (see rotorcli/sim/truth.py for the schema)"
+        elif err["type"] == "missing":
+            msg = "required field is missing"
+        elif "input" in err and not isinstance(err["input"], dict | list):
+            msg = f"value {err['input']!r}: {msg}"
+        raise InputError(msg, file=file, field=_field_path(loc)) from None
+
+    def fail(field: str, msg: str) -> None:
+        raise InputError(msg, file=file, field=f"truth.{field}")
+
+    supports = [s.name for s in rig.supports]
+    nodes = rig.node_member()
+    rotor = rig.rotor.name
+    bearing_axes = [a for b in rig.magnetic_bearings for a in b.axes]
+    internal_axes = [a for s in rig.sensors.internal for a in s.axes]
+    external_axes = [a for s in rig.sensors.external for a in s.axes]
+    ends = sorted({a[1:] for a in bearing_axes + internal_axes + external_axes})
+    for i, s in enumerate(truth.supports):
+        if s.support not in supports:
+            fail(f"supports[{i}].support",
+                 f"unknown support {s.support!r}; named supports: {[n for n in supports if n]}")
+    for i, c in enumerate(truth.cross_coupling):
+        if c.node not in nodes:
+            fail(f"cross_coupling[{i}].node", f"unknown node {c.node!r}")
+    for key, allowed in (("bearings.eccentricity", bearing_axes),
+                         ("bearings.constant_scale", bearing_axes),
+                         ("sensors.internal.scale", internal_axes),
+                         ("sensors.external.scale", external_axes)):
+        part, name = key.rsplit(".", 1)
+        obj = getattr(truth.bearings if part == "bearings" else
+                      getattr(truth.sensors, part.split(".")[1]), name)
+        for ax in obj:
+            if ax not in allowed:
+                fail(f"{key}.{ax}", f"unknown axis {ax!r}; axes: {allowed}")
+    for i, ro in enumerate(truth.runout):
+        if str(ro.end) not in ends:
+            fail(f"runout[{i}].end", f"unknown end {ro.end}; ends: {[int(e) for e in ends]}")
+    for i, u in enumerate(truth.unbalance or []):
+        if nodes.get(u.node) != rotor:
+            fail(f"unbalance[{i}].node", f"node {u.node!r} is not a rotor node")
+    for i, ae in enumerate(truth.aero):
+        if nodes.get(ae.node) != rotor:
+            fail(f"aero[{i}].node", f"node {ae.node!r} is not a rotor node")
+    return truth
+
+
+def scaled_supports_rig(rig: Rig, truth: Truth) -> Rig:
+    """A copy of ``rig`` whose named supports carry the truth's stiffness scale factors."""
+    if not truth.supports:
+        return rig
+    by_name = {s.support: s for s in truth.supports}
+    new = []
+    for sp in rig.supports:
+        sc = by_name.get(sp.name) if sp.name else None
+        if sc is None:
+            new.append(sp)
+            continue
+        (kxx, kxy), (kyx, kyy) = sp.lateral()[0]
+        krx, kry = sp.rotational()
+        upd: dict[str, Any] = {"k": None, "kxx": kxx * sc.x, "kyy": kyy * sc.y}
+        if sc.rotational:
+            upd.update({"kr": None, "krx": krx * sc.x, "kry": kry * sc.y})
+        new.append(sp.model_copy(update=upd))
+    return rig.model_copy(update={"supports": new})
+
+
+@dataclass
+class VirtualRig:
+    """The rig as the virtual test rig runs it: true model, structure and engine settings.
+
+    K (n, n) structural stiffness incl. the truth's support scaling and cross-coupling;
+    bearing_constant (a,) N m^2/A^2; unbalance [(node, m e kg m, phase deg)]; speed2_load
+    (n,) N/Hz^2 or None.
+    """
+
+    rig: Rig
+    truth: Truth
+    model: Model
+    K: np.ndarray
+    bearings: Bearings
+    amplifier: Amplifier
+    sensors: Sensors
+    touchdown: Touchdown
+    unbalance: list[tuple[str, float, float]]
+    speed2_load: np.ndarray | None
+
+
+def virtual_rig(rig: Rig, truth: Truth) -> VirtualRig:
+    """Assemble the true model and the engine settings of ``truth`` (see module docstring)."""
+    model = assemble(scaled_supports_rig(rig, truth))
+    K = model.K + model.K_active
+    for c in truth.cross_coupling:
+        i = model.node_index[c.node]
+        K[i, i + 1] += c.kxy
+        K[i + 1, i] += c.kyx
+    axes = model.axes
+    k0 = model.bearing_constant.copy()
+    off = np.zeros(len(axes))
+    for ax, f in truth.bearings.constant_scale.items():
+        k0[axes.index(ax)] *= f
+    for ax, e in truth.bearings.eccentricity.items():
+        off[axes.index(ax)] = e
+    ib0 = np.where(model.bias_current > 0, model.bias_current, 1.0)
+    closs = truth.bearings.loss_damping / ib0**2
+    bearings = Bearings(law="nonlinear", bearing_constant=k0, offset_m=off, loss_damping=closs)
+    amp = Amplifier(truth.amplifier.bandwidth_hz, truth.amplifier.delay_s)
+    st = truth.sensors
+    int_axes = [ax for ax in axes] if model.C_internal.shape[0] == len(axes) else []
+    gi = np.array([st.internal.scale.get(ax, 1.0) for ax in int_axes])
+    ge = np.array([st.external.scale.get(ax, 1.0) for ax in model.external_axes])
+
+    def runout_rows(ax_list: list[str]) -> np.ndarray:
+        out = np.zeros((len(ax_list), 2))
+        for ro in truth.runout:
+            for j, ax in enumerate(ax_list):
+                if ax[1:] == str(ro.end):
+                    ph = math.radians(ro.phase) - (0.0 if ax[0] == "x" else math.pi / 2)
+                    out[j] = (ro.amplitude, ph)
+        return out
+
+    sensors = Sensors(internal_gain=gi, external_gain=ge, internal_noise_m=st.internal.noise,
+                      external_noise_m=st.external.noise, adc_lsb_m=st.adc_lsb,
+                      runout_internal=runout_rows(int_axes),
+                      runout_external=runout_rows(model.external_axes))
+    t = truth.touchdown
+    touchdown = Touchdown(enabled=t.enabled and bool(contact_pairs(axes)), stiffness=t.stiffness,
+                          damping=t.damping, friction=t.friction, radius=t.radius,
+                          slip_velocity=t.slip_velocity)
+    ub_src = truth.unbalance if truth.unbalance is not None else rig.unbalance
+    unbalance = [(u.node, u.mass * u.radius, u.phase) for u in ub_src]
+    f2 = None
+    if truth.aero:
+        f2 = np.zeros(model.n_dof)
+        for ae in truth.aero:
+            i = model.node_index[ae.node]
+            f2[i] += ae.coefficient * math.cos(math.radians(ae.angle))
+            f2[i + 1] += ae.coefficient * math.sin(math.radians(ae.angle))
+    return VirtualRig(rig, truth, model, K, bearings, amp, sensors, touchdown, unbalance, f2)

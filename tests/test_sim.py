@@ -1,0 +1,320 @@
+"""Time-domain engine and virtual rig: analytic checks first, then the thesis's observations."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rotorcli.config import load_rig, parse_rig
+from rotorcli.fe.assembly import assemble
+from rotorcli.fe.modal import damped_modes, system_matrices
+from rotorcli.fe.response import unbalance_response
+from rotorcli.measure import MeasureOptions, measure
+from rotorcli.sim import bearing
+from rotorcli.sim.analysis import impulse_spectrum, sine_fit, sweep_gains
+from rotorcli.sim.engine import (
+    Bearings,
+    Controller,
+    Sensors,
+    Touchdown,
+    make_plant,
+    simulate,
+)
+from rotorcli.sim.signals import mls, sweep_frequencies
+from rotorcli.sim.truth import parse_truth
+
+ROOT = Path(__file__).resolve().parents[1]
+NOMINAL = ROOT / "configs" / "thesis_rig.yaml"
+TRUTH = ROOT / "configs" / "thesis_rig_truth.yaml"
+OFF = Touchdown(enabled=False)
+
+TOY = """
+name: toy
+materials: {steel: {E: 2.1e+11, density: 7850}}
+members:
+  - name: rotor
+    rotating: true
+    material: steel
+    node_prefix: R
+    elements: [{length: 0.1, od: 0.03, repeat: 6}]
+discs: [{name: d, node: R4, mass: 2.0, Id: 0.01, Ip: 0.02}]
+supports:
+  - {node: R1, k: 1.0e+7}
+  - {node: R7, k: 1.0e+7}
+speed_range: {max: 100}
+"""
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    rig, _ = load_rig(NOMINAL)
+    return assemble(rig)
+
+
+@pytest.fixture(scope="module")
+def virtual():
+    rig, _ = load_rig(TRUTH)
+    return rig, parse_truth(rig, str(TRUTH))
+
+
+# -- eq. 5.9 -> eq. 5.12 ------------------------------------------------------------------
+def test_force_law_reproduces_ky_and_ki(nominal):
+    """Small motion: dF/dd = -Ky = k0 ib^2/g0^3 and dF/di = Ki = k0 ib/g0^2 (eq. 5.12)."""
+    m = nominal
+    k0, g0, ib = m.bearing_constant[0], m.gap[0], m.bias_current[0]
+    h = 1e-8
+    kn = (bearing.force(h, ib, 0, k0, g0) - bearing.force(-h, ib, 0, k0, g0)) / (2 * h)
+    ki = (bearing.force(0, ib, 1e-6, k0, g0) - bearing.force(0, ib, -1e-6, k0, g0)) / 2e-6
+    assert kn == pytest.approx(m.kn[0], rel=1e-6)
+    assert ki == pytest.approx(m.ki[0], rel=1e-6)
+    assert -kn == pytest.approx(-4.1e4, rel=0.01)  # configs/thesis_rig.yaml: Ky = -4.1e4 N/m
+    assert ki == pytest.approx(9.6, rel=0.01)  # Ki = 9.6 N/A
+    # a coil current below zero is clipped: with ic > ib only the + coil pulls
+    ip, im = bearing.coil_currents(3.0, 4.0, 6.0)
+    assert (ip, im) == (6.0, 0.0)
+    assert bearing.force(0.0, 3.0, 4.0, k0, g0, 6.0) == pytest.approx(k0 / 4 * 36 / g0**2)
+
+
+def test_engine_force_law_static_equilibrium(nominal):
+    """The kernel's law: a small steady current gives the linear static deflection
+    (K - Bf kn Bf^T) q = Bf ki i, with the nonlinear and the linear law alike."""
+    m = nominal
+    plant = make_plant(m)
+    i = np.array([0.02, -0.01, 0.015, 0.0])
+    M, D, K = system_matrices(m, 0.0)
+    q = np.linalg.solve(K, m.Bf @ (m.ki * i))
+    target = m.C_internal @ q
+    # start from the answer so that only the (slow) residual transient is left
+    for law in ("nonlinear", "linear"):
+        res = simulate(plant, 0.2, current=np.tile(i, (2000, 1)), bearings=Bearings(law=law),
+                       touchdown=OFF, q0=q)
+        got = res.internal[-200:].mean(axis=0)
+        np.testing.assert_allclose(got, target, rtol=2e-3, atol=1e-3 * np.abs(target).max())
+
+
+# -- integrator ---------------------------------------------------------------------------
+def test_free_decay_conserves_energy():
+    """Undamped toy rotor, bearings off: energy is conserved to RK4's own tolerance, i.e. each
+    mode's energy changes by exactly |R(i w h)|^(2k) (R the RK4 stability function)."""
+    rig = parse_rig(TOY)
+    model = assemble(rig)
+    plant = make_plant(model, f_max_hz=1000.0)
+    q0 = np.linalg.solve(model.K, np.eye(model.n_dof)[:, model.dof("R4", "x")] * 100.0)
+    v0 = np.zeros(model.n_dof)
+    v0[model.dof("R3", "y")] = 0.05
+    res = simulate(plant, 0.5, q0=q0, v0=v0, bearings=Bearings(law="off"), touchdown=OFF,
+                   record_state=True, max_wh=0.1)
+    w2 = np.diag(plant.basis.Kr)
+    E = 0.5 * (res.deta**2 + res.eta**2 * w2).sum(axis=1)
+    E0 = E[0]
+    assert E0 > 0
+    # RK4 on y' = i w y: |R|^2 = 1 - x^6/72 + x^8/576, x = w h
+    x = np.sqrt(w2) * res.step_s
+    R2 = 1 - x**6 / 72 + x**8 / 576
+    k = np.round(res.time / res.step_s)
+    Ei0 = 0.5 * (res.deta[0] ** 2 + res.eta[0] ** 2 * w2)
+    predicted = (Ei0[None, :] * R2[None, :] ** k[:, None]).sum(axis=1)
+    assert np.max(np.abs(E - predicted)) / E0 < 1e-9
+    assert np.max(np.abs(E - E0)) / E0 < 1e-5
+
+
+@pytest.mark.parametrize("law,speed", [("off", 30.0), ("linear", 30.0), ("nonlinear", 60.0)])
+def test_steady_unbalance_matches_frequency_response(nominal, law, speed):
+    """Steady unbalance response (gyroscopics at speed, bearings as given) equals the phasors
+    of rotorcli.fe.response.unbalance_response within 1 % at every sensor."""
+    m = nominal
+    plant = make_plant(m)
+    ub = [("R5", 0.005 * 0.04, 30.0), ("R9", 0.003 * 0.04, 200.0)]
+    res = simulate(plant, 10.0, speed_hz=speed, unbalance=ub, bearings=Bearings(law=law),
+                   touchdown=OFF, record_rate_hz=2000.0)
+    Q = unbalance_response(m, [speed], ub, bearings=law != "off")[0]
+    sel = res.time >= 8.0
+    for C, y in ((m.C_internal, res.internal), (m.C_external, res.external)):
+        want = C @ Q  # y = Re(P e^{j w t})
+        A, phi, _ = sine_fit(res.time[sel], y[sel], speed)
+        got = A * np.exp(1j * (phi - np.pi / 2))
+        assert np.max(np.abs(got - want)) / np.max(np.abs(want)) < 0.01
+
+
+def test_discrete_controller_slot(nominal):
+    """A proportional controller u = -kp y (internal sensors) shifts the rotor mode to the
+    closed-loop eigenvalue of K - Bf kn Bf^T + Bf ki kp C_internal (ZOH delay negligible)."""
+    m = nominal
+    kp = 8000.0  # A/m: ki kp = 7.7e4 N/m > kn = 4.1e4 N/m
+    a = len(m.axes)
+    ctrl = Controller(np.zeros((0, 0)), np.zeros((0, a)), np.zeros((a, 0)), -kp * np.eye(a))
+    M, D, K = system_matrices(m, 0.0)
+    Kcl = K + m.Bf @ np.diag(m.ki * kp) @ m.C_internal
+    f_cl = damped_modes(M, D, Kcl, 12).frequency_hz
+    f_rotor = f_cl[(f_cl > 30) & (f_cl < 80)]
+    cur = np.zeros((20000, a))
+    cur[1000:1050, 0] = 1.0
+    res = simulate(make_plant(m), 2.0, current=cur, controller=ctrl, touchdown=OFF,
+                   bearings=Bearings(law="linear"))
+    y = res.external[1100:, 0]
+    Y = np.abs(np.fft.rfft(y - y.mean(), 16 * len(y)))
+    f = np.fft.rfftfreq(16 * len(y), 1e-4)
+    s = (f > 30) & (f < 80)
+    f_peak = f[s][np.argmax(Y[s])]
+    assert f_peak > 48.0  # stiffer than the open-loop 43 Hz and the rotor alone's 46.9 Hz
+    assert np.min(np.abs(f_rotor - f_peak)) / f_peak < 0.01
+
+
+def test_sensor_effects(nominal):
+    """Calibration gain, run-out (1x rotation), ADC step and seeded noise on the readings."""
+    plant = make_plant(nominal)
+    ro = np.array([[1e-5, 0.0], [1e-5, -np.pi / 2], [0.0, 0.0], [0.0, 0.0]])
+    s = Sensors(external_gain=np.array([1.6, 1.7, 1.4, 1.4]), runout_external=ro,
+                internal_noise_m=1e-6, adc_lsb_m=1e-7)
+    kw = dict(speed_hz=20.0, bearings=Bearings(law="off"), touchdown=OFF, sensors=s)
+    r1 = simulate(plant, 0.5, seed=3, **kw)
+    r2 = simulate(plant, 0.5, seed=3, **kw)
+    np.testing.assert_array_equal(r1.internal, r2.internal)
+    assert np.std(r1.internal[:, 0]) == pytest.approx(1e-6, rel=0.1)
+    assert np.allclose(r1.internal / 1e-7, np.round(r1.internal / 1e-7))
+    A, _, _ = sine_fit(r1.time, r1.external[:, :2], 20.0)
+    np.testing.assert_allclose(A, [1.6e-5, 1.7e-5], rtol=0.02)
+
+
+# -- the virtual thesis rig ---------------------------------------------------------------
+def test_impulse_internal_shows_rotor_and_shaft_external_only_rotor(virtual):
+    """Figures 7.9, 7.10: the internal sensors see the rotor (~43-47 Hz) and the secondary
+    shaft (~100-130 Hz; the virtual rig's shaft 1 x mode, 103 Hz alone in Table 6.2, sits at
+    ~97 Hz under the 3 A bias), the external sensors only the rotor."""
+    rig, truth = virtual
+    rec = measure(rig, truth, MeasureOptions(test="impulse", duration_s=2.0))
+    si = impulse_spectrum(rec, "internal")
+    se = impulse_spectrum(rec, "external")
+    for j in range(4):
+        f_r, m_r = si.peak(35, 60, j)
+        f_s, m_s = si.peak(92, 135, j)
+        assert 43.0 <= f_r <= 47.0
+        assert si.is_local_peak(f_s, j) and 94.0 < f_s < 132.0
+        assert m_s / m_r > 0.08
+        fe_r, me_r = se.peak(35, 60, j)
+        assert abs(fe_r - f_r) < 0.5
+        me_s = se.magnitude[np.argmin(np.abs(se.freq_hz - f_s)), j]
+        assert me_s / me_r < 0.25 * m_s / m_r
+
+
+def test_bias_study_reproduces_table_6_3_trend(virtual):
+    """Table 6.3: the rotor frequency falls as the bias rises 0 -> 5 A (47.7, 47.0, 44.1,
+    41.0, 34.7 Hz); the virtual rig follows within 12 % of each ratio to the no-bias value."""
+    rig, truth = virtual
+    table = {0.0: 47.7, 2.0: 47.0, 3.0: 44.1, 4.0: 41.0, 5.0: 34.7}
+    f = {}
+    for ib in table:
+        rec = measure(rig, truth, MeasureOptions(test="impulse", bias_current_a=ib,
+                                                 duration_s=3.0))
+        sp = impulse_spectrum(rec, "external")
+        f[ib] = np.mean([sp.peak(25, 60, j)[0] for j in range(4)])
+    fs = [f[ib] for ib in table]
+    assert all(a > b for a, b in zip(fs, fs[1:], strict=False))
+    for ib, ft in table.items():
+        assert f[ib] / f[0.0] == pytest.approx(ft / table[0.0], abs=0.12)
+
+
+def test_sweep_gains_peak_at_rotor_mode(virtual):
+    """Rotating-force sweep (Section 7.3.1, shortened): the sine-fitted current-to-internal
+    gain peaks near the rotor mode at the active end; the idle end's bearing is off."""
+    rig, truth = virtual
+    rec = measure(rig, truth, MeasureOptions(test="sweep", dwell_s=0.4, sweep_max_hz=60.0,
+                                             ends=["1"], amplitude_a=0.1))
+    assert set(np.unique(rec.forcing_hz)) <= set(sweep_frequencies(1, 60)) | {0.0}
+    assert np.all(rec.current[:, 2:] == 0)
+    g = sweep_gains(rec)
+    assert g.end == ["1"] * len(g.forcing_hz)
+    np.testing.assert_allclose(g.current_amplitude_a, 0.1, rtol=1e-6)
+    mag = np.abs(g.internal[:, 0])
+    assert 42.0 <= g.forcing_hz[np.argmax(mag)] <= 48.0
+    assert mag.max() > 5 * mag[0]
+
+
+def test_rundown_touches_down_and_records_contacts(nominal):
+    """Uncontrolled run-down through the rotor critical with a large unbalance: touchdown
+    events (time, speed, end, penetration, force) are recorded near the critical speed, and
+    the stiff contact keeps the penetration small."""
+    plant = make_plant(nominal)
+    speed = np.linspace(50.0, 38.0, 80001)
+    res = simulate(plant, 8.0, speed_hz=speed, unbalance=[("R5", 0.004 * 0.04, 0.0)],
+                   record_rate_hz=2000.0)
+    c = res.contacts
+    assert res.touchdown and len(c["time_s"]) > 0
+    assert set(c["bearing"]) <= {"1", "2"}
+    assert 41.0 < c["speed_hz"][0] < 46.0  # the open-loop rotor critical is 43.4 Hz
+    assert np.all(c["speed_hz"] < 46.0)
+    assert np.all(c["penetration_m"] >= 0) and c["penetration_m"].max() < 1e-4
+    assert np.all(c["force_n"] >= 0)
+    assert res.touchdown_time_s == pytest.approx(c["time_s"][0])
+
+
+def test_rundown_record(virtual):
+    rig, truth = virtual
+    rec = measure(rig, truth, MeasureOptions(test="rundown", duration_s=2.0,
+                                             start_speed_hz=50.0, end_speed_hz=40.0))
+    assert rec.speed[0] == pytest.approx(50.0)
+    assert rec.speed[-1] == pytest.approx(40.0, abs=0.01)
+    assert rec.sample_rate_hz == 2000.0 and rec.n == 4000
+
+
+def test_prbs_is_maximal_length_and_deterministic(virtual):
+    seq = mls(11, 2 * 2047)
+    assert np.array_equal(seq[:2047], seq[2047:])
+    assert abs(seq[:2047].sum()) == 1  # an m-sequence has one more +1 than -1 (or vice versa)
+    rig, truth = virtual
+    r1 = measure(rig, truth, MeasureOptions(test="prbs", duration_s=0.5, seed=4))
+    r2 = measure(rig, truth, MeasureOptions(test="prbs", duration_s=0.5, seed=4))
+    np.testing.assert_array_equal(r1.internal, r2.internal)
+    assert set(np.unique(np.round(r1.current, 12))) == {-0.2, 0.2}
+    c = np.corrcoef(r1.current.T)
+    assert np.max(np.abs(c - np.eye(4))) < 0.3
+
+
+@pytest.mark.parametrize("bw,delay", [(50.0, 0.0), (None, 5e-4)])
+def test_amplifier_lag_and_loop_delay(nominal, bw, delay):
+    """A first-order amplifier of bandwidth fb scales the force by 1/(1 + j f/fb); a loop delay
+    tau by exp(-j w tau) (small motion, so the nonlinear law acts linearly)."""
+    from rotorcli.sim.engine import Amplifier
+
+    plant = make_plant(nominal)
+    f = 30.0
+    n = 40000
+    t = np.arange(n) * 1e-4
+    cur = np.zeros((n, 4))
+    cur[:, 0] = 0.02 * np.sin(2 * np.pi * f * t)
+    kw = dict(current=cur, touchdown=OFF)
+    ideal = simulate(plant, 4.0, **kw)
+    lagged = simulate(plant, 4.0, amplifier=Amplifier(bw, delay), **kw)
+    sel = ideal.time > 3.0
+
+    def ph(r):
+        A, p, _ = sine_fit(r.time[sel], r.internal[sel, 0], f)
+        return A * np.exp(1j * p)
+
+    ratio = ph(lagged) / ph(ideal)
+    want = 1 / (1 + 1j * f / bw) if bw else np.exp(-2j * np.pi * f * delay)
+    assert abs(ratio - want) < 0.01
+
+
+def test_truth_effects_on_the_model(virtual):
+    """Support scale factors give Table 6.2's shaft frequencies (103 / 114 / 129 Hz); the
+    bearing eccentricity gives a static offset growing faster than ib^2."""
+    from rotorcli.fe.modal import member_modes
+    from rotorcli.sim.truth import virtual_rig
+
+    rig, truth = virtual
+    vr = virtual_rig(rig, truth)
+    for shaft, fx, fy in (("shaft_1", 103.0, 129.0), ("shaft_2", 114.0, 129.0)):
+        md = member_modes(vr.model, shaft, 4)
+        by = {p: f for f, p in zip(md.frequency_hz[::-1], md.plane[::-1], strict=True)}
+        assert by["x"] == pytest.approx(fx, abs=0.2) and by["y"] == pytest.approx(fy, abs=0.2)
+    off = []
+    for ib in (0.0, 2.0, 4.0):  # at rest the run-out is a constant offset: take it out (0 A)
+        rec = measure(rig, truth, MeasureOptions(test="impulse", amplitude_a=0.0, duration_s=1.5,
+                                                 bias_current_a=ib))
+        off.append(rec.internal[rec.time > 1.0, 0].mean())
+    ecc2, ecc4 = off[1] - off[0], off[2] - off[0]
+    assert ecc2 > 0  # x1 eccentricity is +1e-5 m: the bearing pulls the rotor towards +x
+    assert ecc4 / ecc2 > 4.0
