@@ -1,0 +1,273 @@
+"""Stage `balance`: influence-coefficient balancing from trial runs (thesis Section 6.5.2).
+
+The synchronous (1x) response of sensor channel k is a complex phasor R_k with
+x_k(t) = Re(R_k e^{j theta(t)}), theta the rotor angle (once-per-revolution reference). An
+unbalance m r at angle psi in plane p is the complex U_p = m r e^{j psi} (kg m), and in the
+linear range (eq. 6.24-6.28, with V_c = -j U_c for a rotating unbalance, so each channel needs
+one complex coefficient per plane)
+
+    R = R_runout + R_0 + alpha U,   alpha (channels, planes), m / (kg m).
+
+A trial run in plane p gives column p of alpha = (R_trial - R_asis) / U_trial. The rotor's
+own unbalance is U_nat = alpha^+ (R_asis - R_runout) (least squares when there are more
+channels than planes) and the correction is U_c = -U_nat, 180 degrees opposite. Run-out, a
+synchronous geometric offset the sensors see at any speed, is taken from a slow-roll record
+and subtracted from every phasor before the influence coefficients are formed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InputError
+from .records import Record
+
+ISO_GRADES = (0.4, 1.0, 2.5, 6.3, 16.0, 40.0, 100.0, 250.0, 630.0, 1600.0, 4000.0)  # mm/s
+
+
+def rotor_angle(rec: Record) -> np.ndarray:
+    """Rotor angle theta(t), rad, (N,): the integral of /speed from 0 at the first sample (the
+    record starts at the once-per-revolution mark), or the record's own /angle if it has one."""
+    if "angle" in rec.attrs and isinstance(rec.attrs["angle"], np.ndarray):
+        return np.asarray(rec.attrs["angle"], dtype=float)
+    if rec.speed is None:
+        raise InputError("dataset /speed is missing: balancing needs the rotor speed for the "
+                         "once-per-revolution phase", file=rec.path, field="/speed")
+    w = 2 * np.pi * rec.speed
+    dt = np.diff(rec.time)
+    return np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * dt)])
+
+
+def synchronous_phasors(rec: Record, signal: np.ndarray) -> np.ndarray:
+    """Least-squares 1x phasors (channels,) complex, m: signal ~ Re(R e^{j theta}) + offset.
+
+    ``signal`` (N, channels). A DC offset per channel is fitted alongside and dropped.
+    """
+    th = rotor_angle(rec)
+    basis = np.column_stack([np.cos(th), np.sin(th), np.ones_like(th)])
+    coef, *_ = np.linalg.lstsq(basis, signal, rcond=None)
+    return coef[0] - 1j * coef[1]
+
+
+def record_speed(rec: Record) -> float:
+    if rec.speed is None:
+        raise InputError("dataset /speed is missing: a balance run needs the rotor speed",
+                         file=rec.path, field="/speed")
+    return float(np.mean(rec.speed))
+
+
+@dataclass
+class Run:
+    """One balance run reduced to its 1x phasors."""
+
+    path: str
+    speed_hz: float
+    phasors: np.ndarray  # (channels,) complex, m
+    trial_mass_kg: float
+    trial_radius_m: float
+    trial_angle_deg: float
+    trial_plane: str
+
+    @property
+    def trial_u(self) -> complex:
+        """Trial unbalance U = m r e^{j psi}, kg m."""
+        return self.trial_mass_kg * self.trial_radius_m * np.exp(1j * np.deg2rad(
+            self.trial_angle_deg))
+
+
+def runs_from_records(records: list[Record], channels: str = "external") -> list[Run]:
+    """1x phasors of each record at the sensors ``channels`` ('external' or 'internal')."""
+    runs = []
+    for rec in records:
+        sig = rec.external if channels == "external" else rec.internal
+        if sig is None:
+            raise InputError(f"dataset /{channels} is missing", file=rec.path,
+                             field=f"/{channels}")
+        t = rec.trial or {}
+        runs.append(Run(rec.path, record_speed(rec), synchronous_phasors(rec, sig),
+                        float(t.get("trial_mass_kg", 0.0)), float(t.get("trial_radius_m", 0.0)),
+                        float(t.get("trial_angle_deg", 0.0)), str(t.get("trial_plane", ""))))
+    return runs
+
+
+@dataclass
+class BalanceResult:
+    speed_hz: float
+    planes: list[str]
+    alpha: np.ndarray  # (channels, planes) complex, m / (kg m)
+    runout: np.ndarray  # (channels,) complex, m (zeros if no slow-roll record)
+    asis: np.ndarray  # (channels,) complex, m, run-out removed
+    natural_u: np.ndarray  # (planes,) complex, kg m
+    correction_u: np.ndarray  # (planes,) complex, kg m
+    correction_radius_m: np.ndarray  # (planes,)
+    predicted_residual: np.ndarray  # (channels,) complex, m
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def correction_mass_kg(self) -> np.ndarray:
+        return np.abs(self.correction_u) / self.correction_radius_m
+
+    @property
+    def correction_angle_deg(self) -> np.ndarray:
+        return np.mod(np.rad2deg(np.angle(self.correction_u)), 360.0)
+
+    @property
+    def predicted_reduction(self) -> float:
+        """1 - |residual| / |as-is| (2-norm over channels) of the 1x response."""
+        return float(1 - np.linalg.norm(self.predicted_residual) / np.linalg.norm(self.asis))
+
+
+def influence_balance(runs: list[Run], slow_roll: Run | None = None,
+                      correction_radius_m: dict[str, float] | None = None,
+                      speed_tol: float = 0.02) -> BalanceResult:
+    """Single- or multi-plane influence-coefficient balance (eq. 6.20-6.28).
+
+    ``runs``: one as-is run (trial mass 0) and at least one trial run per plane, all at one
+    speed (within ``speed_tol`` relative). ``slow_roll``: a low-speed run whose 1x phasors
+    are the run-out. ``correction_radius_m``: radius per plane at which the correction mass
+    goes (default: that plane's trial radius).
+    """
+    asis = [r for r in runs if r.trial_mass_kg == 0]
+    trials = [r for r in runs if r.trial_mass_kg > 0]
+    if len(asis) != 1:
+        raise InputError(f"need exactly one as-is run (trial_mass_kg = 0), got {len(asis)}",
+                         file=", ".join(r.path for r in runs), field="trial_mass_kg")
+    if not trials:
+        raise InputError("no run with a trial mass (trial_mass_kg > 0): influence "
+                         "coefficients cannot be formed", file=asis[0].path,
+                         field="trial_mass_kg")
+    ref = asis[0].speed_hz
+    for r in runs:
+        if abs(r.speed_hz - ref) > speed_tol * max(ref, 1e-9):
+            raise InputError(f"run at {r.speed_hz:.3f} Hz, as-is run at {ref:.3f} Hz: balance "
+                             f"runs must share one speed within {100 * speed_tol:g}%",
+                             file=r.path, field="/speed")
+    nch = len(asis[0].phasors)
+    runout = slow_roll.phasors if slow_roll is not None else np.zeros(nch, dtype=complex)
+    r0 = asis[0].phasors - runout
+    planes = sorted({t.trial_plane for t in trials})
+    alpha = np.zeros((nch, len(planes)), dtype=complex)
+    for j, p in enumerate(planes):
+        cols = [((t.phasors - runout) - r0) / t.trial_u for t in trials if t.trial_plane == p]
+        alpha[:, j] = np.mean(cols, axis=0)
+    notes = []
+    if np.linalg.matrix_rank(alpha, tol=1e-9 * np.abs(alpha).max()) < len(planes):
+        raise InputError("the trial runs do not separate the planes (rank-deficient influence "
+                         "coefficients)", file=asis[0].path, field="trial_plane")
+    u_nat, *_ = np.linalg.lstsq(alpha, r0, rcond=None)
+    u_corr = -u_nat
+    radii = np.array([(correction_radius_m or {}).get(
+        p, next(t.trial_radius_m for t in trials if t.trial_plane == p)) for p in planes])
+    residual = r0 + alpha @ u_corr
+    if len(planes) < nch:
+        notes.append(f"least squares over {nch} channels for {len(planes)} plane(s)")
+    return BalanceResult(ref, planes, alpha, runout, r0, u_nat, u_corr, radii, residual, notes)
+
+
+def iso_grade(residual_u_kgm: float, rotor_mass_kg: float, max_speed_hz: float
+              ) -> tuple[float, str]:
+    """ISO 21940-11 balance quality: e_per * Omega in mm/s and the smallest grade G it meets.
+
+    e = U / M (m), Omega = 2 pi n_max (rad/s); G = e Omega expressed in mm/s.
+    """
+    value = residual_u_kgm / rotor_mass_kg * 2 * np.pi * max_speed_hz * 1000.0
+    for g in ISO_GRADES:
+        if value <= g * (1 + 1e-9):
+            return float(value), f"G {g:g}"
+    return float(value), f"worse than G {ISO_GRADES[-1]:g}"
+
+
+def best_trial_angle(runs: list[Run]) -> tuple[float, list[tuple[float, float]]]:
+    """The thesis's experimental method (Figure 6.14): the trial angle whose run has the
+    smallest 1x response; returns (angle deg, [(angle, |R| 2-norm m)] per trial run)."""
+    trials = [(r.trial_angle_deg, float(np.linalg.norm(r.phasors))) for r in runs
+              if r.trial_mass_kg > 0]
+    if not trials:
+        raise InputError("no trial runs", field="trial_mass_kg")
+    return min(trials, key=lambda t: t[1])[0], sorted(trials)
+
+
+# ---------------------------------------------------------------------------------------
+# the stage: records in, artifact out
+
+FORMAT = "rotor-balance"
+VERSION = 1
+
+
+def rotor_mass(model) -> float:
+    """Total rotor mass, kg: the rigid x-translation's kinetic-energy mass 1^T M_xx 1."""
+    r = model.rotor
+    v = np.zeros(model.n_dof)
+    v[r.first_dof + 4 * np.arange(len(r.nodes))] = 1.0
+    return float(v @ model.M @ v)
+
+
+def split_runs(records: list[Record], speed_hz: float | None, channels: str,
+               slow_fraction: float = 0.3) -> tuple[list[Run], Run | None, float]:
+    """(balance runs at the balance speed, slow-roll run or None, balance speed Hz).
+
+    The balance speed is ``speed_hz`` or the highest as-is speed; an as-is run below
+    ``slow_fraction`` of it is the slow roll (run-out).
+    """
+    for rec in records:
+        if rec.speed is None:
+            raise InputError("dataset /speed is missing: balancing needs the rotor speed",
+                             file=rec.path, field="/speed")
+    runs = runs_from_records(records, channels)
+    asis = [r for r in runs if r.trial_mass_kg == 0]
+    target = speed_hz if speed_hz is not None else max((r.speed_hz for r in asis), default=0.0)
+    if target <= 0:
+        raise InputError("no as-is run (trial_mass_kg = 0) with a rotor speed above 0",
+                         file=", ".join(r.path for r in runs), field="trial_mass_kg")
+    slow = [r for r in asis if r.speed_hz < slow_fraction * target]
+    main = [r for r in runs if r.speed_hz >= slow_fraction * target]
+    return main, (min(slow, key=lambda r: r.speed_hz) if slow else None), target
+
+
+def predict_over_speed(model, result: BalanceResult, speeds_hz: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Model-predicted 1x amplitude (2-norm over external sensors, m) before and after the
+    correction across ``speeds_hz``, for the estimated natural unbalance in the planes."""
+    from .fe.response import unbalance_response
+
+    def amp(us: np.ndarray) -> np.ndarray:
+        ub = [(p, float(abs(u)), float(np.rad2deg(np.angle(u))))
+              for p, u in zip(result.planes, us, strict=True) if abs(u) > 0]
+        if not ub:
+            return np.zeros(len(speeds_hz))
+        Q = unbalance_response(model, speeds_hz, ub)
+        return np.linalg.norm(Q @ model.C_external.T, axis=1)
+
+    return amp(result.natural_u), amp(result.natural_u + result.correction_u)
+
+
+def write_balance(path: str, result: BalanceResult, runs: list[Run], prov: dict,
+                  extra: dict) -> None:
+    from .artifacts import atomic_h5, write_array
+
+    with atomic_h5(path, FORMAT, VERSION, prov) as f:
+        f.attrs["speed_hz"] = result.speed_hz
+        write_array(f, "planes", np.array(result.planes, dtype=object), "1")
+        write_array(f, "alpha", result.alpha, "m/(kg m)", note="influence coefficients")
+        write_array(f, "runout", result.runout, "m")
+        write_array(f, "asis", result.asis, "m", note="1x phasors, run-out removed")
+        write_array(f, "natural_unbalance", result.natural_u, "kg m")
+        write_array(f, "correction_unbalance", result.correction_u, "kg m")
+        write_array(f, "correction_mass", result.correction_mass_kg, "kg")
+        write_array(f, "correction_angle", result.correction_angle_deg, "deg")
+        write_array(f, "correction_radius", result.correction_radius_m, "m")
+        write_array(f, "predicted_residual", result.predicted_residual, "m")
+        g = f.create_group("runs")
+        write_array(g, "paths", np.array([r.path for r in runs], dtype=object), "1")
+        write_array(g, "speed", np.array([r.speed_hz for r in runs]), "Hz")
+        write_array(g, "trial_mass", np.array([r.trial_mass_kg for r in runs]), "kg")
+        write_array(g, "trial_angle", np.array([r.trial_angle_deg for r in runs]), "deg")
+        write_array(g, "phasors", np.array([r.phasors for r in runs]), "m")
+        for k, v in extra.items():
+            if isinstance(v, np.ndarray):
+                write_array(f, k, v, "Hz" if k.endswith("speeds") else "m")
+            else:
+                f.attrs[k] = v
+        f.attrs["notes"] = "\n".join(result.notes)
