@@ -22,6 +22,7 @@ from . import measure as _measure  # noqa: E402,F401
 from . import reduce as _reduce  # noqa: E402,F401
 from . import metrics as _metrics  # noqa: E402,F401
 from . import report as _report  # noqa: E402,F401
+from . import synth as _synth  # noqa: E402,F401
 from . import balance as _balance  # noqa: E402,F401
 
 

@@ -1,0 +1,154 @@
+"""`rotor synth pd|hinf`: magnetic-bearing controllers, verified on the full-order model."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from . import app
+from .common import JSON_OPTION, OUT_OPTION, emit_json, handle_errors, progress_bar
+
+synth_app = typer.Typer(help="Controller synthesis (Section 7.2): pd (Table 7.1), hinf "
+                        "(controller 2, Figure 7.6).", no_args_is_help=True)
+app.add_typer(synth_app, name="synth")
+
+MODEL_ARG = typer.Argument(..., help="model artifact from `rotor build`")
+RATE = typer.Option(10000.0, "--sample-rate", help="control sample rate, Hz")
+DISC = typer.Option("tustin", "--discretisation", help="tustin | zoh")
+ZONE = typer.Option("C", "--max-zone",
+                    help="worst accepted ISO 14839-3 zone of the sensitivity peak (A-D)")
+STEP = typer.Option(25.0, "--speed-step", help="verification speed step, Hz")
+UNB = typer.Option(None, "--unbalance-node", help="rotor node of the unbalance (default: "
+                   "the middle rotor node)")
+
+
+def _load(model: Path):
+    from ..artifacts import Artifact
+    from ..errors import InputError
+    from ..fe.model_io import load_model
+
+    with Artifact(model, "rotor-model") as art:
+        m = load_model(art)
+        text = art.text("config") if "config" in art.f else ""
+        at = art.attrs()
+    try:
+        smin = float(at.get("speed_min_hz", 0.0))
+        smax = float(at.get("speed_max_hz", smin))
+    except (TypeError, ValueError):
+        raise InputError("attributes speed_min_hz/speed_max_hz are not numbers",
+                         file=str(model)) from None
+    return m, text, smin, smax
+
+
+def _zone(z: str) -> str:
+    from ..errors import InputError
+
+    z = z.upper()
+    if z not in ("A", "B", "C", "D"):
+        raise InputError(f"{z!r}: expected A, B, C or D", field="--max-zone")
+    return z
+
+
+def _report(ctrl, output: Path, json_out: bool) -> None:
+    from ..errors import CheckFailed
+    from ..synth import summary
+
+    s = summary(ctrl)
+    v = ctrl.verification
+    gam = "" if s["gamma"] is None else f", gamma {s['gamma']:.4g}"
+    typer.echo(f"{ctrl.kind} controller: order {ctrl.order} (before fast-mode removal "
+               f"{ctrl.order_before}){gam}, {1 / ctrl.dt:g} Hz, written {output}")
+    for n in ctrl.notes:
+        typer.echo(f"  note: {n}")
+    if v is not None:
+        for sp, c, d, rho in zip(v.speeds_hz, v.stable_continuous, v.stable_digital,
+                                 v.spectral_radius_digital, strict=True):
+            typer.echo(f"  speed {sp:6.1f} Hz: continuous {'stable' if c else 'UNSTABLE'}, "
+                       f"digital {'stable' if d else 'UNSTABLE'} (|z|max {rho:.5f})")
+        for j, ax in enumerate(ctrl.axes):
+            typer.echo(f"  {ax}: |S| peak {v.sens_peak[:, j].max():.3f} "
+                       f"({20 * __import__('math').log10(v.sens_peak[:, j].max()):.1f} dB), "
+                       f"GM {v.gm_db[:, j].min():.1f} dB, PM {abs(v.pm_deg[:, j]).min():.1f} deg")
+        typer.echo(f"  ISO 14839-3 zone {v.zone}; unbalance response peak "
+                   f"{1e6 * v.unb_open.max():.1f} um open loop -> "
+                   f"{1e6 * v.unb_closed.max():.1f} um closed")
+    msg = ""
+    if not ctrl.verified:
+        msg = "controller written but FAILED verification: " + "; ".join(ctrl.reasons)
+        s["error"], s["exit_code"] = msg, CheckFailed.exit_code
+    if json_out:
+        s["output"] = str(output)
+        emit_json(s)
+    if msg:  # one JSON line only: not through handle_errors
+        typer.echo(f"error: {msg}", err=True)
+        raise typer.Exit(CheckFailed.exit_code)
+
+
+@synth_app.command("pd")
+@handle_errors
+def pd_cmd(
+    model: Path = MODEL_ARG,
+    output: Path = OUT_OPTION,
+    kp: float = typer.Option(1.0e4, "--kp", help="proportional gain, N/m (Table 7.1: 10 N/mm)"),
+    kd: float = typer.Option(12.0, "--kd", help="derivative gain, N s/m (Table 7.1: "
+                             "0.012 N s/mm)"),
+    n: float = typer.Option(1650.0, "--n", help="derivative filter corner, rad/s (Table 7.1)"),
+    ki_int: float = typer.Option(0.0, "--ki", help="integral gain, N/(m s) (thesis: none)"),
+    sample_rate: float = RATE,
+    discretisation: str = DISC,
+    max_zone: str = ZONE,
+    speed_step: float = STEP,
+    unbalance_node: str = UNB,
+    json_out: bool = JSON_OPTION,
+) -> None:
+    """Per-axis PD with a filtered derivative (Table 7.1), force demand -> current via Ki."""
+    from ..artifacts import provenance
+    from ..control.pd import PDGains
+    from ..synth import synth_pd, verification_speeds, write_controller
+
+    m, text, smin, smax = _load(model)
+    with progress_bar("synth pd") as prog:
+        ctrl = synth_pd(m, text, PDGains(kp, kd, n, ki_int),
+                        verification_speeds(smin, smax, speed_step), sample_rate,
+                        discretisation, _zone(max_zone), model_path=model,
+                        unbalance_node=unbalance_node, progress=prog)
+    write_controller(output, ctrl, provenance(text, inputs=[model]))
+    _report(ctrl, output, json_out)
+
+
+@synth_app.command("hinf")
+@handle_errors
+def hinf_cmd(
+    model: Path = MODEL_ARG,
+    output: Path = OUT_OPTION,
+    weights: Path = typer.Option(None, "--weights", help="weights YAML (default: the thesis's "
+                                 "controller 2, rotorcli/control/weights_default.yaml)"),
+    design_speed: float = typer.Option(0.0, "--design-speed", help="design rotor speed, Hz"),
+    cutoff_hz: float = typer.Option(1000.0, "--cutoff-hz", help="design model cut-off, Hz"),
+    gamma_backoff: float = typer.Option(0.1, "--gamma-backoff",
+                                        help="design at (1 + this) x the best gamma"),
+    gamma_rtol: float = typer.Option(0.01, "--gamma-rtol", help="bisection relative tolerance"),
+    timeout: float = typer.Option(120.0, "--timeout", help="synthesis time limit, s"),
+    sample_rate: float = RATE,
+    discretisation: str = DISC,
+    max_zone: str = ZONE,
+    speed_step: float = STEP,
+    unbalance_node: str = UNB,
+    json_out: bool = JSON_OPTION,
+) -> None:
+    """H-inf controller 2 (Figure 7.6, Table 7.3) with freqsep and the eq. 7.13 high-pass."""
+    from ..artifacts import provenance
+    from ..control.weights import load_weights
+    from ..synth import synth_hinf, verification_speeds, write_controller
+
+    m, text, smin, smax = _load(model)
+    w = load_weights(weights)
+    with progress_bar("synth hinf") as prog:
+        ctrl = synth_hinf(m, text, w, verification_speeds(smin, smax, speed_step),
+                          design_speed, cutoff_hz, sample_rate, discretisation, gamma_backoff,
+                          gamma_rtol, timeout, _zone(max_zone), model_path=model,
+                          unbalance_node=unbalance_node, progress=prog)
+    inputs = [model] + ([weights] if weights is not None else [])
+    write_controller(output, ctrl, provenance(text, inputs=inputs))
+    _report(ctrl, output, json_out)

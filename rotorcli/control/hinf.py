@@ -1,0 +1,523 @@
+"""H-infinity "controller 2" of the thesis (Section 7.2.3, Figure 7.6, Table 7.3, eq. 7.12-7.13).
+
+Augmented plant (Figure 7.6), each weight ``W(s) I`` per bearing axis:
+
+    exogenous w = [d1 (a, unbalance, through W_UNBAL -> rotor force N),
+                   d2 (a, sensor noise, through W_NOISE -> m)]
+    control   u (a, current demand, A)
+    errors    z = [e1 = W_SENS rel (a), e2 = W_ROTOR abs (e), e3 = W_ACT u (a)]
+    measured  y = rel + W_NOISE d2 (a, m)
+
+``rel`` = relative rotor-minus-shaft displacement at the internal sensors, ``abs`` =
+absolute rotor displacement at the external sensors (not measured: the controller acts as
+its own observer). Controller ``u = K(s) y`` (positive-feedback convention, the sign is in K).
+
+Synthesis: well-posedness checked first (:func:`check_well_posed`: D12 full column rank, D21
+full row rank, no imaginary-axis invariant zeros of P12 / P21, stabilisability and
+detectability), so an ill-posed weight set fails in milliseconds instead of hanging inside
+SLICOT. Then a gamma bisection over SLICOT ``sb10fd`` (:func:`bisect_gamma`) in which a
+gamma counts as achieved only if the *computed* closed-loop H-inf norm (SLICOT ``ab13dd``,
+cross-checked by a frequency sweep) is within ``accept`` of it: the gamma a solver reports is
+not trusted. Run in a child process with a time limit (:func:`synthesise`). Signals are
+scaled (y in mm, state balancing ``tb01id``) for conditioning; the controller is scaled back.
+
+Post-processing as the thesis: removal of the dynamics faster than 1e4 rad/s by a
+slow/fast decomposition keeping the steady-state gain (:func:`freqsep`, MATLAB ``freqsep``
+equivalent), multiplication by the high-pass 0.7 (s + 50)/(s + 80) (eq. 7.13), then
+discretisation (:func:`discretise`).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.signal import cont2discrete
+
+from ..errors import CheckFailed, InputError
+from .verify import Plant
+from .weights import TF, Weights, diag_ss
+
+Y_SCALE = 1e3  # the design works with y in mm
+
+
+@dataclass
+class SS:
+    """A continuous (or discrete, with ``dt``) state-space system (A, B, C, D)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    dt: float | None = None
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+    def dcgain(self) -> np.ndarray:
+        if self.n == 0:
+            return self.D.copy()
+        if self.dt:
+            return self.C @ np.linalg.solve(np.eye(self.n) - self.A, self.B) + self.D
+        return -self.C @ np.linalg.solve(self.A, self.B) + self.D
+
+    def poles(self) -> np.ndarray:
+        return np.linalg.eigvals(self.A) if self.n else np.zeros(0, complex)
+
+
+@dataclass
+class Augmented:
+    """The augmented plant P (Figure 7.4) and its partition sizes."""
+
+    P: SS
+    nw: int
+    nz: int
+    nu: int
+    ny: int
+    labels_w: list[str]
+    labels_z: list[str]
+
+    def parts(self):
+        A, B, C, D = self.P.A, self.P.B, self.P.C, self.P.D
+        nw, nz = self.nw, self.nz
+        return (A, B[:, :nw], B[:, nw:], C[:nz], C[nz:], D[:nz, :nw], D[:nz, nw:],
+                D[nz:, :nw], D[nz:, nw:])
+
+
+def augmented_plant(plant: Plant, weights: Weights, axes: list[str],
+                    external_axes: list[str]) -> Augmented:
+    """Figure 7.6's augmented plant from ``plant`` (SI) and the weights (diag per axis)."""
+    a, e = len(axes), len(external_axes)
+    Wu = diag_ss(weights.tfs["unbalance"], a)
+    Wn = diag_ss(weights.tfs["noise"], a)
+    Ws = diag_ss(weights.tfs["sensor"], a)
+    Wr = diag_ss(weights.tfs["rotor"], e)
+    Wa = diag_ss(weights.tfs["actuator"], a)
+    nG = plant.n
+    sizes = [nG] + [w[0].shape[0] for w in (Wu, Wn, Ws, Wr, Wa)]
+    off = np.concatenate([[0], np.cumsum(sizes)])
+    sl = [slice(off[i], off[i + 1]) for i in range(len(sizes))]
+    N = int(off[-1])
+    nw, nu = 2 * a, a
+    nz, ny = a + e + a, a
+    A = np.zeros((N, N))
+    B = np.zeros((N, nw + nu))
+    C = np.zeros((nz + ny, N))
+    D = np.zeros((nz + ny, nw + nu))
+    iG, iU, iN, iS, iR, iA = sl
+    d1, d2, u = slice(0, a), slice(a, 2 * a), slice(2 * a, 3 * a)
+    z1, z2, z3, yy = slice(0, a), slice(a, a + e), slice(a + e, nz), slice(nz, nz + ny)
+    # plant driven by the weighted unbalance force and the current
+    A[iG, iG] = plant.A
+    A[iG, iU] = plant.Bd @ Wu[2]
+    B[iG, d1] = plant.Bd @ Wu[3]
+    B[iG, u] = plant.Bu
+    A[iU, iU] = Wu[0]
+    B[iU, d1] = Wu[1]
+    A[iN, iN] = Wn[0]
+    B[iN, d2] = Wn[1]
+    A[iS, iS] = Ws[0]
+    A[iS, iG] = Ws[1] @ plant.Crel
+    A[iR, iR] = Wr[0]
+    A[iR, iG] = Wr[1] @ plant.Cabs
+    A[iA, iA] = Wa[0]
+    B[iA, u] = Wa[1]
+    C[z1, iS] = Ws[2]
+    C[z1, iG] = Ws[3] @ plant.Crel
+    C[z2, iR] = Wr[2]
+    C[z2, iG] = Wr[3] @ plant.Cabs
+    C[z3, iA] = Wa[2]
+    D[z3, u] = Wa[3]
+    C[yy, iG] = plant.Crel
+    C[yy, iN] = Wn[2]
+    D[yy, d2] = Wn[3]
+    return Augmented(SS(A, B, C, D), nw, nz, nu, ny,
+                     [f"d1_{x}" for x in axes] + [f"d2_{x}" for x in axes],
+                     [f"e1_{x}" for x in axes] + [f"e2_{x}" for x in external_axes]
+                     + [f"e3_{x}" for x in axes])
+
+
+# --------------------------------------------------------------------------------------------
+# well-posedness
+
+
+def _rank_ok(M: np.ndarray, full: int, rtol: float = 1e-9) -> tuple[bool, float]:
+    s = np.linalg.svd(M, compute_uv=False)
+    if len(s) < full or s[0] == 0:
+        return False, 0.0
+    ratio = float(s[full - 1] / s[0])
+    return ratio > rtol, ratio
+
+
+def _axis_modes(A: np.ndarray, X: np.ndarray, rows: bool, where: str, tol: float) -> list[complex]:
+    """Eigenvalues lam of ``A`` on (or within ``tol`` relative of) the imaginary axis at which
+    the PBH matrix [A - lam I; X] (rows=False) or [A - lam I, X] (rows=True) loses rank."""
+    lam = np.linalg.eigvals(A)
+    scale = max(np.linalg.norm(A, 2), np.linalg.norm(X, 2), 1.0)
+    bad = []
+    for lm in lam:
+        if abs(lm.real) > tol * max(1.0, abs(lm)):
+            continue
+        Mx = A - lm * np.eye(A.shape[0])
+        pbh = np.hstack([Mx, X]) if rows else np.vstack([Mx, X])
+        s = np.linalg.svd(pbh, compute_uv=False)
+        if s[-1] < 1e-9 * scale:
+            bad.append(complex(lm))
+    return bad
+
+
+def _unstable_modes(A: np.ndarray, X: np.ndarray, rows: bool) -> list[complex]:
+    lam = np.linalg.eigvals(A)
+    scale = max(np.linalg.norm(A, 2), np.linalg.norm(X, 2), 1.0)
+    bad = []
+    for lm in lam[lam.real >= 0]:
+        Mx = A - lm * np.eye(A.shape[0])
+        pbh = np.hstack([Mx, X]) if rows else np.vstack([Mx, X])
+        if np.linalg.svd(pbh, compute_uv=False)[-1] < 1e-9 * scale:
+            bad.append(complex(lm))
+    return bad
+
+
+def invariant_zeros(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """Invariant zeros of (A, B, C, D): the finite generalised eigenvalues of the Rosenbrock
+    pencil ``[[A, B], [C, D]] - s [[I, 0], [0, 0]]``. A non-square pencil is squared by a
+    random orthogonal compression; every candidate is then confirmed by the rank drop of the
+    full, uncompressed pencil, so the compression cannot add zeros."""
+    n, m = B.shape
+    p = C.shape[0]
+    S = np.block([[A, B], [C, D]])
+    E = np.zeros_like(S)
+    E[:n, :n] = np.eye(n)
+    rng = np.random.default_rng(0)
+    if p > m:  # tall: compress rows
+        Q = np.linalg.qr(rng.standard_normal((n + p, n + m)))[0].T
+        Ss, Es = Q @ S, Q @ E
+    elif p < m:  # wide: compress columns
+        Q = np.linalg.qr(rng.standard_normal((n + m, n + p)))[0]
+        Ss, Es = S @ Q, E @ Q
+    else:
+        Ss, Es = S, E
+    ev = sla.eig(Ss, Es, right=False)
+    ev = ev[np.isfinite(ev)]
+    scale = max(np.linalg.norm(S, 2), 1.0)
+    keep = []
+    for z in ev:
+        s = np.linalg.svd(S - z * E, compute_uv=False)
+        if s[min(S.shape) - 1] < 1e-8 * scale:
+            keep.append(z)
+    return np.array(keep, dtype=complex)
+
+
+def check_well_posed(aug: Augmented, axis_tol: float = 1e-7) -> dict:
+    """Raise InputError (exit 2) unless the H-inf problem is regular (sb10fd's A1-A4).
+
+    Checks: D12 full column rank; D21 full row rank; [A - jw I, B2; C1, D12] full column rank
+    and [A - jw I, B1; C2, D21] full row rank for all w (no imaginary-axis invariant zeros
+    of P12 / P21: with D12 of full column rank the former are the unobservable modes of
+    (C1 - D12 D12^+ C1, A - B2 D12^+ C1), found by PBH tests at the eigenvalues on the axis;
+    the dual for P21); (A, B2) stabilisable and (C2, A) detectable.
+    """
+    A, B1, B2, C1, C2, D11, D12, D21, D22 = aug.parts()
+    info: dict = {}
+    ok, r12 = _rank_ok(D12, D12.shape[1])
+    info["D12_rank_ratio"] = r12
+    if D12.shape[0] < D12.shape[1] or not ok:
+        raise InputError(
+            f"D12 (errors from the control input, {D12.shape[0]}x{D12.shape[1]}) is not of full "
+            f"column rank (sigma_min/sigma_max = {r12:.2e}): the control effort is not "
+            "penalised at high frequency, the problem is singular (sb10fd would fail or hang). "
+            "Give weights.actuator a nonzero high-frequency gain (a biproper W_ACT)",
+            field="weights.actuator")
+    ok, r21 = _rank_ok(D21.T, D21.shape[0])
+    info["D21_rank_ratio"] = r21
+    if D21.shape[1] < D21.shape[0] or not ok:
+        raise InputError(
+            f"D21 (measurement from the exogenous inputs, {D21.shape[0]}x{D21.shape[1]}) is "
+            f"not of full row rank (sigma_min/sigma_max = {r21:.2e}): noise-free measurements "
+            "make the problem singular. Give weights.noise a nonzero high-frequency gain",
+            field="weights.noise")
+    if np.any(D22 != 0):
+        raise InputError("D22 is nonzero (the plant must be strictly proper)")
+    P12inv = np.linalg.pinv(D12)
+    zA = _axis_modes(A - B2 @ P12inv @ C1, C1 - D12 @ P12inv @ C1, rows=False,
+                     where="P12", tol=axis_tol)
+    if zA:
+        raise InputError(
+            "P12 (errors from the control input) has invariant zeros on the imaginary axis at "
+            + ", ".join(f"{z:.4g}" for z in zA) + " rad/s: a weight on e1/e2/e3 vanishes "
+            "where the plant cannot act, or a weight has a pole/zero on the axis; the "
+            "H-inf problem is not regular", field="weights")
+    P21inv = np.linalg.pinv(D21)
+    zB = _axis_modes(A - B1 @ P21inv @ C2, B1 - B1 @ P21inv @ D21, rows=True,
+                     where="P21", tol=axis_tol)
+    if zB:
+        raise InputError(
+            "P21 (measurement from the disturbances) has invariant zeros on the imaginary axis "
+            "at " + ", ".join(f"{z:.4g}" for z in zB) + " rad/s: the disturbance and noise "
+            "weights vanish together there (e.g. W_NOISE with a zero where W_UNBAL has one); "
+            "the H-inf problem is not regular", field="weights")
+    bad = _unstable_modes(A, B2, rows=True)
+    if bad:
+        raise InputError("(A, B2) is not stabilisable: unstable modes " +
+                         ", ".join(f"{z:.4g}" for z in bad) + " cannot be moved by u "
+                         "(an unstable weight?)", field="weights")
+    bad = _unstable_modes(A, C2.T.T, rows=False)
+    if bad:
+        raise InputError("(C2, A) is not detectable: unstable modes " +
+                         ", ".join(f"{z:.4g}" for z in bad) + " are not seen by y",
+                         field="weights")
+    info["jw_zeros_P12"] = 0
+    info["jw_zeros_P21"] = 0
+    return info
+
+
+# --------------------------------------------------------------------------------------------
+# closed loop, norms, bisection
+
+
+def lft(aug: Augmented, K: SS) -> SS:
+    """Lower LFT F_l(P, K) with u = K y (D22 = 0 required)."""
+    A, B1, B2, C1, C2, D11, D12, D21, D22 = aug.parts()
+    Ak, Bk, Ck, Dk = K.A, K.B, K.C, K.D
+    Acl = np.block([[A + B2 @ Dk @ C2, B2 @ Ck], [Bk @ C2, Ak]])
+    Bcl = np.vstack([B1 + B2 @ Dk @ D21, Bk @ D21])
+    Ccl = np.hstack([C1 + D12 @ Dk @ C2, D12 @ Ck])
+    Dcl = D11 + D12 @ Dk @ D21
+    return SS(Acl, Bcl, Ccl, Dcl)
+
+
+def hinf_norm(sys: SS, sweep: int = 400) -> float:
+    """H-inf norm of a stable continuous system: SLICOT ab13dd, cross-checked (and bounded
+    below) by the largest singular value on a frequency sweep that includes the pole
+    frequencies. inf if unstable."""
+    import slycot
+
+    lam = sys.poles()
+    if sys.n and np.max(lam.real) >= 0:
+        return float("inf")
+    n, m, p = sys.n, sys.B.shape[1], sys.C.shape[0]
+    val = 0.0
+    if n:
+        try:
+            val, _ = slycot.ab13dd("C", "I", "S", "D", n, m, p, sys.A, np.eye(n), sys.B,
+                                   sys.C, sys.D)
+        except Exception:  # noqa: BLE001 - fall back on the sweep
+            val = 0.0
+    wmax = max(10 * float(np.abs(lam).max()) if n else 1.0, 1.0)
+    w = np.concatenate([np.logspace(-2, np.log10(wmax), sweep), np.abs(lam.imag)])
+    from .verify import ss_frf
+
+    H = ss_frf(sys.A, sys.B, sys.C, sys.D, 1j * w)
+    sv = np.linalg.svd(H, compute_uv=False)[:, 0].max()
+    sv0 = np.linalg.svd(sys.dcgain(), compute_uv=False)[0] if n else 0.0
+    return float(max(val, sv, sv0))
+
+
+def _sb10fd(aug: Augmented, gamma: float) -> SS | None:
+    import slycot
+    from slycot.exceptions import SlycotArithmeticError, SlycotParameterError
+
+    P = aug.P
+    try:
+        Ak, Bk, Ck, Dk, _ = slycot.sb10fd(P.n, aug.nw + aug.nu, aug.nz + aug.ny, aug.nu,
+                                          aug.ny, gamma, P.A, P.B, P.C, P.D)
+    except (SlycotArithmeticError, SlycotParameterError, ValueError, ArithmeticError):
+        return None
+    K = SS(np.asarray(Ak), np.asarray(Bk), np.asarray(Ck), np.asarray(Dk))
+    if not all(np.all(np.isfinite(x)) for x in (K.A, K.B, K.C, K.D)):
+        return None
+    return K
+
+
+@dataclass
+class Bisection:
+    K: SS
+    gamma: float  # achieved closed-loop H-inf norm
+    gamma_requested: float
+    lower: float  # largest gamma found infeasible (or not met)
+    history: list[tuple[float, float]] = field(default_factory=list)  # (requested, achieved)
+    seconds: float = 0.0
+
+
+def bisect_gamma(aug: Augmented, rtol: float = 1e-2, accept: float = 1e-3,
+                 gamma0: float = 1.0, max_iter: int = 60) -> Bisection:
+    """Gamma bisection over sb10fd; a gamma is kept only when the achieved closed-loop norm
+    is <= gamma (1 + accept). Stops when upper/lower < 1 + rtol. Raises CheckFailed if no
+    gamma up to 1e12 works."""
+    t0 = time.perf_counter()
+    hist: list[tuple[float, float]] = []
+
+    def attempt(g: float) -> tuple[SS | None, float]:
+        K = _sb10fd(aug, g)
+        if K is None:
+            hist.append((g, float("nan")))
+            return None, float("inf")
+        nrm = hinf_norm(lft(aug, K))
+        hist.append((g, nrm))
+        return (K, nrm) if nrm <= g * (1 + accept) else (None, nrm)
+
+    best: tuple[SS, float, float] | None = None
+    g = gamma0
+    lo = 0.0
+    for _ in range(max_iter):
+        K, nrm = attempt(g)
+        if K is not None:
+            best = (K, nrm, g)
+            break
+        lo = g
+        g *= 10.0
+        if g > 1e12:
+            break
+    if best is None:
+        raise CheckFailed("H-inf synthesis found no admissible controller for gamma up to "
+                          f"1e12 (tries: {hist[-5:]})")
+    if lo == 0.0:  # search downwards for a failing gamma
+        g = best[1] / 10.0
+        for _ in range(max_iter):
+            K, nrm = attempt(g)
+            if K is None:
+                lo = g
+                break
+            best = (K, nrm, g)
+            g = nrm / 10.0
+            if g < 1e-12:
+                lo = g
+                break
+    hi = best[1]
+    for _ in range(max_iter):
+        if hi <= lo * (1 + rtol):
+            break
+        g = np.sqrt(lo * hi)
+        K, nrm = attempt(g)
+        if K is not None:
+            best = (K, nrm, g)
+            hi = min(hi, nrm)
+        else:
+            lo = g
+    return Bisection(best[0], best[1], best[2], lo, hist, time.perf_counter() - t0)
+
+
+def _child(conn, aug: Augmented, rtol: float, accept: float) -> None:
+    try:
+        conn.send(("ok", bisect_gamma(aug, rtol, accept)))
+    except BaseException as exc:  # noqa: BLE001 - reported to the parent
+        conn.send(("error", exc))
+    finally:
+        conn.close()
+
+
+def synthesise(aug: Augmented, rtol: float = 1e-2, accept: float = 1e-3,
+               timeout_s: float = 120.0) -> Bisection:
+    """:func:`bisect_gamma` in a child process; CheckFailed if it takes over ``timeout_s``."""
+    try:
+        ctx = mp.get_context("fork")
+    except ValueError:
+        ctx = mp.get_context("spawn")
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_child, args=(child, aug, rtol, accept), daemon=True)
+    proc.start()
+    child.close()
+    try:
+        if not parent.poll(timeout_s):
+            raise CheckFailed(f"H-inf synthesis did not finish within {timeout_s:g} s; the "
+                              "problem may be badly scaled or nearly singular (check the "
+                              "weights)")
+        status, value = parent.recv()
+    except EOFError:
+        raise CheckFailed("the H-inf synthesis process died (exit code "
+                          f"{proc.exitcode})") from None
+    finally:
+        if proc.is_alive():
+            proc.terminate()
+        proc.join(5)
+        parent.close()
+    if status == "error":
+        raise value
+    return value
+
+
+def scale_plant(aug: Augmented, y_scale: float = Y_SCALE) -> tuple[Augmented, np.ndarray]:
+    """Measurements scaled by ``y_scale`` (m -> mm) and the states balanced (SLICOT tb01id).
+    Returns the scaled plant and the state scaling; the controller of the scaled plant maps
+    y_s = y_scale y to u, so K = K_s diag(y_scale) (see :func:`unscale_controller`)."""
+    import slycot
+
+    P = aug.P
+    C = P.C.copy()
+    D = P.D.copy()
+    C[aug.nz:] *= y_scale
+    D[aug.nz:] *= y_scale
+    try:
+        _, A, B, C, sc = slycot.tb01id(P.n, P.B.shape[1], P.C.shape[0], 0.0, P.A.copy(),
+                                       P.B.copy(), C, job="A")
+    except Exception:  # noqa: BLE001 - balancing is only an aid
+        A, B, sc = P.A, P.B, np.ones(P.n)
+    return Augmented(SS(A, B, C, D), aug.nw, aug.nz, aug.nu, aug.ny, aug.labels_w,
+                     aug.labels_z), np.asarray(sc)
+
+
+def unscale_controller(K: SS, y_scale: float = Y_SCALE) -> SS:
+    return SS(K.A, K.B * y_scale, K.C, K.D * y_scale)
+
+
+# --------------------------------------------------------------------------------------------
+# post-processing
+
+
+def freqsep(K: SS, wc: float) -> tuple[SS, SS, dict]:
+    """Slow/fast decomposition K = K_slow + K_fast about |pole| = ``wc`` rad/s.
+
+    Ordered real Schur form (slow poles first), then the Sylvester equation
+    ``A11 X - X A22 + A12 = 0`` block-diagonalises it. The returned slow part carries
+    ``D + dcgain(K_fast)`` so the steady-state gain is kept (the fast part's own D is that
+    total's complement: ``K_fast`` here has D = -C2 A22^-1 B2 removed, i.e. it is zero at DC).
+    """
+    n = K.n
+    if n == 0:
+        return K, SS(np.zeros((0, 0)), np.zeros((0, K.B.shape[1])),
+                     np.zeros((K.C.shape[0], 0)), np.zeros_like(K.D)), {"removed": 0}
+    T, Z, k = sla.schur(K.A, output="real", sort=lambda re, im: np.hypot(re, im) < wc)
+    A11, A12, A22 = T[:k, :k], T[:k, k:], T[k:, k:]
+    X = sla.solve_sylvester(A11, -A22, -A12) if 0 < k < n else np.zeros((k, n - k))
+    Bz = Z.T @ K.B
+    Cz = K.C @ Z
+    B1 = Bz[:k] - X @ Bz[k:]
+    B2 = Bz[k:]
+    C1 = Cz[:, :k]
+    C2 = Cz[:, :k] @ X + Cz[:, k:]
+    fast_poles = np.linalg.eigvals(A22) if n - k else np.zeros(0, complex)
+    info = {"removed": int(n - k), "kept": int(k),
+            "fast_poles_rad_s": fast_poles,
+            "fast_unstable": int(np.sum(fast_poles.real >= 0)),
+            "sylvester_norm": float(np.linalg.norm(X)) if X.size else 0.0}
+    if n - k:
+        g_fast = -C2 @ np.linalg.solve(A22, B2)
+    else:
+        g_fast = np.zeros_like(K.D)
+    slow = SS(A11, B1, C1, K.D + g_fast)
+    fast = SS(A22, B2, C2, -g_fast)
+    return slow, fast, info
+
+
+def series_siso(K: SS, tf: TF) -> SS:
+    """``tf(s) I K(s)``: the SISO filter applied to each controller output (eq. 7.13)."""
+    Af, Bf, Cf, Df = diag_ss(tf, K.C.shape[0])
+    A = np.block([[K.A, np.zeros((K.n, Af.shape[0]))], [Bf @ K.C, Af]])
+    B = np.vstack([K.B, Bf @ K.D])
+    C = np.hstack([Df @ K.C, Cf])
+    return SS(A, B, C, Df @ K.D)
+
+
+def discretise(K: SS, dt: float, method: str = "tustin") -> SS:
+    """Discrete controller at sample time ``dt`` s (``tustin`` or ``zoh``)."""
+    if method not in ("tustin", "zoh"):
+        raise InputError(f"{method!r}: expected tustin or zoh", field="--discretisation")
+    m = "bilinear" if method == "tustin" else "zoh"
+    if K.n == 0:
+        return SS(K.A, K.B, K.C, K.D, dt)
+    Ad, Bd, Cd, Dd, _ = cont2discrete((K.A, K.B, K.C, K.D), dt, method=m)
+    return SS(Ad, Bd, Cd, Dd, dt)

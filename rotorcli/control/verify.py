@@ -1,0 +1,439 @@
+"""The plant seen by the controllers: state space and frequency responses of the rig.
+
+Inputs: control currents ``u`` (A) at the bearing axes (force ``ki u`` on rotor and, opposite,
+on shaft), a disturbance force ``d`` (N) on the *rotor only* at each bearing axis' rotor node
+(the unbalance disturbance d1 of Figure 7.6), and, for the full model, unbalance forces at
+any rotor node. Outputs: relative rotor-minus-shaft displacement at the internal sensors
+(``rel``, m, the only measurement) and absolute rotor displacement at the external sensors
+(``abs``, m, not measured). Shapes: N states, a bearing axes, e external axes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..fe.assembly import Model
+from ..fe.modal import TWO_PI
+from ..reduce import (
+    Reduced,
+    bearing_gains,
+    full_state_space,
+    mechanical_matrices,
+    reduced_state_space,
+)
+
+
+@dataclass
+class Plant:
+    """``x' = A x + Bu u + Bd d``; ``rel = Crel x``; ``abs = Cabs x`` (all D = 0)."""
+
+    A: np.ndarray  # (N, N) 1/s
+    Bu: np.ndarray  # (N, a) per A
+    Bd: np.ndarray  # (N, a) per N, rotor-only force at the bearing rotor nodes
+    Crel: np.ndarray  # (a, N) m
+    Cabs: np.ndarray  # (e, N) m
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+
+def rotor_force_matrix(model: Model) -> np.ndarray:
+    """(n, a) rotor-only force distribution at the bearing axes: the +1 (rotor) rows of Bf."""
+    return np.where(model.Bf > 0, model.Bf, 0.0)
+
+
+def full_plant(model: Model, speed_hz: float = 0.0) -> Plant:
+    """The full-order plant (2 n_dof states) at ``speed_hz`` and the nominal bias."""
+    A, B, C, _ = full_state_space(model, speed_hz, inputs="current")
+    n = model.n_dof
+    Bd = np.vstack([np.zeros((n, len(model.axes))),
+                    np.linalg.solve(model.M, rotor_force_matrix(model))])
+    a = len(model.axes)
+    return Plant(A, B, Bd, C[:a], C[a:])
+
+
+def reduced_plant(red: Reduced, model: Model, speed_hz: float = 0.0) -> Plant:
+    """The reduced (second-order kind) plant at ``speed_hz``; ``Bd`` by projection onto
+    ``red.basis`` (generalised force T^T f)."""
+    if red.kind != "second-order" or red.M is None:
+        raise ValueError("reduced_plant needs a second-order reduced model")
+    A, B, C, _ = reduced_state_space(red, speed_hz, inputs="current")
+    Fr = red.basis.T @ rotor_force_matrix(model)
+    Bd = np.vstack([np.zeros_like(Fr), np.linalg.solve(red.M, Fr)])
+    a = len(red.axes)
+    return Plant(A, B, Bd, C[:a], C[a:])
+
+
+@dataclass
+class FRF:
+    """Full-model frequency responses at ``freqs_hz`` (f,), complex, m per A or m per N.
+
+    ``rel_u`` (f, a, a), ``abs_u`` (f, e, a), ``rel_d`` (f, a, a), ``abs_d`` (f, e, a), and,
+    if an unbalance input was asked for, ``rel_w`` (f, a, k), ``abs_w`` (f, e, k).
+    """
+
+    freqs_hz: np.ndarray
+    rel_u: np.ndarray
+    abs_u: np.ndarray
+    rel_d: np.ndarray
+    abs_d: np.ndarray
+    rel_w: np.ndarray | None = None
+    abs_w: np.ndarray | None = None
+
+
+def full_frf(model: Model, freqs_hz: np.ndarray, speed_hz: float = 0.0,
+             extra_forces: np.ndarray | None = None, chunk: int = 128) -> FRF:
+    """Direct solves of the dynamic stiffness ``K - w^2 M + j w (C - Omega G)`` (eq. 3.20).
+
+    ``extra_forces`` (n, k) complex: further force patterns (e.g. a rotating unbalance).
+    """
+    kn, ki = bearing_gains(model.kn, model.ki, model.bias_current, model.bearing_constant,
+                           model.gap, None)
+    M, C, G, K = mechanical_matrices(model)
+    Kb = K - model.Bf @ np.diag(kn) @ model.Bf.T
+    Dm = C - TWO_PI * speed_hz * G
+    a = len(model.axes)
+    cols = [model.Bf * ki, rotor_force_matrix(model)]
+    if extra_forces is not None:
+        cols.append(extra_forces)
+    Bq = np.hstack(cols).astype(complex)
+    Cy = np.vstack([model.C_internal, model.C_external])
+    w = TWO_PI * np.asarray(freqs_hz, dtype=float)
+    out = np.zeros((len(w), Cy.shape[0], Bq.shape[1]), dtype=complex)
+    for s in range(0, len(w), chunk):
+        ww = w[s:s + chunk, None, None]
+        Z = Kb[None] - ww**2 * M[None] + 1j * ww * Dm[None]
+        out[s:s + chunk] = Cy @ np.linalg.solve(Z, np.broadcast_to(Bq, (len(ww),) + Bq.shape))
+    r = FRF(np.asarray(freqs_hz, float), out[:, :a, :a], out[:, a:, :a], out[:, :a, a:2 * a],
+            out[:, a:, a:2 * a])
+    if extra_forces is not None:
+        r.rel_w, r.abs_w = out[:, :a, 2 * a:], out[:, a:, 2 * a:]
+    return r
+
+
+def ss_frf(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, s: np.ndarray
+           ) -> np.ndarray:
+    """H (f, p, m) = C (s I - A)^-1 B + D at the complex points ``s`` (f,)."""
+    s = np.asarray(s, dtype=complex)
+    if A.shape[0] == 0:
+        return np.broadcast_to(D.astype(complex), (len(s),) + D.shape).copy()
+    lam, V = np.linalg.eig(A)
+    if np.linalg.cond(V) < 1e8:
+        CV = C @ V
+        WB = np.linalg.solve(V, B)
+        return np.einsum("ik,fk,kj->fij", CV, 1.0 / (s[:, None] - lam[None]), WB) + D
+    eye = np.eye(A.shape[0])
+    return np.stack([C @ np.linalg.solve(si * eye - A, B) for si in s]) + D
+
+
+# --------------------------------------------------------------------------------------------
+# verification of a controller on the full-order model
+
+# ISO 14839-3 zone limits on the sensitivity peak (A < 3 = 9.5 dB, B < 4 = 12 dB, C < 5 = 14 dB)
+ISO_ZONES = (("A", 3.0), ("B", 4.0), ("C", 5.0))
+
+
+def iso_zone(peak: float) -> str:
+    """ISO 14839-3 zone of a sensitivity peak (magnitude, not dB)."""
+    for zone, lim in ISO_ZONES:
+        if peak < lim:
+            return zone
+    return "D"
+
+
+def closed_loop_matrix(pl: Plant, Ak: np.ndarray, Bk: np.ndarray, Ck: np.ndarray,
+                       Dk: np.ndarray) -> np.ndarray:
+    """State matrix of plant + continuous controller ``u = K y``, states [x; xk]."""
+    return np.block([[pl.A + pl.Bu @ Dk @ pl.Crel, pl.Bu @ Ck], [Bk @ pl.Crel, Ak]])
+
+
+def digital_loop_matrix(pl: Plant, dt: float, Ad: np.ndarray, Bd: np.ndarray, Cd: np.ndarray,
+                        Dd: np.ndarray) -> np.ndarray:
+    """Sampled loop: plant discretised exactly with a zero-order hold at ``dt``; controller
+    ``v_k = Kd(y_k)``; one sample of computation delay ``u_{k+1} = v_k``.
+    States [x; xk; u] (N + nk + a)."""
+    import scipy.linalg as sla
+
+    N, a = pl.n, pl.Bu.shape[1]
+    Mx = np.zeros((N + a, N + a))
+    Mx[:N, :N] = pl.A * dt
+    Mx[:N, N:] = pl.Bu * dt
+    E = sla.expm(Mx)
+    Ap, Bp = E[:N, :N], E[:N, N:]
+    nk = Ad.shape[0]
+    return np.block([
+        [Ap, np.zeros((N, nk)), Bp],
+        [Bd @ pl.Crel, Ad, np.zeros((nk, a))],
+        [Dd @ pl.Crel, Cd, np.zeros((a, a))]])
+
+
+def digital_frf(Ad: np.ndarray, Bd: np.ndarray, Cd: np.ndarray, Dd: np.ndarray, dt: float,
+                freqs_hz: np.ndarray, delay: int = 1) -> np.ndarray:
+    """Frequency response (f, a, a) of the implemented controller as seen by the continuous
+    plant: ``Kd(e^{jwT}) e^{-jwT delay} (1 - e^{-jwT}) / (jwT)`` (zero-order hold), valid
+    below the Nyquist frequency (aliasing neglected)."""
+    w = TWO_PI * np.asarray(freqs_hz, float)
+    z = np.exp(1j * w * dt)
+    H = ss_frf(Ad, Bd, Cd, Dd, z)
+    zoh = np.where(w > 0, (1 - np.exp(-1j * w * dt)) / (1j * w * dt + (w == 0)), 1.0)
+    return H * (z ** (-delay) * zoh)[:, None, None]
+
+
+def loop_margins(L: np.ndarray, freqs_hz: np.ndarray) -> dict:
+    """Gain and phase margins of one SISO negative-feedback return ratio L (f,) sampled at
+    ``freqs_hz``: crossings found by linear interpolation between samples.
+
+    ``gm_db``: smallest gain increase to instability (-20 log10 |L| at a -180 deg crossing
+    with |L| < 1; inf if none); ``gm_lower_db``: the smallest gain decrease (crossings with
+    |L| > 1; -inf if none); ``pm_deg``: smallest phase margin at |L| = 1 (inf if none).
+    """
+    gm, gml, pm = np.inf, -np.inf, np.inf
+    f_gm = f_pm = float("nan")
+    im, re, mag = L.imag, L.real, np.abs(L)
+    for k in range(len(L) - 1):
+        if im[k] == 0 or im[k] * im[k + 1] < 0:
+            t = 0.0 if im[k] == 0 else im[k] / (im[k] - im[k + 1])
+            r = re[k] + t * (re[k + 1] - re[k])
+            if r < 0:
+                g = -20 * np.log10(abs(r))
+                if g > 0 and g < gm:
+                    gm, f_gm = g, freqs_hz[k] + t * (freqs_hz[k + 1] - freqs_hz[k])
+                elif g <= 0 and g > gml:
+                    gml = g
+        if (mag[k] - 1) * (mag[k + 1] - 1) < 0:
+            t = (1 - mag[k]) / (mag[k + 1] - mag[k])
+            Li = L[k] + t * (L[k + 1] - L[k])
+            p = (np.degrees(np.angle(Li)) + 180.0 + 180.0) % 360.0 - 180.0
+            if abs(p) < abs(pm):
+                pm, f_pm = p, freqs_hz[k] + t * (freqs_hz[k + 1] - freqs_hz[k])
+    return {"gm_db": float(gm), "gm_lower_db": float(gml), "pm_deg": float(pm),
+            "gm_freq_hz": float(f_gm), "pm_freq_hz": float(f_pm)}
+
+
+def closed_loop_responses(fr: FRF, K: np.ndarray) -> dict:
+    """Closed-loop frequency responses from the full-model FRF ``fr`` and the controller
+    response ``K`` (f, a, a) (u = K y_rel):
+
+    ``S`` (f, a, a) output sensitivity (I - G K)^-1; ``L`` (f, a) the return ratio of each
+    loop broken at its sensor with the others closed, L_i = 1 / S_ii - 1 (so that
+    S_ii = 1 / (1 + L_i), negative-feedback convention); ``rel_u``/``abs_u`` response to a
+    current excitation added to the controller output (m/A); ``abs_d`` rotor-force to
+    absolute-displacement (m/N); and, if present, ``abs_w`` for the extra force patterns.
+    """
+    a = fr.rel_u.shape[1]
+    eye = np.eye(a)
+    GK = fr.rel_u @ K
+    S = np.linalg.inv(eye - GK)
+    Sin = np.linalg.inv(eye - K @ fr.rel_u)
+    Sd = np.einsum("fii->fi", S)
+    out = {"S": S, "L": 1.0 / Sd - 1.0,
+           "rel_u": fr.rel_u @ Sin, "abs_u": fr.abs_u @ Sin}
+    u_d = K @ S @ fr.rel_d
+    out["abs_d"] = fr.abs_d + fr.abs_u @ u_d
+    out["rel_d"] = S @ fr.rel_d
+    if fr.rel_w is not None:
+        u_w = K @ S @ fr.rel_w
+        out["abs_w"] = fr.abs_w + fr.abs_u @ u_w
+        out["rel_w"] = S @ fr.rel_w
+    return out
+
+
+@dataclass
+class Verification:
+    """Evidence for one controller on the full-order model (shapes: s speeds, a axes,
+    e external axes, f frequencies, k unbalance speeds)."""
+
+    speeds_hz: np.ndarray  # (s,)
+    max_real_continuous: np.ndarray  # (s,) largest closed-loop Re(lambda), 1/s
+    spectral_radius_digital: np.ndarray  # (s,) of the sampled loop with one sample delay
+    gm_db: np.ndarray  # (s, a)
+    gm_lower_db: np.ndarray  # (s, a)
+    pm_deg: np.ndarray  # (s, a)
+    sens_peak: np.ndarray  # (s, a) max_f |S_ii|
+    sens_peak_hz: np.ndarray  # (s, a)
+    design_speed_hz: float
+    modes_open_hz: np.ndarray  # lowest open-loop modes at the design speed (Hz, damping)
+    modes_open_zeta: np.ndarray
+    modes_closed_hz: np.ndarray  # lowest closed-loop (continuous controller) modes
+    modes_closed_zeta: np.ndarray
+    freqs_hz: np.ndarray  # (f,) response curves at the design speed
+    open_abs_d: np.ndarray  # (f, e) |rotor force d1 at axis i -> absolute at external i|, m/N
+    closed_abs_d: np.ndarray
+    open_rel_u: np.ndarray  # (f, a) |current excitation i -> internal i|, m/A
+    closed_rel_u: np.ndarray
+    open_abs_u: np.ndarray  # (f, e) |current excitation i -> external i|, m/A
+    closed_abs_u: np.ndarray
+    unb_speeds_hz: np.ndarray  # (k,)
+    unb_open: np.ndarray  # (k, e) amplitude, m
+    unb_closed: np.ndarray  # (k, e)
+    unb_current: np.ndarray  # (k, a) current demand amplitude, A
+    unbalance: str  # description of the unbalance set
+    max_zone: str
+    reasons: list[str]
+
+    @property
+    def stable_continuous(self) -> np.ndarray:
+        return self.max_real_continuous < 0
+
+    @property
+    def stable_digital(self) -> np.ndarray:
+        return self.spectral_radius_digital < 1
+
+    @property
+    def verified(self) -> bool:
+        return not self.reasons
+
+    @property
+    def sens_peak_axis(self) -> np.ndarray:
+        """(a,) worst sensitivity peak over the speeds."""
+        return self.sens_peak.max(axis=0)
+
+    @property
+    def zone(self) -> str:
+        return iso_zone(float(self.sens_peak.max()))
+
+
+def _modes(lam: np.ndarray, count: int = 16, fmin_hz: float = 1.0) -> tuple[np.ndarray,
+                                                                            np.ndarray]:
+    lam = lam[lam.imag > 0]
+    f = np.abs(lam) / TWO_PI
+    keep = f >= fmin_hz
+    lam, f = lam[keep], f[keep]
+    order = np.argsort(f)[:count]
+    return f[order], -lam[order].real / np.abs(lam[order])
+
+
+def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: np.ndarray,
+                      design_speed_hz: float = 0.0, max_zone: str = "C",
+                      unbalance: list[tuple[str, float, float]] | None = None,
+                      n_freq: int = 700, unb_points: int = 151,
+                      progress=None) -> Verification:
+    """Check controller ``Kc`` = (A, B, C, D) (continuous, u [A] = K y_rel [m]) and its
+    discrete form ``Kd`` (sample time ``dt`` s) on the full model at every speed in
+    ``speeds_hz``: closed-loop stability (continuous; sampled with a zero-order hold and one
+    sample of delay), per-axis gain/phase margins and sensitivity peaks of the implemented
+    (digital) loop, ISO 14839-3 zone; at the design speed the responses of Figures 7.7/7.20;
+    the synchronous response to the rotating unbalance ``unbalance`` = [(rotor node, m e
+    kg m, phase deg), ...] (default 1e-4 kg m at the rotor's middle node) over the speed
+    range, open loop against closed loop."""
+    Ak, Bk, Ck, Dk = (np.asarray(x, float) for x in Kc)
+    Ad, Bd, Cd, Dd = (np.asarray(x, float) for x in Kd)
+    speeds_hz = np.asarray(speeds_hz, float)
+    a, e = len(model.axes), len(model.external_axes)
+    fnyq = 0.5 / dt
+    reasons: list[str] = []
+    s_n = len(speeds_hz)
+    maxre, rho = np.zeros(s_n), np.zeros(s_n)
+    gm, gml, pm = (np.zeros((s_n, a)) for _ in range(3))
+    peak, peak_f = np.zeros((s_n, a)), np.zeros((s_n, a))
+    base = np.logspace(0, np.log10(0.98 * fnyq), n_freq)
+    for i, sp in enumerate(speeds_hz):
+        if progress:
+            progress("verify", i, s_n)
+        pl = full_plant(model, sp)
+        lam = np.linalg.eigvals(closed_loop_matrix(pl, Ak, Bk, Ck, Dk))
+        maxre[i] = lam.real.max()
+        rho[i] = np.abs(np.linalg.eigvals(digital_loop_matrix(pl, dt, Ad, Bd, Cd, Dd))).max()
+        lam_ol = np.linalg.eigvals(pl.A)
+        extra = np.abs(np.concatenate([lam.imag, lam_ol.imag])) / TWO_PI
+        f = np.unique(np.concatenate([base, extra[(extra > 1) & (extra < 0.98 * fnyq)]]))
+        fr = full_frf(model, f, sp)
+        K = digital_frf(Ad, Bd, Cd, Dd, dt, f)
+        cl = closed_loop_responses(fr, K)
+        Sd = np.abs(np.einsum("fii->fi", cl["S"]))
+        for j in range(a):
+            mg = loop_margins(cl["L"][:, j], f)
+            gm[i, j], gml[i, j], pm[i, j] = mg["gm_db"], mg["gm_lower_db"], mg["pm_deg"]
+            k = int(np.argmax(Sd[:, j]))
+            peak[i, j], peak_f[i, j] = Sd[k, j], f[k]
+        if maxre[i] >= 0:
+            reasons.append(f"continuous closed loop unstable at {sp:g} Hz "
+                           f"(max Re lambda = {maxre[i]:.4g} 1/s)")
+        if rho[i] >= 1:
+            reasons.append(f"sampled loop (ZOH, dt = {dt:g} s, one sample delay) unstable at "
+                           f"{sp:g} Hz (spectral radius {rho[i]:.6f})")
+    zones = "ABCD"
+    if max_zone not in zones:
+        raise ValueError(f"max_zone {max_zone!r}")
+    for j, ax in enumerate(model.axes):
+        z = iso_zone(float(peak[:, j].max()))
+        if zones.index(z) > zones.index(max_zone):
+            reasons.append(f"axis {ax}: sensitivity peak {peak[:, j].max():.3g} "
+                           f"({20 * np.log10(peak[:, j].max()):.1f} dB) is ISO 14839-3 zone "
+                           f"{z}, worse than the accepted zone {max_zone}")
+    # design speed: modes and response curves
+    pl = full_plant(model, design_speed_hz)
+    fo, zo = _modes(np.linalg.eigvals(pl.A))
+    fc, zc = _modes(np.linalg.eigvals(closed_loop_matrix(pl, Ak, Bk, Ck, Dk)))
+    f = np.unique(np.concatenate([np.linspace(1.0, 200.0, 800), fo[fo < 200], fc[fc < 200]]))
+    fr = full_frf(model, f, design_speed_hz)
+    cl = closed_loop_responses(fr, digital_frf(Ad, Bd, Cd, Dd, dt, f))
+    diag = np.arange(min(a, e))
+    # unbalance over speed
+    if not unbalance:
+        unbalance = [(model.rotor.nodes[len(model.rotor.nodes) // 2], 1e-4, 0.0)]
+    Fu = np.zeros((model.n_dof, 1), complex)
+    for node, me, ph in unbalance:
+        if node not in model.rotor.nodes:
+            raise InputError(f"{node!r} is not a rotor node ({', '.join(model.rotor.nodes)})",
+                             field="unbalance")
+        c = me * np.exp(1j * np.radians(ph))
+        Fu[model.dof(node, "x"), 0] += c
+        Fu[model.dof(node, "y"), 0] += -1j * c
+    unb_desc = ", ".join(f"{me:g} kg m at {node} ({ph:g} deg)" for node, me, ph in unbalance)
+    smin, smax = float(speeds_hz.min()), float(speeds_hz.max())
+    us, uo, uc, ucur = unbalance_sweep(model, Fu, 1.0, Ad, Bd, Cd, Dd, dt,
+                                 np.linspace(max(smin, 1.0), max(smax, 1.0), unb_points))
+    if progress:
+        progress("verify", s_n, s_n)
+    return Verification(
+        speeds_hz=speeds_hz, max_real_continuous=maxre, spectral_radius_digital=rho,
+        gm_db=gm, gm_lower_db=gml, pm_deg=pm, sens_peak=peak, sens_peak_hz=peak_f,
+        design_speed_hz=float(design_speed_hz), modes_open_hz=fo, modes_open_zeta=zo,
+        modes_closed_hz=fc, modes_closed_zeta=zc, freqs_hz=f,
+        open_abs_d=np.abs(fr.abs_d[:, diag, diag]), closed_abs_d=np.abs(cl["abs_d"][:, diag,
+                                                                                    diag]),
+        open_rel_u=np.abs(np.einsum("fii->fi", fr.rel_u)),
+        closed_rel_u=np.abs(np.einsum("fii->fi", cl["rel_u"])),
+        open_abs_u=np.abs(fr.abs_u[:, diag, diag]),
+        closed_abs_u=np.abs(cl["abs_u"][:, diag, diag]),
+        unb_speeds_hz=us, unb_open=uo, unb_closed=uc, unb_current=ucur, unbalance=unb_desc,
+        max_zone=max_zone, reasons=reasons)
+
+
+def unbalance_sweep(model: Model, Fu: np.ndarray, me: float, Ad: np.ndarray, Bd: np.ndarray,
+                    Cd: np.ndarray, Dd: np.ndarray, dt: float, speeds_hz: np.ndarray,
+                    refine: int = 24
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Synchronous response amplitude (m) at the external sensors to the unbalance force
+    pattern ``Fu`` (n, 1) (per kg m per (rad/s)^2) x ``me`` Omega^2, open and closed loop
+    (digital controller), on ``speeds_hz`` refined around every local maximum (the peaks
+    are sharp: ~1 % damping). Returns (speeds (k,), open (k, e), closed (k, e), current
+    demand amplitude (k, a) A)."""
+
+    def at(sp: float) -> tuple[np.ndarray, np.ndarray]:
+        fr1 = full_frf(model, np.array([sp]), sp, extra_forces=Fu)
+        K1 = digital_frf(Ad, Bd, Cd, Dd, dt, np.array([sp]))
+        c1 = closed_loop_responses(fr1, K1)
+        amp = me * (TWO_PI * sp) ** 2
+        cur = amp * np.abs((K1 @ c1["rel_w"])[0, :, 0])
+        return (amp * np.abs(fr1.abs_w[0, :, 0]), amp * np.abs(c1["abs_w"][0, :, 0]), cur)
+
+    sp = list(np.asarray(speeds_hz, float))
+    res = [at(x) for x in sp]
+    extra = []
+    for curve in (0, 1):
+        y = np.array([r[curve].max() for r in res])
+        for k in range(1, len(sp) - 1):
+            if y[k] >= y[k - 1] and y[k] >= y[k + 1]:
+                extra.extend(np.linspace(sp[k - 1], sp[k + 1], refine + 2)[1:-1])
+    for x in extra:
+        sp.append(float(x))
+        res.append(at(float(x)))
+    order = np.argsort(sp)
+    return (np.asarray(sp)[order], np.array([res[i][0] for i in order]),
+            np.array([res[i][1] for i in order]), np.array([res[i][2] for i in order]))

@@ -1,0 +1,236 @@
+"""Weighting functions of the H-infinity design (thesis Figure 7.6, Table 7.3, eq. 7.12-7.13).
+
+A weights file (YAML, default :data:`DEFAULT_WEIGHTS` = ``weights_default.yaml`` inside this
+package) holds SISO transfer functions in s (rad/s); each one is applied identically to every
+bearing axis, i.e. as ``W(s) I_a``. The grammar of one weight:
+
+``{gain: k}`` | ``{num: [...], den: [...]}`` (polynomial coefficients, highest power first) |
+``{sum: [w, ...]}`` | ``{inverse_of: w}``.
+
+Keys: ``weights.{unbalance, noise, sensor, rotor, actuator}`` (controller 2),
+``post.freqsep_rad_s`` (float or null), ``post.highpass`` (a weight or null).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ..errors import InputError
+
+HINF_WEIGHTS = ("unbalance", "noise", "sensor", "rotor", "actuator")
+_PKG_FILE = "weights_default.yaml"
+
+
+@dataclass(frozen=True)
+class TF:
+    """A SISO rational transfer function num(s)/den(s), coefficients highest power first."""
+
+    num: np.ndarray
+    den: np.ndarray
+
+    @property
+    def proper(self) -> bool:
+        return len(np.trim_zeros(self.num, "f")) <= len(self.den)
+
+    @property
+    def biproper(self) -> bool:
+        return len(np.trim_zeros(self.num, "f")) == len(self.den)
+
+    def poles(self) -> np.ndarray:
+        return np.roots(self.den)
+
+    def zeros(self) -> np.ndarray:
+        n = np.trim_zeros(self.num, "f")
+        return np.roots(n) if len(n) > 1 else np.zeros(0)
+
+    def __call__(self, s: complex | np.ndarray) -> complex | np.ndarray:
+        return np.polyval(self.num, s) / np.polyval(self.den, s)
+
+    def __add__(self, other: TF) -> TF:
+        num = np.polyadd(np.polymul(self.num, other.den), np.polymul(other.num, self.den))
+        return _normalise(num, np.polymul(self.den, other.den))
+
+    def inverse(self) -> TF:
+        return _normalise(self.num, self.den, swap=True)
+
+    def ss(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Controllable-canonical realisation (A (n, n), B (n, 1), C (1, n), D (1, 1))."""
+        den = self.den / self.den[0]
+        num = self.num / self.den[0]
+        n = len(den) - 1
+        num = np.concatenate([np.zeros(n + 1 - len(num)), num])
+        d = float(num[0])
+        rest = num[1:] - d * den[1:]
+        A = np.zeros((n, n))
+        if n:
+            A[0, :] = -den[1:]
+            A[1:, :-1] = np.eye(n - 1)
+        B = np.zeros((n, 1))
+        if n:
+            B[0, 0] = 1.0
+        C = rest.reshape(1, n)
+        return A, B, C, np.array([[d]])
+
+    def describe(self) -> str:
+        return f"({_poly(self.num)}) / ({_poly(self.den)})"
+
+
+def _poly(c: np.ndarray) -> str:
+    n = len(c) - 1
+    terms = [f"{v:.4g}" + ("" if n - i == 0 else " s" if n - i == 1 else f" s^{n - i}")
+             for i, v in enumerate(c) if v != 0]
+    return " + ".join(terms) or "0"
+
+
+def _normalise(num: Any, den: Any, swap: bool = False) -> TF:
+    num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
+    den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+    if swap:
+        num, den = den, num
+    if len(den) == 0:
+        raise ValueError("denominator is zero")
+    if len(num) == 0:
+        num = np.zeros(1)
+    lead = den[0]
+    return TF(num / lead, den / lead)
+
+
+def parse_weight(spec: Any, where: str) -> TF:
+    """One weight from its YAML mapping (grammar: module docstring)."""
+    if isinstance(spec, int | float) and not isinstance(spec, bool):
+        spec = {"gain": spec}
+    if not isinstance(spec, dict) or len(spec) == 0:
+        raise InputError(f"{spec!r}: expected a mapping with gain, num/den, sum or inverse_of",
+                         field=where)
+    keys = set(spec) - {"units", "note"}
+    try:
+        if keys == {"gain"}:
+            k = float(spec["gain"])
+            tf = TF(np.array([k]), np.array([1.0]))
+        elif keys == {"num", "den"}:
+            tf = _normalise(spec["num"], spec["den"])
+        elif keys == {"sum"}:
+            parts = [parse_weight(p, f"{where}.sum[{i}]") for i, p in enumerate(spec["sum"])]
+            if not parts:
+                raise ValueError("empty sum")
+            tf = parts[0]
+            for p in parts[1:]:
+                tf = tf + p
+        elif keys == {"inverse_of"}:
+            inner = parse_weight(spec["inverse_of"], f"{where}.inverse_of")
+            if not inner.biproper:
+                raise ValueError("the inverse of a non-biproper weight is improper")
+            if np.any(inner.zeros().real >= 0):
+                raise ValueError(f"the inverted weight has zeros {inner.zeros()} in the closed "
+                                 "right half-plane, so its inverse is unstable")
+            tf = inner.inverse()
+        else:
+            raise ValueError(f"keys {sorted(keys)}: expected gain | num+den | sum | inverse_of")
+    except InputError:
+        raise
+    except (TypeError, ValueError) as exc:
+        raise InputError(str(exc), field=where) from None
+    if not (np.all(np.isfinite(tf.num)) and np.all(np.isfinite(tf.den))):
+        raise InputError("non-finite coefficient", field=where)
+    if not tf.proper:
+        raise InputError(f"{tf.describe()} is improper (more zeros than poles)", field=where)
+    if np.any(tf.poles().real >= 0):
+        raise InputError(f"{tf.describe()} has poles {tf.poles()} in the closed right "
+                         "half-plane; weights must be stable", field=where)
+    return tf
+
+
+@dataclass
+class Weights:
+    """The parsed weights file: ``tfs[name]`` per weight, plus the post-processing."""
+
+    text: str
+    source: str
+    tfs: dict[str, TF]
+    freqsep_rad_s: float | None
+    highpass: TF | None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def table(self) -> list[tuple[str, str]]:
+        out = [(k, v.describe()) for k, v in self.tfs.items()]
+        if self.highpass is not None:
+            out.append(("highpass", self.highpass.describe()))
+        if self.freqsep_rad_s is not None:
+            out.append(("freqsep_rad_s", f"{self.freqsep_rad_s:g}"))
+        return out
+
+
+def default_weights_text() -> str:
+    """The packaged default weights file's text (importlib.resources; file path fallback)."""
+    try:
+        return resources.files("rotorcli.control").joinpath(_PKG_FILE).read_text()
+    except (FileNotFoundError, ModuleNotFoundError, OSError):
+        return (Path(__file__).resolve().parent / _PKG_FILE).read_text()
+
+
+def load_weights(path: str | Path | None = None) -> Weights:
+    """Parse a weights file (None: the packaged default). Raises InputError on bad input."""
+    if path is None:
+        text, source = default_weights_text(), f"rotorcli/control/{_PKG_FILE}"
+    else:
+        p = Path(path)
+        if not p.is_file():
+            raise InputError("file does not exist", file=str(p))
+        text, source = p.read_text(), str(p)
+    return parse_weights(text, source)
+
+
+def parse_weights(text: str, source: str = "<weights>") -> Weights:
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise InputError(f"not valid YAML ({exc})", file=source) from None
+    if not isinstance(data, dict) or not isinstance(data.get("weights"), dict):
+        raise InputError("expected a mapping with a 'weights' mapping", file=source)
+    w = data["weights"]
+    unknown = set(w) - set(HINF_WEIGHTS)
+    if unknown:
+        raise InputError(f"unknown weights {sorted(unknown)}; expected {list(HINF_WEIGHTS)}",
+                         file=source, field="weights")
+    missing = [k for k in HINF_WEIGHTS if k not in w]
+    if missing:
+        raise InputError(f"missing weights {missing}", file=source, field="weights")
+    tfs = {k: _in_file(w[k], f"weights.{k}", source) for k in HINF_WEIGHTS}
+    post = data.get("post") or {}
+    if not isinstance(post, dict):
+        raise InputError("expected a mapping", file=source, field="post")
+    fs = post.get("freqsep_rad_s", None)
+    if fs is not None:
+        try:
+            fs = float(fs)
+        except (TypeError, ValueError):
+            raise InputError(f"{fs!r} is not a number", file=source,
+                             field="post.freqsep_rad_s") from None
+        if not (math.isfinite(fs) and fs > 0):
+            raise InputError(f"{fs!r} must be > 0 rad/s", file=source,
+                             field="post.freqsep_rad_s")
+    hp = post.get("highpass", None)
+    hp_tf = _in_file(hp, "post.highpass", source) if hp is not None else None
+    return Weights(text=text, source=source, tfs=tfs, freqsep_rad_s=fs, highpass=hp_tf,
+                   extra={k: v for k, v in data.items() if k not in ("weights", "post")})
+
+
+def _in_file(spec: Any, where: str, source: str) -> TF:
+    try:
+        return parse_weight(spec, where)
+    except InputError as exc:
+        raise InputError(str(exc), file=source) from None
+
+
+def diag_ss(tf: TF, a: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Realisation of ``tf(s) I_a`` (a inputs, a outputs)."""
+    A, B, C, D = tf.ss()
+    eye = np.eye(a)
+    return np.kron(eye, A), np.kron(eye, B), np.kron(eye, C), np.kron(eye, D)

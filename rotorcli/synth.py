@@ -1,0 +1,507 @@
+"""Stage `synth`: feedback controllers for the internal-stator magnetic bearings (Section 7.2).
+
+Kinds: ``pd`` (Table 7.1, :mod:`rotorcli.control.pd`) and ``hinf`` ("controller 2", Figure
+7.6, Table 7.3, eq. 7.12-7.13, :mod:`rotorcli.control.hinf`). Every controller maps the
+a = 4 internal-sensor signals (relative displacement, m) to the a current demands (A),
+``u = K(s) y`` (the sign is inside K), and is verified on the *full-order* model
+(:func:`rotorcli.control.verify.verify_controller`). A controller that fails verification is
+still written, with attribute ``verified`` = False and the reasons; :func:`load_controller`
+refuses it unless ``force``.
+
+Artifact "rotor-controller" v1 layout: root attrs ``kind``, ``verified``, ``reasons``,
+``gamma``, ``order``, ``order_before_freqsep``, ``dt``, ``discretisation``,
+``design_speed_hz``, ``model_states``, ``model_config_sha256``, ``model_sha256``, ``notes``,
+``iso14839_zone``; ``/controller/continuous/{A,B,C,D}``, ``/controller/discrete/{A,B,C,D}``,
+``/controller/{axes, current_limit, ki}``; ``/weights`` (YAML text, hinf) or ``/gains``
+(pd); ``/verification/...``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .artifacts import Artifact, atomic_h5, sha256_file, write_array, write_text
+from .control import hinf as H
+from .control.pd import PDGains, pd_state_space, table_consistency
+from .control.verify import Verification, full_plant, reduced_plant, verify_controller
+from .control.weights import Weights
+from .errors import InputError
+from .fe.assembly import Model
+from .fe.modal import TWO_PI
+
+FORMAT = "rotor-controller"
+VERSION = 1
+KINDS = ("pd", "hinf")
+
+
+@dataclass
+class Controller:
+    """A synthesised controller with its evidence (see the module docstring for units)."""
+
+    kind: str
+    axes: list[str]
+    Kc: H.SS  # continuous, y [m] -> u [A]
+    Kd: H.SS  # discrete (Kd.dt)
+    discretisation: str
+    current_limit: np.ndarray  # (a,) A
+    ki: np.ndarray  # (a,) N/A
+    model_states: int
+    model_config_sha256: str
+    model_sha256: str
+    design_speed_hz: float = 0.0
+    gamma: float = float("nan")  # achieved closed-loop H-inf norm of the design
+    gamma_optimal: float = float("nan")  # bisection's best achieved norm
+    gamma_post: float = float("nan")  # norm with the post-processed controller, design plant
+    order_before: int = 0  # before the fast-mode removal
+    weights_text: str = ""
+    gains: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    verification: Verification | None = None
+    verified: bool = True
+    reasons: list[str] = field(default_factory=list)
+
+    @property
+    def order(self) -> int:
+        return self.Kc.n
+
+    @property
+    def dt(self) -> float:
+        return float(self.Kd.dt or 0.0)
+
+
+def verification_speeds(smin: float, smax: float, step: float = 25.0) -> np.ndarray:
+    """min, min + step, ..., max (Hz; max always included)."""
+    if smax <= smin:
+        return np.array([float(smin)])
+    s = np.arange(smin, smax, step, dtype=float)
+    return np.unique(np.concatenate([s, [smax]]))
+
+
+def _check_rate(sample_rate_hz: float) -> float:
+    if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
+        raise InputError(f"{sample_rate_hz!r} Hz must be > 0", field="--sample-rate")
+    return 1.0 / sample_rate_hz
+
+
+def config_unbalance(config_text: str) -> list[tuple[str, float, float]]:
+    """The rig config's unbalance set [(node, m e kg m, phase deg)] (empty if none/unparsable)."""
+    from .config import parse_rig
+
+    if not config_text:
+        return []
+    try:
+        rig = parse_rig(config_text)
+    except Exception:  # noqa: BLE001 - the model's own text; fall back on the default
+        return []
+    return [(u.node, float(u.mass) * float(u.radius), float(getattr(u, "phase", 0.0) or 0.0))
+            for u in (rig.unbalance or [])]
+
+
+def _finish(ctrl: Controller, model: Model, speeds_hz: np.ndarray, max_zone: str,
+            unbalance_node: str | None, progress, config_text: str = "") -> Controller:
+    unb = ([(unbalance_node, 1e-4, 0.0)] if unbalance_node else config_unbalance(config_text))
+    v = verify_controller(model, (ctrl.Kc.A, ctrl.Kc.B, ctrl.Kc.C, ctrl.Kc.D),
+                          (ctrl.Kd.A, ctrl.Kd.B, ctrl.Kd.C, ctrl.Kd.D), ctrl.dt, speeds_hz,
+                          ctrl.design_speed_hz, max_zone=max_zone,
+                          unbalance=unb, progress=progress)
+    ctrl.verification = v
+    imax = float(v.unb_current.max())
+    lim = float(np.min(ctrl.current_limit))
+    ctrl.notes.append(f"unbalance ({v.unbalance}): peak current demand {imax:.3g} A against "
+                      f"the {lim:g} A limit" + (" (EXCEEDED: the linear prediction does not "
+                                                 "hold there)" if imax > lim else ""))
+    ctrl.reasons = list(v.reasons)
+    ctrl.verified = not ctrl.reasons
+    fo, fc = v.modes_open_hz, v.modes_closed_hz
+    ctrl.notes.append(
+        f"design speed {v.design_speed_hz:g} Hz: lowest open-loop modes "
+        + ", ".join(f"{f:.2f}" for f in fo[:4]) + " Hz; closed loop (continuous controller) "
+        + ", ".join(f"{f:.2f} Hz (zeta {z:.3f})" for f, z in
+                    zip(fc, v.modes_closed_zeta, strict=True) if z < 0.5))
+    return ctrl
+
+
+def _model_ids(model_path: str | Path | None, config_text: str) -> tuple[str, str]:
+    from .artifacts import sha256_bytes
+
+    return (sha256_bytes(config_text.encode()),
+            sha256_file(model_path) if model_path is not None else "")
+
+
+def synth_pd(model: Model, config_text: str, gains: PDGains, speeds_hz: np.ndarray,
+             sample_rate_hz: float = 1e4, discretisation: str = "tustin",
+             max_zone: str = "C", model_path: str | Path | None = None,
+             unbalance_node: str | None = None, progress=None) -> Controller:
+    """Per-axis PD (Table 7.1) controller, verified on the full model."""
+    dt = _check_rate(sample_rate_hz)
+    A, B, C, D = pd_state_space(gains, model.ki)
+    Kc = H.SS(A, B, C, D)
+    Kd = H.discretise(Kc, dt, discretisation)
+    cfg, msha = _model_ids(model_path, config_text)
+    ctrl = Controller("pd", list(model.axes), Kc, Kd, discretisation,
+                      model.current_limit.copy(), model.ki.copy(), 2 * model.n_dof, cfg, msha,
+                      order_before=Kc.n,
+                      gains={"kp_n_per_m": gains.kp, "kd_n_s_per_m": gains.kd,
+                             "n_rad_per_s": gains.n, "ki_int_n_per_m_s": gains.ki_int})
+    cons = table_consistency(gains.kp, model.kn)
+    ctrl.info["pd_consistency"] = cons
+    if not cons["overcomes_negative_stiffness"]:
+        ctrl.notes.append(
+            f"kp = {gains.kp:.4g} N/m is below the bearings' negative stiffness "
+            f"kn = {cons['kn_n_per_m']:.4g} N/m (-Ky at the nominal bias): the PD leaves a "
+            f"net static stiffness of {cons['net_n_per_m']:.4g} N/m at each bearing, i.e. it "
+            "only partly cancels the bias's softening; cancelling it needs kp > "
+            f"{cons['kn_n_per_m']:.4g} N/m")
+    if gains.kp == 1e4:
+        ctrl.notes.append(
+            "Table 7.1 gives P = 10 N/mm (1e4 N/m) but the text of Section 7.2.1 chose P for "
+            "'around 10 N in response to an error of 0.1 mm' = 100 N/mm (1e5 N/m): the two "
+            "are inconsistent by a factor 10; the table's value is used")
+    ctrl = _finish(ctrl, model, speeds_hz, max_zone, unbalance_node, progress,
+                   config_text)
+    ctrl.info["rotor_mode"] = rotor_mode_shift(model, Kc, ctrl.design_speed_hz)
+    rm = ctrl.info["rotor_mode"]
+    ctrl.notes.append(f"rotor mode {rm['open_hz']:.2f} Hz open loop -> {rm['closed_hz']:.2f} Hz "
+                      f"(zeta {rm['open_zeta']:.4f} -> {rm['closed_zeta']:.4f}) with the PD")
+    return ctrl
+
+
+def rotor_mode_shift(model: Model, Kc: H.SS, speed_hz: float = 0.0) -> dict:
+    """The rotor's first mode open loop and with controller ``Kc`` (continuous): the
+    closed-loop pole nearest the open-loop rotor mode, by continuation of the loop gain from
+    0 to 1 (so that the pole is followed, not merely the nearest one taken)."""
+    from .control.verify import closed_loop_matrix
+
+    pl = full_plant(model, speed_hz)
+    lam, V = np.linalg.eig(pl.A)
+    # the open-loop rotor mode: the lowest mode with most of its kinetic energy in the rotor
+    n = model.n_dof
+    rot = model.rotor.dofs
+    k0 = None
+    for k in np.argsort(np.abs(lam)):
+        if lam[k].imag <= 0:
+            continue
+        q = V[:n, k]
+        mq = model.M @ q
+        frac = abs(np.vdot(q[rot], mq[rot])) / max(abs(np.vdot(q, mq)), 1e-300)
+        if frac > 0.5:
+            k0 = int(k)
+            break
+    if k0 is None:
+        k0 = int(np.argmin(np.where(lam.imag > 0, np.abs(lam), np.inf)))
+    cur = lam[k0]
+    open_pole = cur
+    for g in np.linspace(0.05, 1.0, 20):
+        Acl = closed_loop_matrix(pl, Kc.A, g * Kc.B, Kc.C, g * Kc.D)
+        ev = np.linalg.eigvals(Acl)
+        cur = ev[np.argmin(np.abs(ev - cur))]
+    return {"open_hz": float(abs(open_pole) / TWO_PI),
+            "open_zeta": float(-open_pole.real / abs(open_pole)),
+            "closed_hz": float(abs(cur) / TWO_PI), "closed_zeta": float(-cur.real / abs(cur)),
+            "closed_pole_rad_s": [float(cur.real), float(cur.imag)]}
+
+
+def synth_hinf(model: Model, config_text: str, weights: Weights, speeds_hz: np.ndarray,
+               design_speed_hz: float = 0.0, cutoff_hz: float = 1000.0,
+               sample_rate_hz: float = 1e4, discretisation: str = "tustin",
+               gamma_backoff: float = 0.1, gamma_rtol: float = 1e-2,
+               timeout_s: float = 120.0, max_zone: str = "C",
+               model_path: str | Path | None = None, unbalance_node: str | None = None,
+               progress=None) -> Controller:
+    """H-inf controller 2 designed on the second-order reduced model at ``design_speed_hz``,
+    post-processed (freqsep, eq. 7.13 high-pass), discretised, verified on the full model.
+
+    ``gamma_backoff``: the controller is computed at gamma = (1 + backoff) x the best gamma
+    the bisection achieved (a near-optimal H-inf controller is fragile: on this model the one
+    within 1 % of the optimum has no downward gain margin at the 111 Hz shaft modes, so eq.
+    7.13's gain of 0.7 destabilises it).
+    """
+    from .reduce import reduce
+
+    dt = _check_rate(sample_rate_hz)
+    if not (math.isfinite(gamma_backoff) and gamma_backoff >= 0):
+        raise InputError(f"{gamma_backoff!r} must be >= 0", field="--gamma-backoff")
+    if not (math.isfinite(gamma_rtol) and 0 < gamma_rtol < 1):
+        raise InputError(f"{gamma_rtol!r} must be in (0, 1)", field="--gamma-rtol")
+    if not (math.isfinite(design_speed_hz) and design_speed_hz >= 0):
+        raise InputError(f"{design_speed_hz!r} Hz must be >= 0", field="--design-speed")
+    if progress:
+        progress("reduce", 0, 1)
+    red = reduce(model, "second-order", cutoff_hz)
+    if progress:
+        progress("reduce", 1, 1)
+    pl = reduced_plant(red, model, design_speed_hz)
+    aug = H.augmented_plant(pl, weights, list(model.axes), list(model.external_axes))
+    wp = H.check_well_posed(aug)
+    scaled, _ = H.scale_plant(aug)
+    if progress:
+        progress("synthesis", 0, 1)
+    bis = H.synthesise(scaled, rtol=gamma_rtol, timeout_s=timeout_s)
+    K = H.unscale_controller(bis.K)
+    gamma = H.hinf_norm(H.lft(aug, K))
+    gamma_opt = gamma
+    notes = [f"design model: second-order reduction to {red.states} states (cut-off "
+             f"{cutoff_hz:g} Hz) at {design_speed_hz:g} Hz; augmented plant {aug.P.n} states",
+             f"gamma bisection over sb10fd: best achieved closed-loop H-inf norm {gamma:.5g} "
+             f"(sb10fd asked {bis.gamma_requested:.5g}; largest gamma failing {bis.lower:.5g}; "
+             f"{len(bis.history)} sb10fd calls, {bis.seconds:.2f} s)"]
+    if gamma_backoff > 0:
+        target = gamma_opt * (1 + gamma_backoff)
+        Kb = H._sb10fd(scaled, target)
+        nb = H.hinf_norm(H.lft(scaled, Kb)) if Kb is not None else float("inf")
+        if Kb is not None and nb <= target * (1 + 1e-3):
+            K = H.unscale_controller(Kb)
+            gamma = H.hinf_norm(H.lft(aug, K))
+            notes.append(f"controller computed at gamma = {target:.5g} ({100 * gamma_backoff:g}"
+                         f"% above the best); achieved norm {gamma:.5g}")
+        else:
+            notes.append(f"back-off to gamma {target:.5g} failed (achieved {nb:.5g}); the "
+                         "near-optimal controller is kept")
+    if progress:
+        progress("synthesis", 1, 1)
+    order_before = K.n
+    Kp = K
+    if weights.freqsep_rad_s is not None:
+        Kp, _, fs = H.freqsep(K, weights.freqsep_rad_s)
+        notes.append(f"freqsep at {weights.freqsep_rad_s:g} rad/s: removed {fs['removed']} "
+                     "states (|pole| " + (", ".join(f"{x:.3g}" for x in sorted(
+                         set(np.round(np.abs(fs['fast_poles_rad_s']), -1)))) or "-")
+                     + " rad/s), steady-state gain kept"
+                     + (f"; {fs['fast_unstable']} removed poles were unstable"
+                        if fs["fast_unstable"] else ""))
+    if weights.highpass is not None:
+        Kp = H.series_siso(Kp, weights.highpass)
+        notes.append(f"multiplied by the high-pass {weights.highpass.describe()} (eq. 7.13)")
+    gamma_post = H.hinf_norm(H.lft(aug, Kp))
+    notes.append(f"H-inf norm with the post-processed controller on the design plant: "
+                 f"{gamma_post:.5g}")
+    Kd = H.discretise(Kp, dt, discretisation)
+    cfg, msha = _model_ids(model_path, config_text)
+    ctrl = Controller("hinf", list(model.axes), Kp, Kd, discretisation,
+                      model.current_limit.copy(), model.ki.copy(), 2 * model.n_dof, cfg, msha,
+                      design_speed_hz=float(design_speed_hz), gamma=gamma,
+                      gamma_optimal=gamma_opt, gamma_post=gamma_post, order_before=order_before,
+                      weights_text=weights.text, notes=notes)
+    ctrl.info["well_posedness"] = wp
+    ctrl.info["bisection"] = [[float(g), float(n)] for g, n in bis.history]
+    ctrl = _finish(ctrl, model, speeds_hz, max_zone, unbalance_node, progress,
+                   config_text)
+    ctrl.info["rotor_mode"] = rotor_mode_shift(model, Kp, design_speed_hz)
+    return ctrl
+
+
+# --------------------------------------------------------------------------------------------
+# artifact
+
+
+def _ss_group(g, K: H.SS) -> None:
+    for name, data, units in (("A", K.A, "1/s" if not K.dt else "1"),
+                              ("B", K.B, "per m"), ("C", K.C, "A"), ("D", K.D, "A/m")):
+        write_array(g, name, data, units)
+    if K.dt:
+        g.attrs["dt"] = K.dt
+
+
+def write_controller(path: str | Path, ctrl: Controller, prov: dict) -> None:
+    """Write the 'rotor-controller' artifact atomically (layout: module docstring)."""
+    v = ctrl.verification
+    with atomic_h5(path, FORMAT, VERSION, prov) as f:
+        f.attrs["kind"] = ctrl.kind
+        f.attrs["verified"] = bool(ctrl.verified)
+        f.attrs["reasons"] = "\n".join(ctrl.reasons)
+        f.attrs["gamma"] = ctrl.gamma
+        f.attrs["gamma_optimal"] = ctrl.gamma_optimal
+        f.attrs["gamma_post"] = ctrl.gamma_post
+        f.attrs["order"] = ctrl.order
+        f.attrs["order_before_freqsep"] = ctrl.order_before
+        f.attrs["dt"] = ctrl.dt
+        f.attrs["sample_rate_hz"] = 1.0 / ctrl.dt
+        f.attrs["discretisation"] = ctrl.discretisation
+        f.attrs["delay_samples"] = 1
+        f.attrs["design_speed_hz"] = ctrl.design_speed_hz
+        f.attrs["model_states"] = ctrl.model_states
+        f.attrs["model_config_sha256"] = ctrl.model_config_sha256
+        f.attrs["model_sha256"] = ctrl.model_sha256
+        f.attrs["notes"] = "\n".join(ctrl.notes)
+        f.attrs["info"] = json.dumps(ctrl.info, default=_jsonable)
+        f.attrs["convention"] = ("u [A] = K(s) y [m], positive feedback (the sign is in K); "
+                                 "y = internal relative displacements, u = current demands")
+        if v is not None:
+            f.attrs["iso14839_zone"] = v.zone
+        c = f.create_group("controller")
+        write_array(c, "axes", np.array(ctrl.axes, dtype=object), "1")
+        write_array(c, "current_limit", ctrl.current_limit, "A")
+        write_array(c, "ki", ctrl.ki, "N/A")
+        _ss_group(c.create_group("continuous"), ctrl.Kc)
+        _ss_group(c.create_group("discrete"), ctrl.Kd)
+        if ctrl.weights_text:
+            write_text(f, "weights", ctrl.weights_text)
+        if ctrl.gains:
+            g = f.create_group("gains")
+            for k, val in ctrl.gains.items():
+                g.attrs[k] = val
+        if v is not None:
+            _write_verification(f.create_group("verification"), v)
+
+
+def _jsonable(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return [_jsonable(x) for x in o.tolist()] if o.dtype.kind != "c" else \
+            [[float(x.real), float(x.imag)] for x in o.ravel()]
+    if isinstance(o, complex):
+        return [o.real, o.imag]
+    raise TypeError(type(o))
+
+
+def _write_verification(g, v: Verification) -> None:
+    g.attrs["design_speed_hz"] = v.design_speed_hz
+    g.attrs["max_zone"] = v.max_zone
+    g.attrs["iso14839_zone"] = v.zone
+    g.attrs["unbalance"] = v.unbalance
+    g.attrs["zone_limits"] = "ISO 14839-3 on max |S|: A < 3 (9.5 dB), B < 4 (12 dB), " \
+                             "C < 5 (14 dB), D above"
+    g.attrs["margins_note"] = ("digital loop (discrete controller, one sample delay, "
+                               "zero-order hold) on the full model; loop broken at each "
+                               "internal sensor in turn, the others closed")
+    for name, data, units in (
+            ("speeds_hz", v.speeds_hz, "Hz"),
+            ("max_real_continuous", v.max_real_continuous, "1/s"),
+            ("spectral_radius_digital", v.spectral_radius_digital, "1"),
+            ("stable_continuous", v.stable_continuous.astype(np.int8), "1"),
+            ("stable_digital", v.stable_digital.astype(np.int8), "1"),
+            ("gain_margin_db", v.gm_db, "dB"), ("gain_margin_lower_db", v.gm_lower_db, "dB"),
+            ("phase_margin_deg", v.pm_deg, "deg"), ("sensitivity_peak", v.sens_peak, "1"),
+            ("sensitivity_peak_hz", v.sens_peak_hz, "Hz"),
+            ("modes_open_hz", v.modes_open_hz, "Hz"), ("modes_open_zeta", v.modes_open_zeta, "1"),
+            ("modes_closed_hz", v.modes_closed_hz, "Hz"),
+            ("modes_closed_zeta", v.modes_closed_zeta, "1")):
+        write_array(g, name, data, units)
+    r = g.create_group("response")
+    r.attrs["note"] = ("design speed; direct channels (axis i -> sensor i); digital loop. "
+                       "abs_d: rotor force at the bearing -> absolute (Figure 7.7); rel_u/abs_u: "
+                       "current excitation added to the demand -> internal/external "
+                       "(Figures 7.20, 7.27)")
+    for name, data, units in (("frequency_hz", v.freqs_hz, "Hz"),
+                              ("open_abs_d", v.open_abs_d, "m/N"),
+                              ("closed_abs_d", v.closed_abs_d, "m/N"),
+                              ("open_rel_u", v.open_rel_u, "m/A"),
+                              ("closed_rel_u", v.closed_rel_u, "m/A"),
+                              ("open_abs_u", v.open_abs_u, "m/A"),
+                              ("closed_abs_u", v.closed_abs_u, "m/A")):
+        write_array(r, name, data, units)
+    u = g.create_group("unbalance")
+    u.attrs["note"] = (f"synchronous forward unbalance {v.unbalance}; absolute amplitude "
+                       "at the external sensors")
+    write_array(u, "speed_hz", v.unb_speeds_hz, "Hz")
+    write_array(u, "open", v.unb_open, "m")
+    write_array(u, "closed", v.unb_closed, "m")
+    write_array(u, "current", v.unb_current, "A", note="current demand amplitude, closed loop")
+
+
+@dataclass
+class LoadedController:
+    """What later stages need from a controller artifact."""
+
+    path: str
+    kind: str
+    axes: list[str]
+    Kc: H.SS
+    Kd: H.SS
+    current_limit: np.ndarray
+    model_states: int
+    model_config_sha256: str
+    verified: bool
+    reasons: list[str]
+    gamma: float
+    attrs: dict
+
+    def check_model(self, model_states: int, model_config_sha256: str) -> None:
+        """InputError unless the controller was built for this model."""
+        if model_states != self.model_states or (
+                self.model_config_sha256 and model_config_sha256
+                and model_config_sha256 != self.model_config_sha256):
+            raise InputError(
+                f"controller built for a {self.model_states}-state model with config "
+                f"{self.model_config_sha256[:12]}, not this {model_states}-state model with "
+                f"config {model_config_sha256[:12]}", file=self.path)
+
+
+def load_controller(path: str | Path, force: bool = False) -> LoadedController:
+    """Read a 'rotor-controller' artifact; InputError if it failed verification unless
+    ``force``."""
+    with Artifact(path, FORMAT) as art:
+        at = art.attrs()
+        kind = str(at.get("kind", ""))
+        if kind not in KINDS:
+            raise InputError(f"attribute 'kind' is {kind!r}; expected one of {KINDS}",
+                             file=str(path))
+        axes = [str(x) for x in art.array("controller/axes")]
+        a = len(axes)
+
+        def ss(grp: str, dt: float | None) -> H.SS:
+            A = art.array(f"controller/{grp}/A")
+            n = A.shape[0] if A.ndim == 2 else 0
+            A = A.reshape(n, n)
+            return H.SS(A, art.array(f"controller/{grp}/B").reshape(n, a),
+                        art.array(f"controller/{grp}/C").reshape(a, n),
+                        art.array(f"controller/{grp}/D", (a, a)), dt)
+
+        Kc = ss("continuous", None)
+        Kd = ss("discrete", float(at.get("dt", 0.0)))
+        verified = bool(at.get("verified", False))
+        reasons = [s for s in str(at.get("reasons", "")).split("\n") if s]
+        out = LoadedController(
+            str(path), kind, axes, Kc, Kd, art.array("controller/current_limit", (a,)),
+            int(at.get("model_states", 0)), str(at.get("model_config_sha256", "")), verified,
+            reasons, float(at.get("gamma", float("nan"))), at)
+    if not verified and not force:
+        raise InputError("the controller failed verification (" + "; ".join(reasons[:3])
+                         + "); pass force=True (or --force) to use it anyway", file=str(path))
+    return out
+
+
+def summary(ctrl: Controller) -> dict:
+    """The `--json` object."""
+    v = ctrl.verification
+    out: dict = {"kind": ctrl.kind, "order": ctrl.order,
+                 "order_before_freqsep": ctrl.order_before,
+                 "gamma": None if math.isnan(ctrl.gamma) else ctrl.gamma,
+                 "verified": ctrl.verified, "reasons": ctrl.reasons,
+                 "sample_rate_hz": 1.0 / ctrl.dt, "notes": ctrl.notes}
+    if ctrl.kind == "hinf":
+        out["gamma_optimal"] = ctrl.gamma_optimal
+        out["gamma_post"] = ctrl.gamma_post
+    if ctrl.gains:
+        out["gains"] = ctrl.gains
+    for k in ("pd_consistency", "rotor_mode"):
+        if k in ctrl.info:
+            out[k] = ctrl.info[k]
+    if v is not None:
+        out["stable_all_speeds"] = bool(np.all(v.stable_continuous) and
+                                        np.all(v.stable_digital))
+        out["stable_continuous"] = {f"{s:g}": bool(b) for s, b in
+                                    zip(v.speeds_hz, v.stable_continuous, strict=True)}
+        out["stable_digital"] = {f"{s:g}": bool(b) for s, b in
+                                 zip(v.speeds_hz, v.stable_digital, strict=True)}
+        out["sensitivity_peak"] = {ax: float(p) for ax, p in
+                                   zip(ctrl.axes, v.sens_peak_axis, strict=True)}
+        out["iso14839_zone"] = v.zone
+        out["gain_margin_db"] = {ax: float(x) for ax, x in
+                                 zip(ctrl.axes, v.gm_db.min(axis=0), strict=True)}
+        out["phase_margin_deg"] = {ax: float(x) for ax, x in
+                                   zip(ctrl.axes, np.min(np.abs(v.pm_deg), axis=0),
+                                       strict=True)}
+        out["unbalance_peak_m"] = {"open": float(v.unb_open.max()),
+                                   "closed": float(v.unb_closed.max())}
+        out["unbalance_peak_current_a"] = float(v.unb_current.max())
+        out["current_limit_a"] = float(np.min(ctrl.current_limit))
+    return out
+

@@ -1,0 +1,300 @@
+"""`rotor synth`: PD (Table 7.1) and H-inf controller 2 (Figure 7.6), verified on the full
+model; closed-loop poles checked against independent interconnections; ill-posed weights and
+failed verifications exit with the documented codes."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import control
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from rotorcli.cli import app
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+runner = CliRunner()
+
+
+def _json(result) -> dict:
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def model_path(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("synth") / "model.h5"
+    r = runner.invoke(app, ["build", str(CONFIGS / "thesis_rig.yaml"), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    return out
+
+
+@pytest.fixture(scope="module")
+def model(model_path):
+    from rotorcli.artifacts import Artifact
+    from rotorcli.fe.model_io import load_model
+
+    with Artifact(model_path, "rotor-model") as art:
+        return load_model(art)
+
+
+@pytest.fixture(scope="module")
+def hinf_run(model_path):
+    out = model_path.parent / "hinf.h5"
+    r = runner.invoke(app, ["synth", "hinf", str(model_path), "-o", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    return out, _json(r)
+
+
+@pytest.fixture(scope="module")
+def pd_run(model_path):
+    out = model_path.parent / "pd.h5"
+    r = runner.invoke(app, ["synth", "pd", str(model_path), "-o", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    return out, _json(r)
+
+
+JSON_KEYS = {"kind", "order", "gamma", "stable_all_speeds", "sensitivity_peak",
+             "iso14839_zone"}
+
+
+# ------------------------------------------------------------------------------------------
+# PD
+
+
+def _hand_pd_poles(model, kp: float, kd: float, n: float) -> np.ndarray:
+    """Closed-loop poles written out by hand: the second-order model with the PD force
+    F = -(kp y + kd N (y - N xf)), xf' = -N xf + y, y = C_int q acting through Bf."""
+    M = model.M
+    Cd = model.C + model.C_active
+    Kb = model.K + model.K_active - model.Bf @ np.diag(model.kn) @ model.Bf.T
+    nd, a = M.shape[0], model.Bf.shape[1]
+    Minv = np.linalg.inv(M)
+    Ci = model.C_internal
+    A = np.zeros((2 * nd + a, 2 * nd + a))
+    A[:nd, nd:2 * nd] = np.eye(nd)
+    A[nd:2 * nd, :nd] = -Minv @ (Kb + model.Bf @ ((kp + kd * n) * Ci))
+    A[nd:2 * nd, nd:2 * nd] = -Minv @ Cd
+    A[nd:2 * nd, 2 * nd:] = Minv @ model.Bf * (kd * n * n)
+    A[2 * nd:, :nd] = Ci
+    A[2 * nd:, 2 * nd:] = -n * np.eye(a)
+    return np.linalg.eigvals(A)
+
+
+def _match(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest relative distance from each pole of a to the nearest pole of b (both ways)."""
+    d1 = max(np.min(np.abs(b - x)) / max(abs(x), 1.0) for x in a)
+    d2 = max(np.min(np.abs(a - x)) / max(abs(x), 1.0) for x in b)
+    return float(max(d1, d2))
+
+
+def test_pd_table_gains_against_hand_interconnection(model):
+    from rotorcli.control.pd import PDGains, pd_state_space
+    from rotorcli.control.verify import closed_loop_matrix, full_plant
+
+    g = PDGains()
+    assert (g.kp, g.kd, g.n) == (1.0e4, 12.0, 1650.0)  # Table 7.1 in SI
+    A, B, C, D = pd_state_space(g, model.ki)
+    lam = np.linalg.eigvals(closed_loop_matrix(full_plant(model, 0.0), A, B, C, D))
+    ref = _hand_pd_poles(model, g.kp, g.kd, g.n)
+    assert _match(lam, ref) < 1e-7
+    # what Table 7.1 does on this model: kp (1e4) < kn (4.1e4), the rotor mode rises by < 1 Hz
+    up = ref[ref.imag > 1]
+    f = np.sort(np.abs(up)) / (2 * np.pi)
+    assert 43.9 < f[0] < 44.5  # open loop 43.4 Hz
+    assert np.max(ref.real) < 0
+
+
+def test_pd_cli(pd_run, model):
+    from rotorcli.synth import load_controller
+
+    out, s = pd_run
+    assert JSON_KEYS <= set(s)
+    assert s["kind"] == "pd" and s["order"] == 4 and s["gamma"] is None
+    assert s["stable_all_speeds"] is True
+    assert s["pd_consistency"]["overcomes_negative_stiffness"] is False
+    assert s["pd_consistency"]["kp_from_text_n_per_m"] == pytest.approx(1e5)
+    rm = s["rotor_mode"]
+    assert rm["open_hz"] == pytest.approx(43.38, abs=0.05)
+    assert 0.3 < rm["closed_hz"] - rm["open_hz"] < 1.5  # far from the thesis's ~10 Hz
+    assert any("inconsistent" in n for n in s["notes"])
+    c = load_controller(out)
+    assert c.kind == "pd" and c.verified
+    np.testing.assert_allclose(c.current_limit, model.current_limit)
+    # the PD's static gain: -(kp + 0) / Ki per axis, A/m
+    dc = -c.Kc.C @ np.linalg.solve(c.Kc.A, c.Kc.B) + c.Kc.D
+    np.testing.assert_allclose(np.diag(dc), -1e4 / model.ki, rtol=1e-12)
+
+
+def test_failed_verification_written_and_refused(model_path, tmp_path):
+    from rotorcli.errors import InputError
+    from rotorcli.synth import load_controller
+
+    out = tmp_path / "bad.h5"
+    r = runner.invoke(app, ["synth", "pd", str(model_path), "-o", str(out), "--kd", "-20",
+                            "--json"])
+    assert r.exit_code == 1, r.output
+    s = _json(r)
+    assert s["stable_all_speeds"] is False and s["verified"] is False
+    with h5py.File(out, "r") as f:
+        assert not bool(f.attrs["verified"])
+        assert "unstable" in str(f.attrs["reasons"])
+    with pytest.raises(InputError, match="failed verification"):
+        load_controller(out)
+    assert load_controller(out, force=True).verified is False
+
+
+def test_bad_input_exit_2(tmp_path):
+    txt = tmp_path / "model.h5"
+    txt.write_text("not a model")
+    r = runner.invoke(app, ["synth", "pd", str(txt), "-o", str(tmp_path / "o.h5")])
+    assert r.exit_code == 2 and "not an HDF5 file" in r.output
+    r = runner.invoke(app, ["synth", "hinf", str(tmp_path / "missing.h5"), "-o",
+                            str(tmp_path / "o.h5")])
+    assert r.exit_code == 2 and "does not exist" in r.output
+    assert not (tmp_path / "o.h5").exists()
+
+
+# ------------------------------------------------------------------------------------------
+# H-inf
+
+
+def test_hinf_default(hinf_run, model):
+    from rotorcli.synth import load_controller
+
+    out, s = hinf_run
+    assert JSON_KEYS <= set(s)
+    assert s["kind"] == "hinf" and s["stable_all_speeds"] is True
+    assert s["order_before_freqsep"] == 52 and s["order"] < 52 + 4
+    assert np.isfinite(s["gamma"]) and s["gamma"] >= s["gamma_optimal"]
+    assert s["iso14839_zone"] in "ABC"
+    assert set(s["sensitivity_peak"]) == {"x1", "y1", "x2", "y2"}
+    c = load_controller(out)
+    assert c.model_states == 2 * model.n_dof
+    c.check_model(2 * model.n_dof, c.model_config_sha256)
+    with h5py.File(out, "r") as f:
+        r = f["verification/response"]
+        fr = r["frequency_hz"][()]
+        band = (fr > 38) & (fr < 50)
+        ol, cl = r["open_abs_d"][()][band].max(0), r["closed_abs_d"][()][band].max(0)
+        assert np.all(cl < 0.2 * ol)  # acts at the rotor mode (thesis: 45 Hz peak cut)
+        shaft = (fr > 100) & (fr < 130)
+        for key in ("abs_d", "rel_u"):
+            o, c2 = r[f"open_{key}"][()][shaft].max(0), r[f"closed_{key}"][()][shaft].max(0)
+            assert np.all((c2 > 0.5 * o) & (c2 < 1.5 * o)), key  # shaft peaks little changed
+        u = f["verification/unbalance"]
+        assert u["closed"][()].max() < 0.2 * u["open"][()].max()
+        assert "weights" in f and "W_UNBAL" in f["weights"][()].decode()
+        assert f.attrs["format"] == "rotor-controller"
+        assert json.loads(f.attrs["inputs"])[0]["sha256"]
+
+
+def test_hinf_gamma_and_poles_independent(hinf_run, model):
+    """gamma_post is the true H-inf norm (python-control's norm on python-control's own
+    interconnection); full-model closed-loop poles match python-control's feedback, the
+    sampled loop matches a c2d/ZOH + one-delay interconnection."""
+    from rotorcli.control import hinf as H
+    from rotorcli.control.verify import (
+        closed_loop_matrix,
+        digital_loop_matrix,
+        full_plant,
+        reduced_plant,
+    )
+    from rotorcli.control.weights import load_weights
+    from rotorcli.reduce import reduce
+    from rotorcli.synth import load_controller
+
+    out, s = hinf_run
+    c = load_controller(out)
+    red = reduce(model, "second-order", 1000.0)
+    aug = H.augmented_plant(reduced_plant(red, model, 0.0), load_weights(), model.axes,
+                            model.external_axes)
+    P = control.ss(aug.P.A, aug.P.B, aug.P.C, aug.P.D)
+    K = control.ss(c.Kc.A, c.Kc.B, c.Kc.C, c.Kc.D)
+    CL = P.lft(K, ny=4, nu=4)  # Skogestad's F_l(P, K) = P11 + P12 K (I - P22 K)^-1 P21
+    assert float(control.norm(CL, "inf")) == pytest.approx(s["gamma_post"], rel=1e-3)
+    pl = full_plant(model, 150.0)
+    G = control.ss(pl.A, pl.Bu, pl.Crel, np.zeros((4, 4)))
+    lam_ref = control.poles(control.feedback(G, K, sign=+1))
+    lam = np.linalg.eigvals(closed_loop_matrix(pl, c.Kc.A, c.Kc.B, c.Kc.C, c.Kc.D))
+    assert _match(lam, lam_ref) < 1e-6
+    dt = c.Kd.dt
+    Gd = control.c2d(G, dt, "zoh")
+    Kd = control.ss(c.Kd.A, c.Kd.B, c.Kd.C, c.Kd.D, dt)
+    delay = control.ss(np.zeros((4, 4)), np.eye(4), np.eye(4), np.zeros((4, 4)), dt)
+    lam_d_ref = control.poles(control.feedback(Gd, delay * Kd, sign=+1))
+    lam_d = np.linalg.eigvals(digital_loop_matrix(pl, dt, c.Kd.A, c.Kd.B, c.Kd.C, c.Kd.D))
+    assert _match(lam_d, lam_d_ref) < 1e-6
+    assert np.abs(lam_d).max() < 1
+
+
+ILL_POSED = {
+    # strictly proper W_ACT: D12 = 0 (mixsyn-like W2 = None with a strictly proper G)
+    "actuator": ("actuator: {num: [100, 700], den: [1, 7000]}",
+                 "actuator: {num: [700], den: [1, 7000]}", "D12"),
+    # W_NOISE with a zero at s = 0 where W_UNBAL has its s^2: P21 loses rank at w = 0
+    "noise": ("      - {num: [1], den: [1, 1.0e+5]}\n      - {gain: 1.0e-5}",
+              "      - {num: [1.0e-5, 0], den: [1, 1]}", "P21"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(ILL_POSED))
+def test_ill_posed_weights_fail_fast(model_path, tmp_path, case):
+    from rotorcli.control.weights import default_weights_text
+
+    old, new, what = ILL_POSED[case]
+    text = default_weights_text()
+    assert old in text
+    wfile = tmp_path / "w.yaml"
+    wfile.write_text(text.replace(old, new))
+    t0 = time.perf_counter()
+    r = runner.invoke(app, ["synth", "hinf", str(model_path), "-o", str(tmp_path / "o.h5"),
+                            "--weights", str(wfile)])
+    assert time.perf_counter() - t0 < 10
+    assert r.exit_code == 2, r.output
+    assert what in r.output
+    assert not (tmp_path / "o.h5").exists()
+
+
+def test_weights_file_errors(tmp_path):
+    from rotorcli.control.weights import load_weights, parse_weights
+    from rotorcli.errors import InputError
+
+    w = load_weights()
+    assert w.tfs["sensor"](1j) == pytest.approx(3.7e3)
+    assert abs(w.tfs["rotor"](0.0)) == pytest.approx(60 / (1.73e-7 * 900))  # 1/target(0)
+    assert w.tfs["noise"](0.0) == pytest.approx(1e-5 + 1e-5)
+    assert w.freqsep_rad_s == 1e4
+    with pytest.raises(InputError, match="unknown weights"):
+        parse_weights("weights: {foo: {gain: 1}}")
+    with pytest.raises(InputError, match="right half-plane"):
+        parse_weights(w.text.replace("den: [1, 7000]", "den: [1, -7000]"))
+    with pytest.raises(InputError, match="improper"):
+        parse_weights(w.text.replace("{num: [100, 700], den: [1, 7000]}",
+                                     "{num: [1, 0, 0], den: [1, 7000]}"))
+
+
+def test_freqsep_and_zeros():
+    from rotorcli.control import hinf as H
+
+    rng = np.random.default_rng(1)
+    lam = [-10.0, -300.0, -2e4, -5e5]
+    V = rng.standard_normal((4, 4))
+    A = V @ np.diag(lam) @ np.linalg.inv(V)
+    K = H.SS(A, rng.standard_normal((4, 2)), rng.standard_normal((2, 4)),
+             rng.standard_normal((2, 2)))
+    slow, fast, info = H.freqsep(K, 1e4)
+    assert info["removed"] == 2 and slow.n == 2
+    np.testing.assert_allclose(slow.dcgain(), K.dcgain(), rtol=1e-9, atol=1e-12)
+    s = np.array([3j, 700j, 5e4j])
+    from rotorcli.control.verify import ss_frf
+
+    tot = ss_frf(slow.A, slow.B, slow.C, slow.D, s) + ss_frf(fast.A, fast.B, fast.C, fast.D, s)
+    np.testing.assert_allclose(tot, ss_frf(K.A, K.B, K.C, K.D, s), rtol=1e-8, atol=1e-10)
+    # (s + 2) / ((s + 1)(s + 3)): one zero at -2
+    z = H.invariant_zeros(np.array([[-1.0, 0], [0, -3]]), np.array([[1.0], [1.0]]),
+                          np.array([[0.5, 0.5]]), np.zeros((1, 1)))
+    np.testing.assert_allclose(z, [-2.0], atol=1e-9)
