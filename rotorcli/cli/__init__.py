@@ -16,14 +16,14 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
+from . import balance as _balance  # noqa: E402,F401
 from . import build as _build  # noqa: E402,F401  (registers commands)
 from . import inspect as _inspect  # noqa: E402,F401
 from . import measure as _measure  # noqa: E402,F401
-from . import reduce as _reduce  # noqa: E402,F401
 from . import metrics as _metrics  # noqa: E402,F401
+from . import reduce as _reduce  # noqa: E402,F401
 from . import report as _report  # noqa: E402,F401
 from . import synth as _synth  # noqa: E402,F401
-from . import balance as _balance  # noqa: E402,F401
 
 
 def main() -> None:
