@@ -1,8 +1,16 @@
-# Thesis Chapter 6 test rig: build, reduce; later stages are added as they land.
+# Thesis Chapter 6/7 test rig: build, reduce, virtual-rig records from the "real" rig
+# (configs/thesis_rig_truth.yaml), balance, synth PD and H-infinity. Later stages are added
+# as they land.
 TR := $(RESULTS)/thesis_rig
+TRUTH := configs/thesis_rig_truth.yaml
+REC := $(TR)/records
+BAL_RECS := $(REC)/balance_asis.h5 $(REC)/balance_trial_R5.h5 $(REC)/balance_trial_R9.h5 \
+            $(REC)/balance_slowroll.h5
+TR_RECS := $(REC)/prbs.h5 $(REC)/impulse.h5 $(REC)/sweep.h5 $(BAL_RECS)
 
 .PHONY: thesis_rig
-TR_OUT := $(TR)/model.h5 $(TR)/campbell.png $(TR)/reduced.h5 $(TR)/metrics.json
+TR_OUT := $(TR)/model.h5 $(TR)/campbell.png $(TR)/reduced.h5 $(TR_RECS) $(TR)/balance.h5 \
+          $(TR)/pd.h5 $(TR)/hinf.h5 $(TR)/metrics.json
 thesis_rig: $(TR_OUT)
 
 $(TR)/model.h5: configs/thesis_rig.yaml | $(STAMP)
@@ -15,5 +23,33 @@ $(TR)/campbell.png: $(TR)/model.h5
 $(TR)/reduced.h5: $(TR)/model.h5
 	set -o pipefail; $(ROTOR) reduce $< -o $@ --json | tail -n 1 > $(TR)/reduce.json
 
-$(TR)/metrics.json: $(TR)/model.h5 $(TR)/reduced.h5
+# virtual-rig records (Sections 6.3, 6.5, 7.3.1); every random signal has its seed
+$(REC)/prbs.h5: $(TRUTH) | $(STAMP)
+	$(ROTOR) measure $< --test prbs --seed 1 --duration 2 -o $@
+$(REC)/impulse.h5: $(TRUTH) | $(STAMP)
+	$(ROTOR) measure $< --test impulse --seed 2 -o $@
+$(REC)/sweep.h5: $(TRUTH) | $(STAMP)
+	$(ROTOR) measure $< --test sweep --seed 3 --dwell 0.5 -o $@
+# balance trials at 39 Hz (Figure 6.14) and a slow roll for the run-out
+$(REC)/balance_asis.h5: $(TRUTH) | $(STAMP)
+	$(ROTOR) measure $< --test balance --speed 39 --seed 11 -o $@
+$(REC)/balance_trial_R5.h5: $(TRUTH) | $(STAMP)
+	$(ROTOR) measure $< --test balance --speed 39 --seed 12 --trial-mass 0.002 \
+	  --trial-radius 0.04 --trial-angle 0 --trial-plane R5 -o $@
+$(REC)/balance_trial_R9.h5: $(TRUTH) | $(STAMP)
+	$(ROTOR) measure $< --test balance --speed 39 --seed 13 --trial-mass 0.002 \
+	  --trial-radius 0.04 --trial-angle 90 --trial-plane R9 -o $@
+$(REC)/balance_slowroll.h5: $(TRUTH) | $(STAMP)
+	$(ROTOR) measure $< --test balance --speed 3 --seed 14 -o $@
+
+$(TR)/balance.h5: $(BAL_RECS) $(TR)/model.h5
+	set -o pipefail; $(ROTOR) balance $(BAL_RECS) --model $(TR)/model.h5 -o $@ --json \
+	  | tail -n 1 > $(TR)/balance.json
+
+$(TR)/pd.h5: $(TR)/model.h5
+	set -o pipefail; $(ROTOR) synth pd $< -o $@ --json | tail -n 1 > $(TR)/pd.json
+$(TR)/hinf.h5: $(TR)/model.h5
+	set -o pipefail; $(ROTOR) synth hinf $< -o $@ --json | tail -n 1 > $(TR)/hinf.json
+
+$(TR)/metrics.json: $(filter %.h5,$(TR_OUT))
 	$(ROTOR) metrics $(TR)

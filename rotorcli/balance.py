@@ -156,6 +156,11 @@ def influence_balance(runs: list[Run], slow_roll: Run | None = None,
     if np.linalg.matrix_rank(alpha, tol=1e-9 * np.abs(alpha).max()) < len(planes):
         raise InputError("the trial runs do not separate the planes (rank-deficient influence "
                          "coefficients)", file=asis[0].path, field="trial_plane")
+    cond = float(np.linalg.cond(alpha))
+    if cond > 10:
+        notes.append(f"influence coefficients ill-conditioned (condition number {cond:.0f}): "
+                     "the planes act almost alike at this speed (e.g. a symmetric rotor "
+                     "below its second mode); the split between planes is uncertain")
     u_nat, *_ = np.linalg.lstsq(alpha, r0, rcond=None)
     u_corr = -u_nat
     radii = np.array([(correction_radius_m or {}).get(
@@ -259,6 +264,7 @@ def write_balance(path: str, result: BalanceResult, runs: list[Run], prov: dict,
         write_array(f, "correction_angle", result.correction_angle_deg, "deg")
         write_array(f, "correction_radius", result.correction_radius_m, "m")
         write_array(f, "predicted_residual", result.predicted_residual, "m")
+        f.attrs["condition_number"] = float(np.linalg.cond(result.alpha))
         g = f.create_group("runs")
         write_array(g, "paths", np.array([r.path for r in runs], dtype=object), "1")
         write_array(g, "speed", np.array([r.speed_hz for r in runs]), "Hz")

@@ -69,8 +69,41 @@ def reduced_metrics(f: h5py.File) -> Metrics:
     return m
 
 
-EXTRACTORS: dict[str, Callable[[h5py.File], Metrics]] = {"rotor-model": model_metrics,
-                                                         "rotor-reduced": reduced_metrics}
+def controller_metrics(f: h5py.File) -> Metrics:
+    """rotor-controller: order, achieved gamma, verification, sensitivity peak, unbalance."""
+    m: Metrics = {"kind": str(f.attrs["kind"]), "order": int(f.attrs["order"]),
+                  "verified": str(bool(f.attrs["verified"])),
+                  "iso14839_zone": str(f.attrs["iso14839_zone"])}
+    if "gamma" in f.attrs and np.isfinite(f.attrs["gamma"]):
+        m["gamma"] = float(f.attrs["gamma"])
+    v = f["verification"]
+    m["sensitivity_peak_max"] = float(np.max(v["sensitivity_peak"][()]))
+    m["stable_all_speeds"] = str(bool(np.all(v["stable_continuous"][()])
+                                      and np.all(v["stable_digital"][()])))
+    if "unbalance" in v:
+        m["unbalance_peak_open_m"] = float(np.max(v["unbalance/open"][()]))
+        m["unbalance_peak_closed_m"] = float(np.max(v["unbalance/closed"][()]))
+        m["unbalance_peak_current_a"] = float(np.max(np.abs(v["unbalance/current"][()])))
+    return m
+
+
+def balance_metrics(f: h5py.File) -> Metrics:
+    """rotor-balance: correction per plane and the predicted 1x reduction."""
+    m: Metrics = {}
+    planes = [p.decode() if isinstance(p, bytes) else str(p) for p in f["planes"][()]]
+    for p, mass, ang in zip(planes, f["correction_mass"][()], f["correction_angle"][()],
+                            strict=True):
+        m[f"{p}_correction_g"] = float(mass) * 1e3
+        m[f"{p}_correction_deg"] = float(ang)
+    asis = f["asis"][()]
+    m["predicted_reduction"] = float(1 - np.linalg.norm(f["predicted_residual"][()])
+                                     / np.linalg.norm(asis))
+    return m
+
+
+EXTRACTORS: dict[str, Callable[[h5py.File], Metrics]] = {
+    "rotor-model": model_metrics, "rotor-reduced": reduced_metrics,
+    "rotor-controller": controller_metrics, "rotor-balance": balance_metrics}
 
 
 def collect(results_dir: str | Path) -> dict[str, Metrics]:

@@ -187,3 +187,86 @@ def test_cli_balance_end_to_end(thesis_rig, tmp_path):
     res = runner.invoke(app, ["balance", paths[0], "-o", str(bad)])
     assert res.exit_code == 2 and "no run with a trial mass" in res.output
     assert not bad.exists()
+
+
+# --- acceptance on the nonlinear virtual rig (issue 7) -----------------------------------
+
+def _truth_yaml(unbalance: list[tuple[str, float, float]]) -> str:
+    """The thesis rig with run-out, sensor noise and a hidden unbalance, nothing else."""
+    from pathlib import Path
+
+    rig = (Path(__file__).resolve().parents[1] / "configs" / "thesis_rig.yaml").read_text()
+    ub = "\n".join(f"    - {{node: {n}, mass: {m}, radius: 0.04, phase: {p}}}"
+                   for n, m, p in unbalance)
+    return rig + f"""
+truth:
+  sensors:
+    internal: {{noise: 0.3e-6}}
+    external: {{noise: 0.3e-6}}
+  runout:
+    - {{end: 1, amplitude: 1.2e-5, phase: 35}}
+    - {{end: 2, amplitude: 0.8e-5, phase: -60}}
+  unbalance:
+{ub}
+"""
+
+
+def _measure(runner, app, truth, out, speed, mass=0.0, angle=0.0, plane="R5", seed=1):
+    args = ["measure", str(truth), "--test", "balance", "--speed", str(speed), "--seed",
+            str(seed), "--duration", "2", "-o", str(out)]
+    if mass:
+        args += ["--trial-mass", str(mass), "--trial-radius", "0.04", "--trial-angle",
+                 str(angle), "--trial-plane", plane]
+    res = runner.invoke(app, args + ["--json"])
+    assert res.exit_code == 0, res.output
+    import json
+
+    assert json.loads(res.stdout.strip().splitlines()[-1])["touchdown"] is False
+    return out
+
+
+def _1x_without_runout(paths):
+    from rotorcli.records import read_record
+
+    runs = runs_from_records([read_record(p) for p in paths])
+    slow = runs[-1].phasors
+    return [np.linalg.norm(r.phasors - slow) for r in runs[:-1]]
+
+
+@pytest.mark.parametrize("case", ["single", "two-plane"])
+def test_virtual_rig_balance_acceptance(tmp_path, case):
+    """Issue 7: balance records at 39 Hz from the nonlinear virtual rig (run-out present):
+    the correction, applied in the truth, cuts the run-out-compensated 1x response at the
+    external sensors by >= 80%; mass within 10%, angle within 10 degrees of the truth."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from rotorcli.cli import app
+
+    runner = CliRunner()
+    hidden = ([("R5", 0.003, 70.0)] if case == "single"
+              else [("R5", 0.003, 70.0), ("R9", 0.002, 300.0)])
+    truth = tmp_path / "truth.yaml"
+    truth.write_text(_truth_yaml(hidden))
+    runs = [_measure(runner, app, truth, tmp_path / "asis.h5", 39.0),
+            _measure(runner, app, truth, tmp_path / "t5.h5", 39.0, 0.002, 0.0, "R5", 2)]
+    if case == "two-plane":
+        runs.append(_measure(runner, app, truth, tmp_path / "t9.h5", 39.0, 0.002, 90.0, "R9", 3))
+    slow = _measure(runner, app, truth, tmp_path / "slow.h5", 3.0, seed=4)
+    res = runner.invoke(app, ["balance", *map(str, runs), str(slow), "-o",
+                              str(tmp_path / "b.h5"), "--json"])
+    assert res.exit_code == 0, res.output
+    planes = json.loads(res.stdout.strip().splitlines()[-1])["planes"]
+    assert [p["plane"] for p in planes] == [n for n, _, _ in hidden]
+    for p, (_, m, ang) in zip(planes, hidden, strict=True):
+        assert p["correction_mass_kg"] == pytest.approx(m, rel=0.10)
+        assert abs((p["correction_angle_deg"] - (ang + 180) + 180) % 360 - 180) < 10
+    corrected = tmp_path / "corrected.yaml"
+    corrected.write_text(_truth_yaml(hidden + [(p["plane"], p["correction_mass_kg"],
+                                                p["correction_angle_deg"]) for p in planes]))
+    after = _measure(runner, app, corrected, tmp_path / "after.h5", 39.0)
+    slow2 = _measure(runner, app, corrected, tmp_path / "slow2.h5", 3.0, seed=4)
+    before_1x = _1x_without_runout([runs[0], slow])[0]
+    after_1x = _1x_without_runout([after, slow2])[0]
+    assert after_1x < 0.2 * before_1x, (after_1x, before_1x)

@@ -85,9 +85,11 @@ def balance(
     for p in planes:
         typer.echo(f"plane {p['plane']}: add {1e3 * p['correction_mass_kg']:.2f} g at "
                    f"{p['correction_angle_deg']:.1f} deg")
+    for note in result.notes:
+        typer.echo(f"note: {note}")
     typer.echo(f"predicted 1x reduction {100 * result.predicted_reduction:.1f}% at "
                f"{result.speed_hz:.2f} Hz; slow roll: {slow.path if slow else 'none'}")
     if json_out:
         emit_json({"planes": planes, "predicted_residual_reduction": result.predicted_reduction,
                    "iso_grade": grade, "speed_hz": result.speed_hz,
-                   "best_trial_angle_deg": best})
+                   "best_trial_angle_deg": best, "notes": result.notes})
