@@ -24,6 +24,8 @@ model. Schema (SI; numbers may carry units as elsewhere in the rig YAML)::
       aero:                 # static aerodynamic side load F = coefficient * speed^2, N/Hz^2
         - {node: R7, coefficient: 1.0e-4, angle: 90}
       touchdown: {stiffness: 1.0e8, damping: 1000, friction: 0.1, radius: 0.04}
+      base_plate:           # the supports stand on a flexible plate (Section 7.3.2)
+        {mass: 60.75, frequency_hz: 60, damping_ratio: 0.02, supports: [rolling_bearing_1]}
 
 :func:`parse_truth` validates it against the rig (support, node, axis and end names) and
 raises :class:`~rotorcli.errors.InputError` naming the file and ``truth.<field>``;
@@ -39,7 +41,21 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
-from ..config import Angle, DampingNN, LengthNN, Rig, Stiffness, StiffnessNN, Unbalance
+from ..config import (
+    Angle,
+    Coupling,
+    DampingNN,
+    Disc,
+    Element,
+    LengthNN,
+    Mass,
+    Member,
+    Rig,
+    Stiffness,
+    StiffnessNN,
+    Support,
+    Unbalance,
+)
 from ..config import Q as _Q
 from ..config import _loc as _field_path
 from ..errors import InputError
@@ -123,7 +139,25 @@ class TouchdownTruth(_Strict):
     slip_velocity: Factor = 0.01
 
 
+class BasePlate(_Strict):
+    """A flexible base plate: one lightly damped lateral mode under the named supports.
+
+    The plate is a rigid lumped mass ``mass`` (kg; the thesis rig's 20 mm aluminium plate,
+    1.5 x 0.75 m, is about 61 kg) on springs to ground that give it ``frequency_hz`` in x and
+    y with ``damping_ratio``. The named supports (default: all named supports) then join their
+    node to the plate instead of to ground (lateral stiffness and damping; their rotational
+    stiffness stays to ground), and the external sensors, mounted on the plate (Section
+    7.3.1), measure the rotor relative to it.
+    """
+
+    mass: Mass = 60.75
+    frequency_hz: FreqPos
+    damping_ratio: float = Field(0.02, ge=0.0, le=1.0)
+    supports: list[str] | None = None
+
+
 class Truth(_Strict):
+    base_plate: BasePlate | None = None
     supports: list[SupportScale] = []
     cross_coupling: list[CrossCoupling] = []
     bearings: BearingTruth = BearingTruth()
@@ -188,7 +222,60 @@ def parse_truth(rig: Rig, file: str = "<config>") -> Truth:
     for i, ae in enumerate(truth.aero):
         if nodes.get(ae.node) != rotor:
             fail(f"aero[{i}].node", f"node {ae.node!r} is not a rotor node")
+    if truth.base_plate is not None:
+        for i, name in enumerate(truth.base_plate.supports or []):
+            if name not in supports:
+                fail(f"base_plate.supports[{i}]", f"unknown support {name!r}; named "
+                     f"supports: {[n for n in supports if n]}")
+        if PLATE in [m.name for m in rig.members]:
+            fail("base_plate", f"the rig already has a member named {PLATE!r}")
     return truth
+
+
+PLATE = "base_plate"
+PLATE_NODES = ("PLATE_A", "PLATE_B")
+
+
+def base_plate_rig(rig: Rig, truth: Truth) -> Rig:
+    """A copy of ``rig`` whose named supports stand on the truth's flexible base plate.
+
+    The plate is an extra non-rotating member: one short, very stiff element between nodes
+    PLATE_A and PLATE_B carrying half the plate mass each, supported to ground so that its
+    lateral mode is at ``frequency_hz``; each moved support becomes a coupling from its node
+    to PLATE_A with the support's lateral stiffness and damping.
+    """
+    bp = truth.base_plate
+    if bp is None:
+        return rig
+    names = set(bp.supports) if bp.supports is not None else {s.name for s in rig.supports
+                                                              if s.name}
+    mat = next(iter(rig.materials))
+    el = Element(length=0.05, od=0.1, id=0.098)  # stiff and light next to the plate springs
+    member = Member(name=PLATE, material=mat, nodes=list(PLATE_NODES), z0=0.0, elements=[el])
+    discs = list(rig.discs) + [Disc(name=f"{n}_mass", node=n, mass=bp.mass / 2, Id=0.0, Ip=0.0)
+                               for n in PLATE_NODES]
+    supports, couplings = [], list(rig.couplings)
+    for sp in rig.supports:
+        if sp.name not in names:
+            supports.append(sp)
+            continue
+        (kxx, _), (_, kyy) = sp.lateral()[0]
+        (cxx, _), (_, cyy) = sp.lateral()[1]
+        couplings.append(Coupling(name=f"{sp.name}_on_plate", nodes=(sp.node, PLATE_NODES[0]),
+                                  kxx=kxx, kyy=kyy, c=0.5 * (cxx + cyy)))
+        krx, kry = sp.rotational()
+        supports.append(sp.model_copy(update={"k": 0.0, "kxx": 0.0, "kyy": 0.0, "c": None,
+                                              "cxx": 0.0, "cyy": 0.0, "kr": None,
+                                              "krx": krx, "kry": kry}))
+    # the plate's own mode: a rigid plate (element mass included) on springs to ground
+    rho = rig.materials[mat].density
+    plate_mass = bp.mass + rho * el.length * math.pi / 4 * (el.od**2 - el.id**2)
+    k = plate_mass * (2 * math.pi * bp.frequency_hz) ** 2
+    c = 2 * bp.damping_ratio * math.sqrt(k * plate_mass)
+    supports += [Support(name=f"{n}_mount", node=n, k=k / 2, c=c / 2, kr=1e9)
+                 for n in PLATE_NODES]
+    return rig.model_copy(update={"members": list(rig.members) + [member], "discs": discs,
+                                  "supports": supports, "couplings": couplings})
 
 
 def scaled_supports_rig(rig: Rig, truth: Truth) -> Rig:
@@ -234,7 +321,11 @@ class VirtualRig:
 
 def virtual_rig(rig: Rig, truth: Truth) -> VirtualRig:
     """Assemble the true model and the engine settings of ``truth`` (see module docstring)."""
-    model = assemble(scaled_supports_rig(rig, truth))
+    model = assemble(base_plate_rig(scaled_supports_rig(rig, truth), truth))
+    if truth.base_plate is not None:  # external sensors stand on the plate (Section 7.3.1)
+        ip = model.node_index[PLATE_NODES[0]]
+        for r, ax in enumerate(model.external_axes):
+            model.C_external[r, ip + (0 if ax[0] == "x" else 1)] -= 1.0
     K = model.K + model.K_active
     for c in truth.cross_coupling:
         i = model.node_index[c.node]
