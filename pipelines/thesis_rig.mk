@@ -9,8 +9,9 @@ BAL_RECS := $(REC)/balance_asis.h5 $(REC)/balance_trial_R5.h5 $(REC)/balance_tri
 TR_RECS := $(REC)/prbs.h5 $(REC)/impulse.h5 $(REC)/sweep.h5 $(BAL_RECS)
 
 .PHONY: thesis_rig
+TR_FIGS := $(TR)/prbs.png $(TR)/impulse.png $(TR)/sweep.png $(TR)/balance_trial_R5.png
 TR_OUT := $(TR)/model.h5 $(TR)/campbell.png $(TR)/reduced.h5 $(TR_RECS) $(TR)/balance.h5 \
-          $(TR)/pd.h5 $(TR)/hinf.h5 $(TR)/metrics.json
+          $(TR)/pd.h5 $(TR)/hinf.h5 $(TR)/metrics.json $(TR_FIGS)
 thesis_rig: $(TR_OUT)
 
 $(TR)/model.h5: configs/thesis_rig.yaml | $(STAMP)
@@ -41,6 +42,10 @@ $(REC)/balance_trial_R9.h5: $(TRUTH) | $(STAMP)
 	  --trial-radius 0.04 --trial-angle 90 --trial-plane R9 -o $@
 $(REC)/balance_slowroll.h5: $(TRUTH) | $(STAMP)
 	$(ROTOR) measure $< --test balance --speed 3 --seed 14 -o $@
+
+# record figures: Figure 6.6, 7.9/7.10, 7.12/7.13, 6.14
+$(TR)/%.png: $(REC)/%.h5
+	$(ROTOR) figures $< -d $(TR)
 
 $(TR)/balance.h5: $(BAL_RECS) $(TR)/model.h5
 	set -o pipefail; $(ROTOR) balance $(BAL_RECS) --model $(TR)/model.h5 -o $@ --json \

@@ -249,3 +249,28 @@ def test_measure_bad_options_exit_2(tmp_path, args, needle):
     r = runner.invoke(app, ["measure", str(TRUTH), *args, "-o", str(tmp_path / "x.h5")])
     assert r.exit_code == 2, r.output
     assert needle in r.output
+
+
+def test_record_figures_for_each_kind(tmp_path):
+    """`rotor figures RECORD.h5` draws the figure of its kind (Figures 6.6, 7.9/7.10,
+    7.12/7.13, 6.14) from records the virtual rig wrote."""
+    from pathlib import Path
+
+    from typer.testing import CliRunner
+
+    from rotorcli.cli import app
+
+    truth = Path(__file__).resolve().parents[1] / "configs" / "thesis_rig_truth.yaml"
+    runner = CliRunner()
+    tests = {"prbs": ["--duration", "0.5"], "impulse": ["--duration", "0.5"],
+             "sweep": ["--dwell", "0.1", "--sweep-max", "30", "--ends", "1"],
+             "balance": ["--duration", "0.5", "--settle", "0.5"]}
+    for kind, extra in tests.items():
+        rec = tmp_path / f"{kind}.h5"
+        res = runner.invoke(app, ["measure", str(truth), "--test", kind, "--seed", "1",
+                                  *extra, "-o", str(rec)])
+        assert res.exit_code == 0, (kind, res.output)
+        res = runner.invoke(app, ["figures", str(rec), "-d", str(tmp_path)])
+        assert res.exit_code == 0, (kind, res.output)
+        png = tmp_path / f"{kind}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000

@@ -97,15 +97,26 @@ def campbell_cmd(
 @app.command()
 @handle_errors
 def figures(
-    model: Path = typer.Argument(..., help="model artifact from `rotor build`"),
+    model: Path = typer.Argument(..., help="model artifact or test record"),
     outdir: Path = typer.Option(None, "-d", "--outdir", help="folder for the PNGs"),
     json_out: bool = JSON_OPTION,
 ) -> None:
-    """Campbell, unbalance response (Figure 3.8), singular values (Figure 3.7) and mode shapes."""
+    """Figures of an artifact: a model's Campbell, unbalance response (Figure 3.8), singular
+    values (Figure 3.7) and mode shape; a record's PRBS spectrum (6.6), impulse spectra (7.9,
+    7.10), sweep gains (7.12, 7.13) or balance orbits (6.14)."""
+    import h5py
+
+    from ..errors import InputError
     from ..figures_model import model_figures
+    from ..figures_record import record_figures
 
     out = outdir or Path(model).parent
-    written = model_figures(model, out)
+    if not Path(model).exists() or not h5py.is_hdf5(model):
+        raise InputError("not an HDF5 artifact", file=str(model))
+    with h5py.File(model, "r") as f:
+        fmt = f.attrs.get("format", "")
+        fmt = fmt.decode() if isinstance(fmt, bytes) else str(fmt)
+    written = record_figures(model, out) if fmt == "rotor-record" else model_figures(model, out)
     for p in written:
         typer.echo(f"written {p}")
     if json_out:
