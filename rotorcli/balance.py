@@ -233,8 +233,12 @@ def split_runs(records: list[Record], speed_hz: float | None, channels: str,
 
 def predict_over_speed(model, result: BalanceResult, speeds_hz: np.ndarray
                        ) -> tuple[np.ndarray, np.ndarray]:
-    """Model-predicted 1x amplitude (2-norm over external sensors, m) before and after the
-    correction across ``speeds_hz``, for the estimated natural unbalance in the planes."""
+    """Model-predicted 1x amplitude (2-norm over external sensors, m) across ``speeds_hz`` of
+    (the estimated natural unbalance, the correction masses alone).
+
+    Where the rotor's unbalance really lies in the balancing planes the two cancel at every
+    speed; unbalance elsewhere along the rotor (which one speed cannot reveal) is what is
+    left, and the curves show at which speeds the correction itself excites the rotor."""
     from .fe.response import unbalance_response
 
     def amp(us: np.ndarray) -> np.ndarray:
@@ -245,7 +249,7 @@ def predict_over_speed(model, result: BalanceResult, speeds_hz: np.ndarray
         Q = unbalance_response(model, speeds_hz, ub)
         return np.linalg.norm(Q @ model.C_external.T, axis=1)
 
-    return amp(result.natural_u), amp(result.natural_u + result.correction_u)
+    return amp(result.natural_u), amp(result.correction_u)
 
 
 def write_balance(path: str, result: BalanceResult, runs: list[Run], prov: dict,

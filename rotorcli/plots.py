@@ -97,3 +97,20 @@ def mode_shape_figure(members: list[tuple[str, np.ndarray, np.ndarray]], title: 
     ax.legend()
     ax.grid(alpha=0.3)
     return fig
+
+
+def balance_prediction_figure(speeds_hz: np.ndarray, before: np.ndarray, after: np.ndarray,
+                              balance_speed_hz: float) -> Figure:
+    """Model-predicted 1x response over speed of the estimated unbalance and of the correction
+    masses alone (2-norm over the external sensors); with the unbalance in the planes they
+    cancel at every speed."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.semilogy(speeds_hz, before, label="estimated unbalance (as is)")
+    ax.semilogy(speeds_hz, after, "--", label="correction masses alone")
+    ax.axvline(balance_speed_hz, color="k", lw=0.6, alpha=0.5)
+    ax.set_xlabel("rotor speed (Hz)")
+    ax.set_ylabel("1x amplitude at the external sensors (m)")
+    ax.set_title(f"Predicted effect of the correction (balanced at {balance_speed_hz:g} Hz)")
+    ax.legend()
+    ax.grid(alpha=0.3, which="both")
+    return fig

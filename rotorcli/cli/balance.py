@@ -64,7 +64,7 @@ def balance(
         mass = mass or model_rotor_mass(m)
         sp = np.linspace(0, smax, 301)
         before, after = predict_over_speed(m, result, sp)
-        extra.update(prediction_speeds=sp, prediction_before=before, prediction_after=after)
+        extra.update(prediction_speeds=sp, prediction_asis=before, prediction_correction=after)
     grade = None
     if mass:
         smax = smax or target
@@ -79,6 +79,15 @@ def balance(
     inputs = list(records) + ([model] if model else [])
     write_balance(str(output), result, runs + ([slow] if slow else []),
                   provenance(config_text, inputs), extra)
+    if "prediction_speeds" in extra:
+        from ..plots import balance_prediction_figure, save_png
+
+        png = save_png(balance_prediction_figure(extra["prediction_speeds"],
+                                                 extra["prediction_asis"],
+                                                 extra["prediction_correction"],
+                                                 result.speed_hz),
+                       output.with_suffix(".png"))
+        typer.echo(f"written {png}")
     planes = [{"plane": p, "correction_mass_kg": float(mk), "correction_angle_deg": float(a)}
               for p, mk, a in zip(result.planes, result.correction_mass_kg,
                                   result.correction_angle_deg, strict=True)]
