@@ -36,7 +36,7 @@ from .fe.modal import TWO_PI
 
 FORMAT = "rotor-controller"
 VERSION = 1
-KINDS = ("pd", "hinf")
+KINDS = ("pd", "hinf", "mixsyn")
 
 
 @dataclass
@@ -293,6 +293,64 @@ def synth_hinf(model: Model, config_text: str, weights: Weights, speeds_hz: np.n
     ctrl = _finish(ctrl, model, speeds_hz, max_zone, unbalance_node, progress,
                    config_text)
     ctrl.info["rotor_mode"] = rotor_mode_shift(model, Kp, design_speed_hz)
+    return ctrl
+
+
+def synth_mixsyn(model: Model, config_text: str, weights_spec: dict | None,
+                 speeds_hz: np.ndarray, design_speed_hz: float = 0.0, cutoff_hz: float = 1000.0,
+                 sample_rate_hz: float = 1e4, discretisation: str = "tustin",
+                 observer_factor: float = 5.0, timeout_s: float = 120.0, max_zone: str = "C",
+                 model_path: str | Path | None = None, unbalance_node: str | None = None,
+                 progress=None) -> Controller:
+    """H-inf "controller 1" (Section 7.2.3): mixed sensitivity on the absolute displacement
+    with a Luenberger observer from the relative sensors (:mod:`rotorcli.control.mixsyn`).
+
+    ``observer_factor``: observer poles have real parts below -factor x |lambda| of the
+    plant's slowest mode ("five to ten times faster", eq. 7.7).
+    """
+    import yaml
+
+    from .control import mixsyn as MX
+    from .reduce import reduce
+
+    dt = _check_rate(sample_rate_hz)
+    if not (math.isfinite(observer_factor) and observer_factor > 0):
+        raise InputError(f"{observer_factor!r} must be > 0", field="--observer-factor")
+    red = reduce(model, "second-order", cutoff_hz)
+    pl = reduced_plant(red, model, design_speed_hz)
+    w = MX.parse_mixsyn_weights(weights_spec)
+    aug = MX.augmented_mixsyn(pl, w)
+    wp = H.check_well_posed(aug)
+    if progress:
+        progress("synthesis", 0, 1)
+    bis = H.synthesise(aug, timeout_s=timeout_s)
+    if progress:
+        progress("synthesis", 1, 1)
+    K = bis.K
+    gamma = H.hinf_norm(H.lft(aug, K))
+    lam = np.linalg.eigvals(pl.A)
+    alpha = observer_factor * float(np.min(np.abs(lam)))
+    T = MX.observer_gain(pl, alpha)
+    obs_re = float(np.max(np.linalg.eigvals(pl.A - T @ pl.Crel).real))
+    Kc = MX.combine(MX.observer_system(pl, T), K, len(model.axes))
+    notes = [f"design model: second-order reduction to {red.states} states at "
+             f"{design_speed_hz:g} Hz; mixed-sensitivity plant {aug.P.n} states",
+             f"mixed sensitivity gamma (achieved) {gamma:.4g}; controller {K.n} states",
+             f"observer: poles Re < -{alpha:.4g} 1/s ({observer_factor:g} x the slowest plant "
+             f"mode); achieved max Re {obs_re:.4g} 1/s; algebraic loop eliminated (eq. 7.11)",
+             f"combined controller (observer + mixed sensitivity): {Kc.n} states"]
+    Kd = H.discretise(Kc, dt, discretisation)
+    cfg, msha = _model_ids(model_path, config_text)
+    text = yaml.safe_dump({"kind": "mixsyn", "weights": weights_spec or MX.DEFAULT_WEIGHTS},
+                          sort_keys=False)
+    ctrl = Controller("mixsyn", list(model.axes), Kc, Kd, discretisation,
+                      model.current_limit.copy(), model.ki.copy(), 2 * model.n_dof, cfg, msha,
+                      design_speed_hz=float(design_speed_hz), gamma=gamma, gamma_optimal=gamma,
+                      order_before=Kc.n, weights_text=text, notes=notes)
+    ctrl.info["well_posedness"] = wp
+    ctrl.info["observer"] = {"alpha": alpha, "max_real": obs_re}
+    ctrl = _finish(ctrl, model, speeds_hz, max_zone, unbalance_node, progress, config_text)
+    ctrl.info["rotor_mode"] = rotor_mode_shift(model, Kc, design_speed_hz)
     return ctrl
 
 

@@ -10,7 +10,8 @@ from . import app
 from .common import JSON_OPTION, OUT_OPTION, emit_json, handle_errors, progress_bar
 
 synth_app = typer.Typer(help="Controller synthesis (Section 7.2): pd (Table 7.1), hinf "
-                        "(controller 2, Figure 7.6).", no_args_is_help=True)
+                        "(controller 2, Figure 7.6), mixsyn (controller 1).",
+                        no_args_is_help=True)
 app.add_typer(synth_app, name="synth")
 
 MODEL_ARG = typer.Argument(..., help="model artifact from `rotor build`")
@@ -149,6 +150,59 @@ def hinf_cmd(
                           design_speed, cutoff_hz, sample_rate, discretisation, gamma_backoff,
                           gamma_rtol, timeout, _zone(max_zone), model_path=model,
                           unbalance_node=unbalance_node, progress=prog)
+    inputs = [model] + ([weights] if weights is not None else [])
+    write_controller(output, ctrl, provenance(text, inputs=inputs))
+    _report(ctrl, output, json_out)
+
+
+@synth_app.command("mixsyn")
+@handle_errors
+def mixsyn_cmd(
+    model: Path = MODEL_ARG,
+    output: Path = OUT_OPTION,
+    weights: Path = typer.Option(None, "--weights", help="YAML with W1 (required), W2, W3 "
+                                 "(null to omit); default rotorcli.control.mixsyn's"),
+    design_speed: float = typer.Option(0.0, "--design-speed", help="design rotor speed, Hz"),
+    cutoff_hz: float = typer.Option(1000.0, "--cutoff-hz", help="design model cut-off, Hz"),
+    observer_factor: float = typer.Option(5.0, "--observer-factor",
+                                          help="observer poles x faster than the plant's"),
+    timeout: float = typer.Option(120.0, "--timeout", help="synthesis time limit, s"),
+    sample_rate: float = RATE,
+    discretisation: str = DISC,
+    max_zone: str = ZONE,
+    speed_step: float = STEP,
+    unbalance_node: str = UNB,
+    json_out: bool = JSON_OPTION,
+) -> None:
+    """H-inf controller 1: mixed sensitivity on absolute displacement with an observer."""
+    import yaml
+
+    from ..artifacts import provenance
+    from ..errors import InputError
+    from ..synth import synth_mixsyn, verification_speeds, write_controller
+
+    m, text, smin, smax = _load(model)
+    spec = None
+    if weights is not None:
+        if not weights.is_file():
+            raise InputError("file does not exist", file=str(weights))
+        try:
+            data = yaml.safe_load(weights.read_text())
+        except yaml.YAMLError as exc:
+            raise InputError(f"not valid YAML ({exc})", file=str(weights)) from None
+        if not isinstance(data, dict) or not isinstance(data.get("weights"), dict):
+            raise InputError("expected a mapping with a 'weights' mapping", file=str(weights))
+        spec = data["weights"]
+    with progress_bar("synth mixsyn") as prog:
+        try:
+            ctrl = synth_mixsyn(m, text, spec, verification_speeds(smin, smax, speed_step),
+                                design_speed, cutoff_hz, sample_rate, discretisation,
+                                observer_factor, timeout, _zone(max_zone), model_path=model,
+                                unbalance_node=unbalance_node, progress=prog)
+        except InputError as exc:
+            if weights is not None and exc.file is None:
+                raise InputError(str(exc), file=str(weights)) from None
+            raise
     inputs = [model] + ([weights] if weights is not None else [])
     write_controller(output, ctrl, provenance(text, inputs=inputs))
     _report(ctrl, output, json_out)
