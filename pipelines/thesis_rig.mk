@@ -9,7 +9,8 @@ BAL_RECS := $(REC)/balance_asis.h5 $(REC)/balance_trial_R5.h5 $(REC)/balance_tri
 TR_RECS := $(REC)/prbs.h5 $(REC)/impulse.h5 $(REC)/sweep.h5 $(BAL_RECS)
 
 .PHONY: thesis_rig
-TR_FIGS := $(TR)/prbs.png $(TR)/impulse.png $(TR)/sweep.png $(TR)/balance_trial_R5.png
+TR_FIGS := $(TR)/prbs.png $(TR)/impulse.png $(TR)/sweep.png $(TR)/balance_trial_R5.png \
+           $(TR)/pd.response.png $(TR)/hinf.response.png
 TR_OUT := $(TR)/model.h5 $(TR)/campbell.png $(TR)/reduced.h5 $(TR_RECS) $(TR)/balance.h5 \
           $(TR)/pd.h5 $(TR)/hinf.h5 $(TR)/metrics.json $(TR_FIGS)
 thesis_rig: $(TR_OUT)
@@ -45,6 +46,10 @@ $(REC)/balance_slowroll.h5: $(TRUTH) | $(STAMP)
 
 # record figures: Figure 6.6, 7.9/7.10, 7.12/7.13, 6.14
 $(TR)/%.png: $(REC)/%.h5
+	$(ROTOR) figures $< -d $(TR)
+
+# controller figures: Figure 7.7 and the predicted unbalance response (7.20, 7.27)
+$(TR)/%.response.png: $(TR)/%.h5
 	$(ROTOR) figures $< -d $(TR)
 
 $(TR)/balance.h5: $(BAL_RECS) $(TR)/model.h5

@@ -116,7 +116,14 @@ def figures(
     with h5py.File(model, "r") as f:
         fmt = f.attrs.get("format", "")
         fmt = fmt.decode() if isinstance(fmt, bytes) else str(fmt)
-    written = record_figures(model, out) if fmt == "rotor-record" else model_figures(model, out)
+    if fmt == "rotor-record":
+        written = record_figures(model, out)
+    elif fmt == "rotor-controller":
+        from ..figures_controller import controller_figures
+
+        written = controller_figures(model, out)
+    else:
+        written = model_figures(model, out)
     for p in written:
         typer.echo(f"written {p}")
     if json_out:
