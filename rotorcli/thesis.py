@@ -106,3 +106,55 @@ def thesis_rig_rows(rig: Rig, model: Model) -> list[Row]:
 
 
 ROWS = {"case_study": case_study_rows, "thesis_rig": thesis_rig_rows}
+
+
+def _attrs(path) -> dict:
+    import json
+
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        a = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+    if isinstance(a.get("info"), str):
+        try:
+            a["info"] = json.loads(a["info"])
+        except ValueError:
+            a["info"] = {}
+    return a
+
+
+def artifact_rows(folder) -> list[Row]:
+    """Rows from the later stages' artifacts in a rig folder (reduce, synth, ...)."""
+    from pathlib import Path
+
+    d = Path(folder)
+    rows: list[Row] = []
+    if (d / "reduced.h5").exists():
+        a = _attrs(d / "reduced.h5")
+        rows.append(Row("Section 6.2 reduced order (modes below 1 kHz)", "12",
+                        f"{a.get('states')} ({a.get('method')})", unit="states",
+                        note="12 modes below 1 kHz need 24 real states; the default adds 4 "
+                        "static-correction vectors (exact DC at every speed and bias)"))
+    if (d / "pd.h5").exists():
+        a = _attrs(d / "pd.h5")
+        rm = a["info"].get("rotor_mode", {})
+        rows.append(Row("Table 7.1 PD gains P / D / N", "10 N/mm / 0.012 Ns/mm / 1650 rad/s",
+                        "1e4 N/m / 12 N s/m / 1650 rad/s", unit="SI"))
+        if rm:
+            rows.append(Row("Section 7.3.3 PD: rotor mode shift", "about +10",
+                            f"{rm['closed_hz'] - rm['open_hz']:+.1f}",
+                            note="P = 10 N/mm is below the bearing's negative stiffness "
+                            "(4.1e4 N/m); the text's '10 N at 0.1 mm' (100 N/mm) disagrees "
+                            "with the table"))
+    if (d / "hinf.h5").exists():
+        a = _attrs(d / "hinf.h5")
+        rm = a["info"].get("rotor_mode", {})
+        if rm:
+            rows.append(Row("Section 7.3.4 H-inf: rotor mode (Hz) / damping ratio",
+                            "lowered peak, no shift",
+                            f"{rm['open_hz']:.1f} -> {rm['closed_hz']:.1f} / "
+                            f"{rm['open_zeta']:.3f} -> {rm['closed_zeta']:.3f}", unit="Hz / 1"))
+        rows.append(Row("H-inf achieved gamma / order", "-",
+                        f"{float(a['gamma']):.3g} / {int(a['order'])}", unit="1 / states",
+                        note=f"ISO 14839-3 zone {a.get('iso14839_zone')}"))
+    return rows
