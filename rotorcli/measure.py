@@ -12,7 +12,10 @@ nonlinear bearings, touchdown and sensor effects. Tests (Sections 6.3, 6.5, 7.3.
 - ``balance``: steady run at ``speed_hz`` (39 Hz) with an optional trial mass, recorded after
   ``settle_s`` of running.
 
-Open loop (no controller); deterministic for a given ``seed``.
+Open loop by default; ``controller`` (a :class:`rotorcli.synth.LoadedController` from
+`rotor synth`) closes the loop in discrete time at the control rate, the recorded current then
+being the test signal plus the controller's demand (A). Closed loop, the sweep keeps both
+bearings on (the controller needs them). Deterministic for a given ``seed``.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from .config import Rig
 from .errors import InputError
 from .records import Record
 from .sim import signals
-from .sim.engine import Bearings, make_plant, simulate
+from .sim.engine import Bearings, Controller, make_plant, simulate
 from .sim.truth import Truth, virtual_rig
 
 TESTS = ("prbs", "impulse", "sweep", "rundown", "balance")
@@ -110,12 +113,33 @@ def _check(rig: Rig, o: MeasureOptions, axes: list[str]) -> None:
         _bad("--sample-rate", f"{rate:g} Hz must divide the control rate {ctrl:g} Hz")
 
 
-def measure(rig: Rig, truth: Truth, o: MeasureOptions) -> Record:
-    """Run test ``o.test`` on the virtual rig; returns the (validated-on-write) record."""
+def check_controller(ctrl, model, control_rate_hz: float) -> None:
+    """InputError unless ``ctrl`` fits the virtual rig's model: axes, states, control period.
+    (The config hash is not compared: the truth YAML is not the nominal config.)"""
+    if list(ctrl.axes) != list(model.axes):
+        _bad("--controller", f"controller axes {ctrl.axes} are not the rig's {list(model.axes)}")
+    if ctrl.model_states != 2 * model.n_dof:
+        _bad("--controller", f"controller built for a {ctrl.model_states}-state model, not "
+             f"this {2 * model.n_dof}-state rig")
+    dt = float(ctrl.Kd.dt or 0.0)
+    if not (dt > 0 and abs(dt * control_rate_hz - 1.0) < 1e-6):
+        _bad("--control-rate", f"controller sample time {dt:g} s is not the control period "
+             f"1/{control_rate_hz:g} s")
+
+
+def measure(rig: Rig, truth: Truth, o: MeasureOptions, controller=None) -> Record:
+    """Run test ``o.test`` on the virtual rig; returns the (validated-on-write) record.
+
+    ``controller``: None (open loop) or a LoadedController closing the loop (module doc)."""
     vr = virtual_rig(rig, truth)
     model = vr.model
     axes = list(model.axes)
     _check(rig, o, axes)
+    loop = None
+    if controller is not None:
+        check_controller(controller, model, o.control_rate_hz)
+        K = controller.Kd
+        loop = Controller(K.A, K.B, K.C, K.D)
     a = len(axes)
     rate = o.sample_rate_hz or DEFAULT_SAMPLE_RATE[o.test]
     ctrl = o.control_rate_hz
@@ -125,7 +149,10 @@ def measure(rig: Rig, truth: Truth, o: MeasureOptions) -> Record:
     bias_value = float(np.max(bias_axis)) if a else 0.0
     sel = [axes.index(x) for x in o.axes] if o.axes else list(range(a))
     attrs: dict = {"virtual_rig": True, "seed": int(o.seed), "control_rate_hz": float(ctrl),
-                   "test_amplitude_a": float(amp)}
+                   "test_amplitude_a": float(amp),
+                   "controller": controller.kind if controller is not None else "none"}
+    if controller is not None:
+        attrs["controller_path"] = str(controller.path)
     settle = 0.0
     unbalance = list(vr.unbalance)
     speed: float | np.ndarray = float(o.speed_hz or 0.0)
@@ -166,8 +193,9 @@ def measure(rig: Rig, truth: Truth, o: MeasureOptions) -> Record:
     elif o.test == "sweep":
         cur, forcing, end_idx = signals.rotating_sweep(tr, axes, freqs, o.dwell_s, amp, ends)
         # the idle end's bearing is switched off (bias 0) while the other end is forced
+        # (open loop only: closed loop the controller needs both bearings)
         bias = np.tile(bias_axis, (n, 1))
-        for e_i, e in enumerate(ends):
+        for e_i, e in enumerate(ends if loop is None else []):
             on = end_idx == e_i
             for j, ax in enumerate(axes):
                 if ax[1:] != e:
@@ -190,7 +218,7 @@ def measure(rig: Rig, truth: Truth, o: MeasureOptions) -> Record:
         plant, total, control_rate_hz=ctrl, record_rate_hz=rate, record_start_s=settle,
         speed_hz=speed, current=cur, unbalance=unbalance, speed2_load=vr.speed2_load,
         bearings=bearings, amplifier=vr.amplifier, touchdown=vr.touchdown, sensors=vr.sensors,
-        seed=o.seed,
+        controller=loop, seed=o.seed,
     )
     attrs.update(modes=plant.r, substeps=res.substeps, substeps_contact=res.substeps_contact,
                  basis_max_hz=float(o.f_max_hz))

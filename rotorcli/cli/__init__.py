@@ -23,6 +23,7 @@ from . import measure as _measure  # noqa: E402,F401
 from . import metrics as _metrics  # noqa: E402,F401
 from . import reduce as _reduce  # noqa: E402,F401
 from . import report as _report  # noqa: E402,F401
+from . import rundown as _rundown  # noqa: E402,F401
 from . import synth as _synth  # noqa: E402,F401
 
 

@@ -45,6 +45,10 @@ def measure(
     trial_plane: str = typer.Option(None, "--trial-plane", help="balance: its rotor node"),
     f_max: float = typer.Option(3000.0, "--f-max", help="modal basis cut-off, Hz"),
     description: str = typer.Option("", "--description", help="free text for the record"),
+    controller: Path = typer.Option(None, "--controller", help="controller artifact from "
+                                    "`rotor synth`: run the test closed loop"),
+    force: bool = typer.Option(False, "--force", help="use a controller that failed "
+                               "verification"),
     json_out: bool = JSON_OPTION,
 ) -> None:
     """Run a thesis test on the virtual rig (nonlinear bearings, touchdown) -> test record."""
@@ -66,8 +70,13 @@ def measure(
         trial_angle_deg=trial_angle, trial_plane=trial_plane, f_max_hz=f_max,
         description=description,
     )
-    rec = run_measure(rig, tr, opts)
-    write_record(output, rec, provenance(text))
+    ctrl = None
+    if controller is not None:
+        from ..synth import load_controller
+
+        ctrl = load_controller(controller, force=force)
+    rec = run_measure(rig, tr, opts, controller=ctrl)
+    write_record(output, rec, provenance(text, inputs=[controller] if ctrl else []))
     s = summary(rec)
     td = f", touchdown at {s['touchdown_time_s']:.3f} s" if s["touchdown"] else ""
     typer.echo(f"{rig.name}: {test} record, {s['samples']} samples, {s['duration_s']:.2f} s"

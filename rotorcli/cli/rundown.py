@@ -1,0 +1,140 @@
+"""`rotor rundown`: spin-up to a target speed or touchdown, then coast-down (Section 7.3)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from . import app
+from .common import JSON_OPTION, OUT_OPTION, emit_json, handle_errors, progress_bar
+
+
+@app.command()
+@handle_errors
+def rundown(
+    model: Path = typer.Argument(..., help="model artifact from `rotor build`"),
+    output: Path = OUT_OPTION,
+    controller: str = typer.Option("none", "--controller", help="controller artifact from "
+                                   "`rotor synth`, or none (open loop)"),
+    truth: Path = typer.Option(None, "--truth", help="rig YAML with a truth: section: run on "
+                               "the virtual rig instead of the model itself"),
+    unbalance: list[str] = typer.Option(None, "--unbalance", help="NODE:KG:M:DEG (repeat); "
+                                        "default: calibrated to touch down uncontrolled near "
+                                        "the critical"),
+    to_hz: float = typer.Option(None, "--to-hz", help="spin-up target, Hz (default: the "
+                                "model's speed_max_hz)"),
+    end_hz: float = typer.Option(0.0, "--end-hz", help="coast-down ends at this speed, Hz"),
+    profile: str = typer.Option("ramp:2", "--profile", help="spin-up: ramp:RATE_HZ_PER_S or "
+                                "turbine:A0_HZ_PER_S:FREE_HZ"),
+    drag: str = typer.Option("30:0.78", "--drag", help="coast-down drag TAU_S:D0_HZ_PER_S "
+                             "(dOmega/dt = -(d0 + Omega/tau))"),
+    margin: float = typer.Option(1.25, "--margin", help="default unbalance: linear peak / "
+                                 "clearance"),
+    seed: int = typer.Option(0, "--seed", help="noise seed (deterministic)"),
+    sample_rate: float = typer.Option(2000.0, "--sample-rate", help="record rate, Hz"),
+    control_rate: float = typer.Option(10_000.0, "--control-rate", help="control rate, Hz"),
+    f_max: float = typer.Option(3000.0, "--f-max", help="modal basis cut-off, Hz"),
+    force: bool = typer.Option(False, "--force", help="use a controller that failed "
+                               "verification"),
+    figures: bool = typer.Option(True, "--figures/--no-figures", help="write the PNGs beside "
+                                 "the artifact"),
+    json_out: bool = JSON_OPTION,
+) -> None:
+    """Spin the unbalanced rotor up (to --to-hz or the first touchdown), cut the drive and let
+    it coast down; with or without a controller -> run-down artifact and figures."""
+    from ..artifacts import Artifact, provenance, sha256_bytes
+    from ..errors import InputError
+    from ..fe.model_io import load_model
+    from ..rundown import (
+        RundownOptions,
+        check_controller,
+        check_options,
+        parse_unbalance,
+        plan_model,
+        plan_truth,
+        run_rundown,
+        summary,
+        write_rundown,
+    )
+
+    with Artifact(model, "rotor-model") as art:
+        m = load_model(art)
+        text = art.text("config") if "config" in art.f else ""
+        at = art.attrs()
+    try:
+        smax = float(at.get("speed_max_hz"))
+    except (TypeError, ValueError):
+        raise InputError("attribute speed_max_hz is missing or not a number",
+                         file=str(model)) from None
+    opts = RundownOptions(to_hz=to_hz, end_hz=end_hz, profile=profile, drag=drag,
+                          unbalance=parse_unbalance(unbalance, m) if unbalance else None,
+                          margin=margin, seed=seed, sample_rate_hz=sample_rate,
+                          control_rate_hz=control_rate, f_max_hz=f_max)
+    check_options(opts, smax)
+    ctrl, kind, inputs = None, "none", [model]
+    if controller.lower() != "none":
+        from ..synth import load_controller
+
+        ctrl = load_controller(controller, force=force)
+        check_controller(ctrl, m, sha256_bytes(text.encode()), control_rate)
+        kind = ctrl.kind
+        inputs.append(Path(controller))
+    prov_text = text
+    if truth is not None:
+        from ..config import load_rig
+        from ..sim.truth import parse_truth, virtual_rig
+
+        rig, prov_text = load_rig(truth)
+        vr = virtual_rig(rig, parse_truth(rig, str(truth)))
+        if list(vr.model.axes) != list(m.axes) or vr.model.n_dof != m.n_dof:
+            raise InputError(f"the truth rig ({vr.model.n_dof} DOFs, axes {vr.model.axes}) is "
+                             f"not the model's ({m.n_dof} DOFs, axes {m.axes})", file=str(truth))
+        plan = plan_truth(vr, f_max)
+        inputs.append(truth)
+    else:
+        plan = plan_model(m, text, f_max)
+    with progress_bar("rundown") as prog:
+        res = run_rundown(plan, opts, smax, ctrl, kind, progress=prog)
+    extra = {"model": str(model), "controller_path": "" if ctrl is None else controller,
+             "truth": "" if truth is None else str(truth)}
+    write_rundown(output, res, provenance(prov_text, inputs=inputs), extra)
+    pngs = write_figures(res, output) if figures else []
+    s = summary(res)
+    td = (f"touchdown at {s['touchdown_speed_hz']:.1f} Hz on spin-up"
+          if s["touchdown_speed_hz"] is not None else "no touchdown on spin-up")
+    typer.echo(f"rundown ({kind}): {td}, max speed {s['max_speed_reached_hz']:.1f} Hz, max "
+               f"current {s['max_current_a']:.3g} A, max rotor amplitude "
+               f"{s['max_rotor_amplitude_m'] * 1e6:.0f} um; written {output}"
+               + (f" and {len(pngs)} figures" if pngs else ""))
+    for line in res.summary_text.splitlines()[1:]:
+        typer.echo(f"  {line}")
+    if json_out:
+        s["figures"] = [str(p) for p in pngs]
+        emit_json(s)
+
+
+def write_figures(res, output: Path) -> list[Path]:
+    """The run's PNGs beside ``output``: <stem>_waterfall.png, <stem>_phase.png and
+    <stem>_axis_<axis>.png per bearing axis."""
+    from ..plots import save_png
+    from ..rundown_figures import axis_panels_figure, phase_figure, waterfall_figure
+
+    out = Path(output)
+    stem = out.with_suffix("")
+    bd = res.bands["coastdown"] if len(res.bands["coastdown"].speed_hz) else res.bands["spinup"]
+    paths = [save_png(waterfall_figure(bd.speed_hz, bd.orbit_external_m, res.ends,
+                                       f"{res.controller}: external orbit against speed "
+                                       "(coast-down)"), f"{stem}_waterfall.png")]
+    up = res.bands["spinup"]
+    paths.append(save_png(phase_figure(up.speed_hz, up.amp_external_m, up.phase_external_deg,
+                                       res.external_axes, f"{res.controller}: 1x external "
+                                       "response on spin-up"), f"{stem}_phase.png"))
+    for j, ax in enumerate(res.axes):
+        ext = (res.external[:, res.external_axes.index(ax)] if ax in res.external_axes
+               else None)
+        paths.append(save_png(axis_panels_figure(res.time, res.internal[:, j], ext,
+                                                 res.current[:, j], res.speed_hz, ax,
+                                                 res.cut_time_s, res.touchdown_time_s),
+                              f"{stem}_axis_{ax}.png"))
+    return paths

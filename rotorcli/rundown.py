@@ -1,0 +1,602 @@
+"""Stage `rundown`: spin the unbalanced rotor up, cut the drive, let it coast down (Section 7.3).
+
+The run uses the engine of `rotor measure` (:mod:`rotorcli.sim.engine`): the nonlinear bearing
+law with coil-current clipping and the amplifier limits, touchdown at the clearance, speed-
+dependent gyroscopics, the rotating unbalance, sensor run-out and noise (with ``--truth``),
+and the controller (if any) in discrete time at the control rate. Sequence, as in the thesis:
+
+1. spin-up by the drive profile (:mod:`rotorcli.sim.profile`, e.g. ``ramp:2`` Hz/s) until the
+   target speed or the first touchdown, whichever comes first (the thesis turned the gas off
+   at touchdown, Section 7.3.2);
+2. the drive is cut and the rotor coasts down against the drag to ``end_hz``.
+
+The engine takes its speed profile in advance, so the run is made twice: a detection pass of
+the spin-up alone finds the first touchdown (the cut time), then the recorded pass runs
+spin-up-to-the-cut plus coast-down. The engine is deterministic (same seed, same inputs up to
+the cut), so the recorded pass repeats the detection pass up to the cut.
+
+Default unbalance ("set the way the thesis set it: just large enough that the uncontrolled
+rotor touches down near its critical speed"): the pattern is the plant's unbalance set (the
+truth's actual unbalance with ``--truth``, else the model config's declared unbalance; the
+middle rotor node if none), and its magnitude is scaled by one factor so that the *linear*,
+uncontrolled response to it over the same spin-up profile (linear bearing law at the bias,
+no touchdown, no controller) reaches ``margin`` x the touchdown clearance at its peak (the
+radial displacement at the bearings), so that the uncontrolled run touches down on the rising
+flank, near the critical speed. The nonlinear bearing law however detunes the resonance (the
+negative stiffness grows with the orbit), which on a sweep can keep the peak just short of
+the clearance; so the scale is then checked with the nonlinear uncontrolled spin-up (up to
+twice the linear peak's speed) and raised by ``NONLINEAR_STEP`` (x 1.1) until that run
+touches down. The same
+unbalance is used whatever the controller; ``--unbalance`` overrides.
+
+Units: SI, speeds in Hz, times in s, currents in A, displacements in m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InputError
+from .fe.assembly import Model
+from .sim import profile as P
+from .sim.engine import (
+    Amplifier,
+    Bearings,
+    Controller,
+    Plant,
+    Sensors,
+    SimResult,
+    Touchdown,
+    contact_pairs,
+    make_plant,
+    simulate,
+)
+
+FORMAT = "rotor-rundown"
+VERSION = 1
+ORBIT_POINTS = 32
+NONLINEAR_STEP = 1.1  # default unbalance: scale step until the nonlinear spin-up touches down
+NONLINEAR_TRIES = 12
+
+# Thesis Section 7.3 outcomes the summary compares with.
+THESIS = {
+    "none": "uncontrolled: touchdown on spin-up near 52 Hz (Section 7.3.2)",
+    "pd": "PD: passes 52 Hz, touchdown near 62 Hz; current > 2 A near the critical "
+          "(Section 7.3.3/7.3.4)",
+    "hinf": "H-inf: reaches 150 Hz with no touchdown, max current <= 0.5 A (Section 7.3.4)",
+}
+
+
+@dataclass
+class RundownOptions:
+    """Settings of one run (SI, Hz). ``to_hz`` None: the model's speed_max_hz; ``unbalance``
+    None: the calibrated default (module docstring), else [(node, m e kg m, phase deg)]."""
+
+    to_hz: float | None = None
+    end_hz: float = 0.0
+    profile: str = P.DEFAULT_SPINUP
+    drag: str = P.DEFAULT_DRAG
+    unbalance: list[tuple[str, float, float]] | None = None
+    margin: float = 1.25
+    seed: int = 0
+    sample_rate_hz: float = 2000.0
+    control_rate_hz: float = 10_000.0
+    f_max_hz: float = 3000.0
+    band_hz: float = 1.0
+
+
+@dataclass
+class Plan:
+    """The plant and engine settings of a run (model or truth rig)."""
+
+    plant: Plant
+    bearings: Bearings
+    amplifier: Amplifier
+    touchdown: Touchdown
+    sensors: Sensors
+    pattern: list[tuple[str, float, float]]
+    speed2_load: np.ndarray | None = None
+
+
+@dataclass
+class Bands:
+    """Per speed band (B bands of ``band_hz``) of one segment ('spinup' or 'coastdown').
+
+    speed_hz (B,) band centre; max_orbit_external_m / max_orbit_internal_m /
+    max_orbit_rotor_m (B, ends) largest radial reading of the measured external and internal
+    sensors and of the true rotor displacement at the external sensors; max_current_a (B,)
+    largest |demand|; amp_external_m, phase_external_deg (B, e) the 1x component of the
+    external readings, y = amp cos(theta + phase) with theta the rotor angle; orbit_external_m
+    (B, ends, 2, ORBIT_POINTS) the last revolution of the band, x/y against rotor angle.
+    """
+
+    speed_hz: np.ndarray
+    max_orbit_external_m: np.ndarray
+    max_orbit_internal_m: np.ndarray
+    max_orbit_rotor_m: np.ndarray
+    max_current_a: np.ndarray
+    amp_external_m: np.ndarray
+    phase_external_deg: np.ndarray
+    orbit_external_m: np.ndarray
+
+
+@dataclass
+class RundownResult:
+    """A run's record and results (see :func:`write_rundown` for the stored layout)."""
+
+    controller: str
+    options: RundownOptions
+    axes: list[str]
+    external_axes: list[str]
+    ends: list[str]
+    unbalance: list[tuple[str, float, float]]
+    unbalance_source: str
+    calibration: dict
+    time: np.ndarray  # (N,) s
+    speed_hz: np.ndarray  # (N,)
+    internal: np.ndarray  # (N, ai) m, measured
+    external: np.ndarray  # (N, e) m, measured
+    rotor_external: np.ndarray  # (N, e) m, true rotor displacement at the external sensors
+    gap: np.ndarray  # (N, a) m, true relative displacement at the bearings
+    current: np.ndarray  # (N, a) A, demanded control current
+    coil_plus: np.ndarray  # (N, a) A, ib + i clipped to [0, limit]
+    coil_minus: np.ndarray  # (N, a) A, ib - i clipped to [0, limit]
+    contacts: dict[str, np.ndarray]
+    contacts_dropped: int
+    cut_time_s: float
+    cut_speed_hz: float
+    touchdown_time_s: float | None
+    touchdown_speed_hz: float | None
+    bands: dict[str, Bands]
+    info: dict = field(default_factory=dict)
+    summary_text: str = ""
+
+    @property
+    def max_speed_reached_hz(self) -> float:
+        return float(np.max(self.speed_hz)) if len(self.speed_hz) else 0.0
+
+    @property
+    def max_current_a(self) -> float:
+        return float(np.max(np.abs(self.current))) if self.current.size else 0.0
+
+    @property
+    def max_rotor_amplitude_m(self) -> float:
+        src = self.rotor_external if self.rotor_external.shape[1] else self.gap
+        pairs = contact_pairs(self.external_axes if self.rotor_external.shape[1] else self.axes)
+        return max((float(np.max(np.hypot(src[:, x], src[:, y]))) for x, y, _ in pairs),
+                   default=0.0)
+
+
+def rotor_nodes(model: Model) -> list[str]:
+    return [n for m in model.members if m.rotating for n in m.nodes]
+
+
+def parse_unbalance(items: list[str], model: Model) -> list[tuple[str, float, float]]:
+    """``NODE:KG:M:DEG`` strings -> [(node, m e kg m, phase deg)]; InputError if bad."""
+    out = []
+    rn = set(rotor_nodes(model))
+    for s in items:
+        parts = s.split(":")
+        if len(parts) != 4:
+            raise InputError(f"{s!r}: expected NODE:MASS_KG:RADIUS_M:PHASE_DEG",
+                             field="--unbalance")
+        node = parts[0]
+        try:
+            mass, radius, deg = (float(p) for p in parts[1:])
+        except ValueError:
+            raise InputError(f"{s!r}: mass, radius and phase must be numbers",
+                             field="--unbalance") from None
+        if node not in rn:
+            raise InputError(f"{s!r}: {node!r} is not a rotor node", field="--unbalance")
+        if not (mass >= 0 and radius >= 0 and math.isfinite(mass * radius * deg)):
+            raise InputError(f"{s!r}: mass and radius must be finite and >= 0",
+                             field="--unbalance")
+        out.append((node, mass * radius, deg))
+    return out
+
+
+def check_options(o: RundownOptions, speed_max_hz: float) -> None:
+    """InputError for bad numbers or a target speed above the rig's range."""
+    for name, v, lo in (("--sample-rate", o.sample_rate_hz, 0.0),
+                        ("--control-rate", o.control_rate_hz, 0.0),
+                        ("--margin", o.margin, 0.0), ("--f-max", o.f_max_hz, 0.0),
+                        ("--band", o.band_hz, 0.0)):
+        if not (math.isfinite(v) and v > lo):
+            raise InputError(f"{v!r} must be a finite number > {lo:g}", field=name)
+    if o.to_hz is not None and not (math.isfinite(o.to_hz) and o.to_hz > 0):
+        raise InputError(f"{o.to_hz!r} Hz must be > 0", field="--to-hz")
+    to = o.to_hz if o.to_hz is not None else speed_max_hz
+    if to > speed_max_hz + 1e-9:
+        raise InputError(f"{to:g} Hz is above the rig's speed range (speed_max_hz "
+                         f"{speed_max_hz:g} Hz)", field="--to-hz")
+    if not (0 <= o.end_hz < to):
+        raise InputError(f"{o.end_hz!r} Hz must be >= 0 and below the target {to:g} Hz",
+                         field="--end-hz")
+    ratio = o.control_rate_hz / o.sample_rate_hz
+    if o.sample_rate_hz > o.control_rate_hz or abs(ratio - round(ratio)) > 1e-9 * ratio:
+        raise InputError(f"{o.sample_rate_hz:g} Hz must divide the control rate "
+                         f"{o.control_rate_hz:g} Hz", field="--sample-rate")
+
+
+def check_controller(ctrl, model: Model, config_sha256: str, control_rate_hz: float) -> None:
+    """InputError unless ``ctrl`` (a :class:`rotorcli.synth.LoadedController`) was built for
+    ``model`` (states and config hash), on its axes, at the control rate."""
+    ctrl.check_model(2 * model.n_dof, config_sha256)
+    if list(ctrl.axes) != list(model.axes):
+        raise InputError(f"controller axes {ctrl.axes} are not the model's {list(model.axes)}",
+                         file=ctrl.path)
+    if model.C_internal.shape[0] != len(model.axes):
+        raise InputError("the model's internal sensors are not one per bearing axis",
+                         file=ctrl.path)
+    dt = float(ctrl.Kd.dt or 0.0)
+    if not (dt > 0 and abs(dt * control_rate_hz - 1.0) < 1e-6):
+        raise InputError(f"controller sample time {dt:g} s is not the control period "
+                         f"1/{control_rate_hz:g} s", field="--control-rate")
+
+
+def engine_controller(ctrl) -> Controller | None:
+    """The engine's discrete controller of a LoadedController (None passes through)."""
+    if ctrl is None:
+        return None
+    K = ctrl.Kd
+    return Controller(K.A, K.B, K.C, K.D)
+
+
+def plan_model(model: Model, config_text: str, f_max_hz: float) -> Plan:
+    """The model itself as the plant: nominal bearings, ideal amplifier, ideal sensors."""
+    from .synth import config_unbalance
+
+    pattern = config_unbalance(config_text)
+    if not pattern:
+        rn = rotor_nodes(model)
+        pattern = [(rn[len(rn) // 2], 1e-4, 0.0)]
+    return Plan(make_plant(model, f_max_hz=f_max_hz), Bearings(law="nonlinear"), Amplifier(),
+                Touchdown(), Sensors(), pattern)
+
+
+def plan_truth(vr, f_max_hz: float) -> Plan:
+    """The truth rig (:func:`rotorcli.sim.truth.virtual_rig`) as the plant, as `rotor measure`."""
+    plant = make_plant(vr.model, K=vr.K, f_max_hz=f_max_hz)
+    b = vr.bearings
+    bearings = Bearings(law="nonlinear", bearing_constant=b.bearing_constant,
+                        offset_m=b.offset_m, loss_damping=b.loss_damping)
+    pattern = list(vr.unbalance)
+    if not pattern:
+        rn = rotor_nodes(vr.model)
+        pattern = [(rn[len(rn) // 2], 1e-4, 0.0)]
+    return Plan(plant, bearings, vr.amplifier, vr.touchdown, vr.sensors, pattern,
+                vr.speed2_load)
+
+
+def _radial_peak(d: np.ndarray, axes: list[str]) -> float:
+    return max((float(np.max(np.hypot(d[:, x], d[:, y]))) for x, y, _ in contact_pairs(axes)),
+               default=0.0)
+
+
+def calibrate_unbalance(plan: Plan, o: RundownOptions, up: P.SpinUp, drag: P.Drag,
+                        to_hz: float) -> tuple[list[tuple[str, float, float]], dict]:
+    """The default unbalance (module docstring): the pattern scaled so that the linear
+    uncontrolled spin-up response peaks at ``margin`` x the clearance. Returns it and the
+    calibration facts (peak of the pattern's response m, speed Hz, scale factor)."""
+    t_up = P.spinup_time(up, drag, to_hz)
+    model = plan.plant.model
+    rate = 1000.0 if o.control_rate_hz % 1000.0 == 0 else o.control_rate_hz
+    lin = Bearings(law="linear", bearing_constant=plan.bearings.bearing_constant,
+                   loss_damping=plan.bearings.loss_damping)
+    res = simulate(plan.plant, t_up, control_rate_hz=o.control_rate_hz, record_rate_hz=rate,
+                   speed_hz=lambda t: np.minimum(P.spinup_speed(t, up, drag), to_hz),
+                   unbalance=plan.pattern, bearings=lin, amplifier=Amplifier(),
+                   touchdown=Touchdown(enabled=False), sensors=Sensors(), record_state=True)
+    gap = res.eta @ plan.plant.Pb.T
+    peak = _radial_peak(gap, list(model.axes))
+    pairs = contact_pairs(list(model.axes))
+    radial = np.max([np.hypot(gap[:, x], gap[:, y]) for x, y, _ in pairs], axis=0)
+    clearance = (float(np.min(plan.touchdown.clearance_m)) if plan.touchdown.clearance_m
+                 is not None else float(np.min(model.clearance)))
+    if not peak > 0:
+        raise InputError("the unbalance pattern excites no bearing motion; give --unbalance")
+    scale = o.margin * clearance / peak
+    peak_speed = float(res.speed_hz[np.argmax(radial)])
+    # the nonlinear bearings detune the resonance (the negative stiffness grows with the
+    # orbit), so check with the nonlinear uncontrolled spin-up up to twice the critical and
+    # raise the scale by NONLINEAR_STEP until it touches down
+    top = min(to_hz, 2.0 * peak_speed)
+    t_top = P.spinup_time(up, drag, top)
+    det_rate = 100.0 if o.control_rate_hz % 100.0 == 0 else o.control_rate_hz
+    steps, td_speed = 0, None
+    while steps < NONLINEAR_TRIES:
+        trial = [(node, me * scale, ph) for node, me, ph in plan.pattern]
+        det = _run(plan, o, t_top, lambda t: np.minimum(P.spinup_speed(t, up, drag), top),
+                   trial, None, det_rate, False)
+        if det.touchdown:
+            td_speed = float(det.contacts["speed_hz"][0])
+            break
+        scale *= NONLINEAR_STEP
+        steps += 1
+    out = [(node, me * scale, ph) for node, me, ph in plan.pattern]
+    return out, {"pattern_peak_m": peak, "peak_speed_hz": peak_speed, "scale": scale,
+                 "clearance_m": clearance, "margin": o.margin, "nonlinear_steps": steps,
+                 "nonlinear_step": NONLINEAR_STEP,
+                 "open_loop_touchdown_hz": td_speed if td_speed is not None else float("nan")}
+
+
+def rotor_angle(speed_hz: np.ndarray, dt: float) -> np.ndarray:
+    """Rotor angle rad at the control instants (n + 1,) of speeds (n + 1,) Hz, as the engine
+    integrates it (trapezoidal, 0 at t = 0)."""
+    om = 2 * np.pi * np.asarray(speed_hz, dtype=float)
+    return np.concatenate([[0.0], np.cumsum(0.5 * (om[:-1] + om[1:]) * dt)])
+
+
+def band_analysis(time: np.ndarray, speed: np.ndarray, theta: np.ndarray, external: np.ndarray,
+                  internal: np.ndarray, rotor: np.ndarray, current: np.ndarray,
+                  external_axes: list[str], axes: list[str], band_hz: float) -> Bands:
+    """Bands of one segment (module :class:`Bands`); samples (N,) / (N, k); bands holding
+    less than one revolution are left out."""
+    pe = contact_pairs(external_axes)
+    pi = contact_pairs(axes)
+    ne, ee = external.shape[1], len(pe)
+    rows: dict[str, list] = {k: [] for k in Bands.__dataclass_fields__}
+    if len(speed) == 0:
+        edges = np.zeros(0)
+    else:
+        lo = math.floor(float(speed.min()) / band_hz) * band_hz
+        edges = np.arange(lo, float(speed.max()) + band_hz, band_hz)
+    grid = np.linspace(0.0, 2 * np.pi, ORBIT_POINTS, endpoint=False)
+
+    def radial(y, pairs, idx):
+        return [float(np.max(np.hypot(y[idx, x], y[idx, yy]))) for x, yy, _ in pairs]
+
+    for e in edges:
+        idx = np.nonzero((speed >= e) & (speed < e + band_hz))[0]
+        if len(idx) < 8 or theta[idx].max() - theta[idx].min() < 2 * np.pi:
+            continue
+        th = theta[idx]
+        rows["speed_hz"].append(e + 0.5 * band_hz)
+        rows["max_orbit_external_m"].append(radial(external, pe, idx))
+        rows["max_orbit_internal_m"].append(radial(internal, pi, idx))
+        rows["max_orbit_rotor_m"].append(radial(rotor, pe, idx))
+        rows["max_current_a"].append(float(np.max(np.abs(current[idx]))) if current.size else 0.0)
+        X = np.column_stack([np.cos(th), np.sin(th), np.ones_like(th)])
+        coef = np.linalg.lstsq(X, external[idx], rcond=None)[0] if ne else np.zeros((3, 0))
+        A = coef[0] - 1j * coef[1]
+        rows["amp_external_m"].append(np.abs(A))
+        rows["phase_external_deg"].append(np.degrees(np.angle(A)))
+        last = idx[th >= th[-1] - 2 * np.pi]
+        tl = theta[last] - theta[last[0]]
+        orb = np.zeros((ee, 2, ORBIT_POINTS))
+        for k, (x, y, _) in enumerate(pe):
+            orb[k, 0] = np.interp(grid, tl, external[last, x])
+            orb[k, 1] = np.interp(grid, tl, external[last, y])
+        rows["orbit_external_m"].append(orb)
+    b = len(rows["speed_hz"])
+    shapes = {"max_orbit_external_m": (b, ee), "max_orbit_internal_m": (b, len(pi)),
+              "max_orbit_rotor_m": (b, ee), "amp_external_m": (b, ne),
+              "phase_external_deg": (b, ne), "orbit_external_m": (b, ee, 2, ORBIT_POINTS)}
+    out = {}
+    for k, v in rows.items():
+        arr = np.asarray(v, dtype=float)
+        out[k] = arr.reshape(shapes[k]) if k in shapes else arr.reshape(b)
+    return Bands(**out)
+
+
+def _run(plan: Plan, o: RundownOptions, duration: float, speed_fn, unbalance, ctrl,
+         record_rate: float, record_state: bool) -> SimResult:
+    return simulate(plan.plant, duration, control_rate_hz=o.control_rate_hz,
+                    record_rate_hz=record_rate, speed_hz=speed_fn, unbalance=unbalance,
+                    speed2_load=plan.speed2_load, bearings=plan.bearings,
+                    amplifier=plan.amplifier, touchdown=plan.touchdown, sensors=plan.sensors,
+                    controller=ctrl, seed=o.seed, record_state=record_state)
+
+
+def run_rundown(plan: Plan, o: RundownOptions, speed_max_hz: float, controller=None,
+                controller_kind: str = "none", progress=None) -> RundownResult:
+    """Spin-up to the target or the first touchdown, then coast-down (module docstring).
+
+    ``controller``: a checked :class:`rotorcli.synth.LoadedController` or None (open loop).
+    ``progress(stage, done, total)``: optional callback.
+    """
+    check_options(o, speed_max_hz)
+    up = P.parse_spinup(o.profile)
+    drag = P.parse_drag(o.drag)
+    to_hz = o.to_hz if o.to_hz is not None else speed_max_hz
+    model = plan.plant.model
+    axes = list(model.axes)
+    t_up = P.spinup_time(up, drag, to_hz)
+    report = progress or (lambda *a: None)
+
+    if o.unbalance is None:
+        report("unbalance calibration", 0, 3)
+        unbalance, calib = calibrate_unbalance(plan, o, up, drag, to_hz)
+        source = "calibrated"
+    else:
+        unbalance, calib, source = list(o.unbalance), {}, "given"
+    ctrl = engine_controller(controller)
+
+    # detection pass: the spin-up alone
+    report("spin-up (touchdown detection)", 1, 3)
+    det_rate = 100.0 if o.control_rate_hz % 100.0 == 0 else o.control_rate_hz
+    det = _run(plan, o, t_up, lambda t: np.minimum(P.spinup_speed(t, up, drag), to_hz),
+               unbalance, ctrl, det_rate, False)
+    if det.touchdown:
+        cut = float(det.contacts["time_s"][0])
+        td_speed: float | None = float(det.contacts["speed_hz"][0])
+    else:
+        cut, td_speed = t_up, None
+    cut = min(cut, t_up)
+    cut_speed = min(float(P.spinup_speed(np.array([cut]), up, drag)[0]), to_hz)
+    coast = P.coast_time(drag, cut_speed, o.end_hz) if cut_speed > o.end_hz else 0.0
+    # whole control periods after the cut; the recorded pass
+    total = math.ceil((cut + coast) * o.control_rate_hz) / o.control_rate_hz
+    n = int(round(total * o.control_rate_hz))
+    tt = np.arange(n + 1) / o.control_rate_hz
+    sp = np.minimum(P.run_profile(tt, up, drag, cut), to_hz)
+    report("spin-up and coast-down", 2, 3)
+    res = _run(plan, o, total, sp, unbalance, ctrl, o.sample_rate_hz, True)
+    report("analysis", 3, 3)
+
+    theta = rotor_angle(sp, 1.0 / o.control_rate_hz)
+    k_rec = int(round(o.control_rate_hz / o.sample_rate_hz)) * np.arange(len(res.time))
+    th = theta[k_rec]
+    rotor = res.eta @ plan.plant.Pe.T
+    gap = res.eta @ plan.plant.Pb.T
+    ib = plan.bearings.bias_a if plan.bearings.bias_a is not None else model.bias_current
+    ilim = (plan.bearings.current_limit_a if plan.bearings.current_limit_a is not None
+            else model.current_limit)
+    ib = np.broadcast_to(np.asarray(ib, float), (len(axes),))
+    plus = np.clip(ib + res.current, 0.0, ilim)
+    minus = np.clip(ib - res.current, 0.0, ilim)
+    ext_axes = list(model.external_axes)
+    bands = {}
+    for seg, mask in (("spinup", res.time <= cut), ("coastdown", res.time > cut)):
+        bands[seg] = band_analysis(res.time[mask], res.speed_hz[mask], th[mask],
+                                   res.external[mask], res.internal[mask], rotor[mask],
+                                   res.current[mask], ext_axes, axes, o.band_hz)
+    phase = np.where(res.contacts["time_s"] <= cut + 0.5 / o.control_rate_hz, "spinup",
+                     "coastdown").astype(object)
+    contacts = dict(res.contacts)
+    contacts["phase"] = phase
+    ends = [e for _, _, e in contact_pairs(axes)]
+    out = RundownResult(
+        controller=controller_kind, options=o, axes=axes, external_axes=ext_axes, ends=ends,
+        unbalance=unbalance, unbalance_source=source, calibration=calib, time=res.time,
+        speed_hz=res.speed_hz, internal=res.internal, external=res.external,
+        rotor_external=rotor, gap=gap, current=res.current, coil_plus=plus, coil_minus=minus,
+        contacts=contacts, contacts_dropped=res.contacts_dropped, cut_time_s=cut,
+        cut_speed_hz=cut_speed, touchdown_time_s=cut if td_speed is not None else None,
+        touchdown_speed_hz=td_speed, bands=bands,
+        info={"modes": plan.plant.r, "substeps": res.substeps,
+              "substeps_contact": res.substeps_contact, "to_hz": to_hz,
+              "spinup_profile": up.spec, "drag": drag.spec,
+              "detection_substeps": det.substeps,
+              "recorded_spinup_contacts": int(np.sum(phase == "spinup"))},
+    )
+    out.summary_text = summary_note(out)
+    return out
+
+
+def _current_near(res: RundownResult, lo: float, hi: float) -> float:
+    m = (res.speed_hz >= lo) & (res.speed_hz <= hi)
+    return float(np.max(np.abs(res.current[m]))) if np.any(m) and res.current.size else 0.0
+
+
+def summary_note(res: RundownResult) -> str:
+    """The comparison with the thesis targets for this controller kind (plain text)."""
+    k = res.controller
+    td = res.touchdown_speed_hz
+    got = (f"touchdown on spin-up at {td:.1f} Hz" if td is not None
+           else f"no touchdown on spin-up (reached {res.cut_speed_hz:.1f} Hz)")
+    crit = res.calibration.get("peak_speed_hz")
+    lines = [f"{k}: {got}; max speed {res.max_speed_reached_hz:.1f} Hz; max control current "
+             f"{res.max_current_a:.3g} A; max rotor amplitude "
+             f"{res.max_rotor_amplitude_m * 1e6:.0f} um; contacts {len(res.contacts['time_s'])}",
+             f"thesis: {THESIS.get(k, THESIS['hinf'])}"]
+    to_hz = res.info.get("to_hz", 0.0)
+    if k == "none":
+        ok = td is not None and abs(td - 52.0) <= 5.0
+        why = ("the model's coupled rotor mode at the 3 A bias is 43.4 Hz (the thesis rig's "
+               "touchdown near 52 Hz was above its 44.1 Hz measured mode), and the unbalance is "
+               "set to touch down just below this model's critical")
+    elif k == "pd":
+        ok = td is not None and abs(td - 62.0) <= 5.0
+        why = ("Table 7.1's kp = 1e4 N/m is below the bearings' negative stiffness 4.1e4 N/m, so "
+               "on this model the PD only shifts the rotor mode 43.4 -> 44.2 Hz and adds damping; "
+               "it cannot move the critical the way the thesis rig's PD did")
+    else:
+        ok = td is None and res.max_speed_reached_hz >= min(150.0, to_hz) - 0.5 and \
+            res.max_current_a <= 0.5
+        why = ("the controller's current follows the run-out and the unbalance response it "
+               "feeds back; see the current and orbit figures")
+    down = res.contacts["phase"] == "coastdown"
+    if np.any(down):
+        lines.append(f"{int(np.sum(down))} contact events on the coast-down, the first at "
+                     f"{float(res.contacts['speed_hz'][down][0]):.1f} Hz (the coast-down "
+                     "decelerates more slowly through the critical than the spin-up rose, "
+                     "so the resonance builds up further)")
+    if k in ("pd", "hinf"):
+        lines.append(f"current near the critical ({(crit or 44):.0f} +/- 5 Hz): "
+                     f"{_current_near(res, (crit or 44) - 5, (crit or 44) + 5):.3g} A")
+    lines.append("agrees with the thesis" if ok else f"differs from the thesis: {why}")
+    if to_hz < 150.0 and k == "hinf":
+        lines.append(f"(the run's target was {to_hz:g} Hz, not the thesis's 150 Hz)")
+    return "\n".join(lines)
+
+
+def summary(res: RundownResult) -> dict:
+    """The `--json` object of `rotor rundown`."""
+    return {"controller": res.controller, "touchdown_speed_hz": res.touchdown_speed_hz,
+            "max_speed_reached_hz": res.max_speed_reached_hz,
+            "max_current_a": res.max_current_a,
+            "max_rotor_amplitude_m": res.max_rotor_amplitude_m,
+            "touchdown_time_s": res.touchdown_time_s, "cut_speed_hz": res.cut_speed_hz,
+            "contacts": int(len(res.contacts["time_s"])),
+            "unbalance": [{"node": n, "me_kg_m": me, "phase_deg": ph}
+                          for n, me, ph in res.unbalance],
+            "unbalance_source": res.unbalance_source, "summary": res.summary_text}
+
+
+def write_rundown(path, res: RundownResult, prov: dict, extra_attrs: dict | None = None) -> None:
+    """Write artifact "rotor-rundown" v1 (atomic). Layout: root attrs (controller, touchdown
+    results, profile, options, summary); /series/{time s, speed_hz Hz, internal m, external m,
+    rotor_external m, gap m, current A, coil_plus A, coil_minus A} (N,) or (N, k); /axes,
+    /external_axes; /unbalance/{node, me, phase}; /contacts/{time_s, speed_hz, bearing,
+    penetration_m, force_n, angle_deg, duration_s, phase}; /bands/{spinup,coastdown}/...
+    (:class:`Bands`); /calibration attrs."""
+    from .artifacts import atomic_h5, write_array
+
+    o = res.options
+    with atomic_h5(path, FORMAT, VERSION, prov) as f:
+        at = f.attrs
+        at["controller"] = res.controller
+        at["touchdown"] = res.touchdown_speed_hz is not None
+        at["touchdown_speed_hz"] = (res.touchdown_speed_hz if res.touchdown_speed_hz is not None
+                                    else float("nan"))
+        at["touchdown_time_s"] = (res.touchdown_time_s if res.touchdown_time_s is not None
+                                  else float("nan"))
+        at["cut_time_s"] = res.cut_time_s
+        at["cut_speed_hz"] = res.cut_speed_hz
+        at["max_speed_reached_hz"] = res.max_speed_reached_hz
+        at["max_current_a"] = res.max_current_a
+        at["max_rotor_amplitude_m"] = res.max_rotor_amplitude_m
+        at["contacts_dropped"] = res.contacts_dropped
+        at["unbalance_source"] = res.unbalance_source
+        at["summary"] = res.summary_text
+        for k in ("end_hz", "margin", "seed", "sample_rate_hz", "control_rate_hz", "f_max_hz",
+                  "band_hz"):
+            at[k] = getattr(o, k)
+        for k, v in res.info.items():
+            at[k] = v
+        for k, v in (extra_attrs or {}).items():
+            at[k] = v
+        s = f.create_group("series")
+        write_array(s, "time", res.time, "s")
+        write_array(s, "speed_hz", res.speed_hz, "Hz")
+        for name, arr, unit in (("internal", res.internal, "m"), ("external", res.external, "m"),
+                                ("rotor_external", res.rotor_external, "m"),
+                                ("gap", res.gap, "m"), ("current", res.current, "A"),
+                                ("coil_plus", res.coil_plus, "A"),
+                                ("coil_minus", res.coil_minus, "A")):
+            write_array(s, name, arr.astype(np.float32), unit)
+        write_array(f, "axes", np.array(res.axes, dtype=object), "1")
+        write_array(f, "external_axes", np.array(res.external_axes, dtype=object), "1")
+        u = f.create_group("unbalance")
+        write_array(u, "node", np.array([x[0] for x in res.unbalance], dtype=object), "1")
+        write_array(u, "me", np.array([x[1] for x in res.unbalance], float), "kg m")
+        write_array(u, "phase", np.array([x[2] for x in res.unbalance], float), "deg")
+        c = f.create_group("contacts")
+        units = {"time_s": "s", "speed_hz": "Hz", "bearing": "1", "penetration_m": "m",
+                 "force_n": "N", "angle_deg": "deg", "duration_s": "s", "phase": "1"}
+        for k, unit in units.items():
+            write_array(c, k, res.contacts[k], unit)
+        b = f.create_group("bands")
+        for seg, bd in res.bands.items():
+            g = b.create_group(seg)
+            for k in Bands.__dataclass_fields__:
+                unit = "Hz" if k == "speed_hz" else "A" if "current" in k else \
+                    "deg" if "deg" in k else "m"
+                write_array(g, k, getattr(bd, k), unit)
+        cg = f.create_group("calibration")
+        for k, v in res.calibration.items():
+            cg.attrs[k] = v

@@ -1,0 +1,184 @@
+"""`rotor rundown` (issue 9) and `rotor measure --controller`: spin-up / touchdown / coast-down.
+
+Coarse, short runs: spin-up at 5 Hz/s, records at 1 kHz, coast-down stopped early.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from rotorcli.cli import app
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+FAST = ["--profile", "ramp:5", "--sample-rate", "1000"]
+runner = CliRunner()
+
+
+def _run(args: list[str]):
+    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
+
+
+def _json(result) -> dict:
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    d = tmp_path_factory.mktemp("rundown")
+    model, pd, hinf = d / "model.h5", d / "pd.h5", d / "hinf.h5"
+    for args in (["build", CONFIGS / "thesis_rig.yaml", "-o", model],
+                 ["synth", "pd", model, "-o", pd], ["synth", "hinf", model, "-o", hinf]):
+        r = _run(args)
+        assert r.exit_code == 0, r.output
+    return d, model, pd, hinf
+
+
+@pytest.fixture(scope="module")
+def uncontrolled(built):
+    d, model, _, _ = built
+    out = d / "none.h5"
+    r = _run(["rundown", model, "--controller", "none", "--to-hz", 100, "--end-hz", 30, *FAST,
+              "-o", out, "--json"])
+    assert r.exit_code == 0, r.output
+    return out, _json(r)
+
+
+def test_profiles():
+    from rotorcli.errors import InputError
+    from rotorcli.sim import profile as P
+
+    drag = P.parse_drag(P.DEFAULT_DRAG)
+    assert P.coast_time(drag, 150.0, 0.0) == pytest.approx(60.0, rel=0.01)
+    up = P.parse_spinup("ramp:5")
+    assert P.spinup_time(up, drag, 150.0) == pytest.approx(30.0)
+    t = np.linspace(0, 40, 401)
+    w = P.run_profile(t, up, drag, 10.0)
+    assert w[100] == pytest.approx(50.0) and np.all(np.diff(w[101:]) < 0)
+    tu = P.parse_spinup("turbine:20:300")
+    t150 = P.spinup_time(tu, drag, 150.0)
+    assert P.spinup_speed(np.array([t150]), tu, drag)[0] == pytest.approx(150.0)
+    for bad in ("ramp", "ramp:-1", "jet:3", "turbine:1:300"):
+        with pytest.raises(InputError):
+            P.spinup_time(P.parse_spinup(bad), drag, 150.0)
+
+
+def test_uncontrolled_touches_down_near_critical_and_stops_spinup(built, uncontrolled):
+    out, s = uncontrolled
+    for k in ("controller", "touchdown_speed_hz", "max_speed_reached_hz", "max_current_a",
+              "max_rotor_amplitude_m"):
+        assert k in s
+    assert s["controller"] == "none" and s["max_current_a"] == 0.0
+    # coupled rotor mode 43.4 Hz at 3 A; the unbalance is set to reach the clearance on the
+    # rising flank; the 5 Hz/s sweep delays the linear peak to ~45 Hz: 35-55 Hz
+    assert 35.0 <= s["touchdown_speed_hz"] <= 55.0
+    # the touchdown ended the spin-up: nothing faster than the touchdown speed
+    assert s["max_speed_reached_hz"] == pytest.approx(s["touchdown_speed_hz"], abs=0.01)
+    with h5py.File(out) as f:
+        assert f.attrs["format"] == "rotor-rundown" and f.attrs["format_version"] == 1
+        assert json.loads(f.attrs["inputs"])[0]["sha256"]
+        t = f["series/time"][:]
+        sp = f["series/speed_hz"][:]
+        cut = f.attrs["cut_time_s"]
+        assert cut == pytest.approx(f.attrs["touchdown_time_s"])
+        assert np.all(np.diff(sp[t > cut]) <= 0) and sp[-1] == pytest.approx(30.0, abs=0.1)
+        ph = f["contacts/phase"][:].astype(str)
+        assert ph[0] == "spinup"
+        assert f["contacts/time_s"][0] == pytest.approx(cut, abs=1e-3)
+        assert f["bands/coastdown/speed_hz"].shape[0] > 5
+        assert f["bands/spinup/orbit_external_m"].shape[1:] == (2, 2, 32)
+        assert f["unbalance/node"][0].decode() == "R5"
+        assert f["calibration"].attrs["scale"] > 0
+    for name in ("waterfall", "phase", "axis_x2", "axis_y2"):
+        assert (out.parent / f"none_{name}.png").stat().st_size > 1000
+
+
+def test_hinf_same_unbalance_passes_without_touchdown(built, uncontrolled):
+    d, model, _, hinf = built
+    _, s0 = uncontrolled
+    unb = [f"{u['node']}:{u['me_kg_m']}:1:{u['phase_deg']}" for u in s0["unbalance"]]
+    r = _run(["rundown", model, "--controller", hinf, "--to-hz", 150, "--end-hz", 140, *FAST,
+              "--no-figures", *sum((["--unbalance", u] for u in unb), []), "-o", d / "h.h5",
+              "--json"])
+    assert r.exit_code == 0, r.output
+    s = _json(r)
+    assert s["controller"] == "hinf" and s["unbalance_source"] == "given"
+    assert s["touchdown_speed_hz"] is None and s["contacts"] == 0
+    assert s["max_speed_reached_hz"] == pytest.approx(150.0)
+    assert 0.0 < s["max_current_a"] <= 0.5  # Section 7.3.4: <= 0.5 A
+    assert s["max_rotor_amplitude_m"] < 0.2 * s0["max_rotor_amplitude_m"]
+    assert "agrees with the thesis" in s["summary"]
+
+
+def _copy_with(src: Path, dst: Path, attrs: dict | None = None, axes=None) -> Path:
+    shutil.copy(src, dst)
+    with h5py.File(dst, "a") as f:
+        for k, v in (attrs or {}).items():
+            f.attrs[k] = v
+        if axes is not None:
+            del f["controller/axes"]
+            f["controller"].create_dataset("axes", data=np.array(axes, dtype=object),
+                                           dtype=h5py.string_dtype())
+    return dst
+
+
+def test_bad_inputs_exit_2_and_write_nothing(built):
+    d, model, pd, _ = built
+    other = _copy_with(pd, d / "other.h5", {"model_states": 12})
+    failed = _copy_with(pd, d / "failed.h5", {"verified": False, "reasons": "made up"})
+    axes = _copy_with(pd, d / "axes.h5", axes=["x1", "y1", "x3", "y3"])
+    out = d / "bad.h5"
+    for extra, msg in (([ "--controller", other], "12-state"),
+                       (["--controller", failed], "failed verification"),
+                       (["--controller", axes], "axes"),
+                       (["--to-hz", 200], "speed range"),
+                       (["--profile", "ramp:x"], "--profile"),
+                       (["--unbalance", "S3:0.001:0.04:0"], "rotor node")):
+        r = runner.invoke(app, [str(a) for a in ["rundown", model, *extra, "-o", out]])
+        assert r.exit_code == 2, (extra, r.output)
+        assert msg in r.output, (msg, r.output)
+        assert not out.exists()
+    # --force accepts the failed controller (short run)
+    r = _run(["rundown", model, "--controller", failed, "--force", "--to-hz", 10, "--end-hz", 8,
+              "--unbalance", "R5:0.001:0.04:0", *FAST, "--no-figures", "-o", out, "--json"])
+    assert r.exit_code == 0, r.output
+    assert _json(r)["controller"] == "pd" and out.exists()
+
+
+def test_measure_impulse_closed_loop_lowers_rotor_peak(built):
+    from rotorcli.records import read_record
+    from rotorcli.sim.analysis import impulse_spectrum
+
+    d, _, _, hinf = built
+    peaks = {}
+    for name, extra in (("open", []), ("hinf", ["--controller", hinf])):
+        out = d / f"imp_{name}.h5"
+        r = _run(["measure", CONFIGS / "thesis_rig_truth.yaml", "--test", "impulse",
+                  "--duration", 1.5, *extra, "-o", out])
+        assert r.exit_code == 0, r.output
+        rec = read_record(out)
+        assert rec.attrs["controller"] == ("none" if name == "open" else "hinf")
+        spec = impulse_spectrum(rec, "external", start_s=0.2)
+        peaks[name] = max(spec.peak(35.0, 55.0, j)[1] for j in range(4))
+    assert peaks["hinf"] < 0.5 * peaks["open"], peaks
+
+
+def test_measure_sweep_closed_loop_runs(built):
+    from rotorcli.records import read_record
+
+    d, _, _, hinf = built
+    out = d / "sweep_hinf.h5"
+    r = _run(["measure", CONFIGS / "thesis_rig_truth.yaml", "--test", "sweep", "--dwell", 0.2,
+              "--sweep-max", 10, "--controller", hinf, "-o", out])
+    assert r.exit_code == 0, r.output
+    rec = read_record(out)
+    assert rec.attrs["controller"] == "hinf" and rec.kind == "sweep"
+    # closed loop both bearings stay biased and controlled: bounded, small internal motion
+    assert np.all(np.isfinite(rec.internal)) and np.max(np.abs(rec.internal)) < 4e-4
