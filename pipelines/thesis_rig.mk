@@ -9,10 +9,11 @@ BAL_RECS := $(REC)/balance_asis.h5 $(REC)/balance_trial_R5.h5 $(REC)/balance_tri
 TR_RECS := $(REC)/prbs.h5 $(REC)/impulse.h5 $(REC)/sweep.h5 $(BAL_RECS)
 
 .PHONY: thesis_rig
+TR_RUNDOWNS := $(TR)/rundown_none.h5 $(TR)/rundown_pd.h5 $(TR)/rundown_hinf.h5
 TR_FIGS := $(TR)/prbs.png $(TR)/impulse.png $(TR)/sweep.png $(TR)/balance_trial_R5.png \
            $(TR)/pd.response.png $(TR)/hinf.response.png
 TR_OUT := $(TR)/model.h5 $(TR)/campbell.png $(TR)/reduced.h5 $(TR_RECS) $(TR)/balance.h5 \
-          $(TR)/pd.h5 $(TR)/hinf.h5 $(TR)/metrics.json $(TR_FIGS)
+          $(TR)/pd.h5 $(TR)/hinf.h5 $(TR_RUNDOWNS) $(TR)/metrics.json $(TR_FIGS)
 thesis_rig: $(TR_OUT)
 
 $(TR)/model.h5: configs/thesis_rig.yaml | $(STAMP)
@@ -60,6 +61,14 @@ $(TR)/pd.h5: $(TR)/model.h5
 	set -o pipefail; $(ROTOR) synth pd $< -o $@ --json | tail -n 1 > $(TR)/pd.json
 $(TR)/hinf.h5: $(TR)/model.h5
 	set -o pipefail; $(ROTOR) synth hinf $< -o $@ --json | tail -n 1 > $(TR)/hinf.json
+
+# run-downs (Section 7.3): spin up to 150 Hz or touchdown, then coast down; one unbalance
+$(TR)/rundown_none.h5: $(TR)/model.h5
+	set -o pipefail; $(ROTOR) rundown $< --controller none -o $@ --json \
+	  | tail -n 1 > $(TR)/rundown_none.json
+$(TR)/rundown_%.h5: $(TR)/model.h5 $(TR)/%.h5
+	set -o pipefail; $(ROTOR) rundown $< --controller $(TR)/$*.h5 -o $@ --json \
+	  | tail -n 1 > $(TR)/rundown_$*.json
 
 $(TR)/metrics.json: $(filter %.h5,$(TR_OUT))
 	$(ROTOR) metrics $(TR)

@@ -101,7 +101,18 @@ def balance_metrics(f: h5py.File) -> Metrics:
     return m
 
 
+def rundown_metrics(f: h5py.File) -> Metrics:
+    """rotor-rundown: first touchdown speed on spin-up, top speed, current, amplitude."""
+    td = float(f.attrs["touchdown_speed_hz"])
+    return {"controller": str(f.attrs["controller"]),
+            "touchdown_speed_hz": td if np.isfinite(td) else "none",
+            "max_speed_reached_hz": float(f.attrs["max_speed_reached_hz"]),
+            "max_current_a": float(f.attrs["max_current_a"]),
+            "max_rotor_amplitude_m": float(f.attrs["max_rotor_amplitude_m"])}
+
+
 EXTRACTORS: dict[str, Callable[[h5py.File], Metrics]] = {
+    "rotor-rundown": rundown_metrics,
     "rotor-model": model_metrics, "rotor-reduced": reduced_metrics,
     "rotor-controller": controller_metrics, "rotor-balance": balance_metrics}
 

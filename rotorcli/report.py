@@ -19,7 +19,7 @@ import h5py
 from .config import parse_rig
 from .errors import InputError
 from .fe.assembly import assemble
-from .thesis import ROWS, Row, artifact_rows
+from .thesis import ROWS, Row, artifact_rows, rundown_rows
 
 CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
 table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;
@@ -66,7 +66,7 @@ def rig_section(folder: Path) -> str:
             text = text.decode() if isinstance(text, bytes) else str(text)
         rig = parse_rig(text, str(model_path) + ":/config")
         rows = ROWS[rig.name](rig, assemble(rig)) if rig.name in ROWS else []
-        rows += artifact_rows(folder)
+        rows += artifact_rows(folder) + rundown_rows(folder)
         if rows:
             parts.append("<h3>Thesis against this run</h3>")
             parts.append(_rows_table(rows))

@@ -158,3 +158,31 @@ def artifact_rows(folder) -> list[Row]:
                         f"{float(a['gamma']):.3g} / {int(a['order'])}", unit="1 / states",
                         note=f"ISO 14839-3 zone {a.get('iso14839_zone')}"))
     return rows
+
+
+RUNDOWN_THESIS = {  # Section 7.3.2-7.3.4
+    "none": "touchdown ~52 Hz on spin-up",
+    "pd": "passes 52 Hz, touchdown ~62 Hz; > 2 A near the critical",
+    "hinf": "reaches 150 Hz, no touchdown; <= 0.5 A",
+}
+
+
+def rundown_rows(folder) -> list[Row]:
+    """Touchdown speed, top speed and maximum current of each run-down in a rig folder."""
+    from pathlib import Path
+
+    rows = []
+    for kind in ("none", "pd", "hinf"):
+        p = Path(folder) / f"rundown_{kind}.h5"
+        if not p.exists():
+            continue
+        a = _attrs(p)
+        td = float(a["touchdown_speed_hz"])
+        ours = (f"touchdown {td:.1f} Hz" if np.isfinite(td) else "no touchdown") + (
+            f"; top {float(a['max_speed_reached_hz']):.0f} Hz; max current "
+            f"{float(a['max_current_a']):.2f} A; max orbit "
+            f"{1e6 * float(a['max_rotor_amplitude_m']):.0f} um")
+        note = " ".join(str(a.get("summary", "")).splitlines()[2:])[:300]
+        rows.append(Row(f"Run-down, controller {kind}", RUNDOWN_THESIS[kind], ours, unit="",
+                        note=note))
+    return rows
