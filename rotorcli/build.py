@@ -57,9 +57,14 @@ def _noop(stage: str, i: int, n: int) -> None:
     pass
 
 
-def build_model(rig: Rig, config_text: str = "", progress: Progress = _noop) -> BuildResult:
-    """Assemble ``rig`` and compute modes, Campbell data, unbalance response and SVs."""
-    model = assemble(rig)
+def build_model(rig: Rig, config_text: str = "", progress: Progress = _noop,
+                model: Model | None = None) -> BuildResult:
+    """Assemble ``rig`` and compute modes, Campbell data, unbalance response and SVs.
+
+    ``model``: an already assembled model of ``rig`` to analyse instead (e.g. identified
+    matrices, :mod:`rotorcli.identify`)."""
+    if model is None:
+        model = assemble(rig)
     a = rig.analysis
     progress("modes", 0, 1)
     members = {m.name: member_modes(model, m.name, a.n_modes) for m in model.members}

@@ -1,0 +1,718 @@
+"""Stage `identify`: fit physical parameters of the model to PRBS test records (Section 6.3).
+
+The test system of eq. 6.18-6.19 is linear in the factors theta (see
+:mod:`rotorcli.identify_params`)::
+
+    K(theta) = K0 + sum_i (theta_i - 1) dK_i,  C(theta) = C0 + sum_i (theta_i - 1) dC_i,
+    kn(theta), ki(theta) per bearing axis,
+    M q'' + C q' + (K - Bf diag(kn) Bf^T) q = Bf diag(ki) i                     (eq. 3.18)
+
+It is simulated on a fixed modal basis (undamped modes of the stage's starting model up to
+``basis_max_hz`` plus the static deflections under the bearing forces, Rayleigh-Ritz; the
+deltas are projected once per stage) and fitted by bounded nonlinear least squares
+(``scipy.optimize.least_squares``) to the internal and external sensors together:
+
+- frequency stages: H1 FRFs (Welch, Hann, 50 % overlap) of the measured and the simulated
+  outputs to the recorded currents, log-magnitude plus (weighted) phase error, weighted by
+  each bin's signal-to-noise ratio |H| / sigma_H. The simulated FRF goes through the same
+  estimator so that leakage biases both alike; the window's smoothing widens the basin of
+  convergence that the time-domain output error of lightly damped modes lacks;
+- time stages: output error (ZOH discretisation at the record's rate, exact convolution
+  with the discrete impulse response from rest), each channel normalised by its RMS.
+
+Each stage bounds every free factor to +-``stage_width`` about its previous value (inside
+the factor's absolute bounds); a factor that ends on a stage bound and may ``widen`` gets
+``widen_factor`` x the width in the next stage, and time stages are repeated (up to
+``max_extra_stages``) while that happens. Standard errors come from the final Jacobian,
+cov = s^2 (J^T J)^-1 with s^2 = |r|^2 / (m - p).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.optimize import least_squares
+from scipy.signal import lfilter
+
+from .config import Rig
+from .errors import CheckFailed, InputError
+from .fe.assembly import PHI, THETA, Model, X, Y, assemble
+from .fe.modal import member_modes
+from .identify_params import ParamsFile, check_against
+from .records import Record, check_axes
+
+TWO_PI = 2.0 * np.pi
+CORRELATED = 0.9  # |r| above which a pair of parameters is flagged
+MIN_SNR, MAX_SNR = 3.0, 30.0  # FRF bins below MIN_SNR are left out; weights capped at MAX
+Progress = Callable[[str, int, int], None]
+
+
+def _noop(stage: str, i: int, n: int) -> None:
+    pass
+
+
+# ------------------------------------------------------------------------------------------
+# the parametrised system (eq. 6.18-6.19)
+@dataclass
+class ParamSystem:
+    """Full-order matrices and the delta patterns of each factor. n DOFs, a axes, P params.
+
+    M, K0, C0 (n, n) SI with the active couplings and no bearings; Bf (n, a); kn0, ki0 (a,)
+    N/m, N/A; Cy (ny, n) output rows [internal; external] m; dK, dC (P, n, n); dkn, dki
+    (P, a) (nominal contribution of each factor: the change per unit change of theta).
+    """
+
+    names: list[str]
+    kinds: list[str]
+    M: np.ndarray
+    K0: np.ndarray
+    C0: np.ndarray
+    Bf: np.ndarray
+    kn0: np.ndarray
+    ki0: np.ndarray
+    Cy: np.ndarray
+    dK: np.ndarray
+    dC: np.ndarray
+    dkn: np.ndarray
+    dki: np.ndarray
+    output_labels: list[str]
+
+    def matrices(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                   np.ndarray]:
+        """(K (n, n) without bearings, C (n, n), kn (a,), ki (a,)) at factors ``theta``."""
+        d = np.asarray(theta, float) - 1.0
+        K = self.K0 + np.tensordot(d, self.dK, 1)
+        C = self.C0 + np.tensordot(d, self.dC, 1)
+        return K, C, self.kn0 + d @ self.dkn, self.ki0 + d @ self.dki
+
+    def stiffness(self, theta: np.ndarray) -> np.ndarray:
+        """Total stiffness K - Bf diag(kn) Bf^T (n, n), N/m."""
+        K, _, kn, _ = self.matrices(theta)
+        return K - (self.Bf * kn) @ self.Bf.T
+
+
+def _plane_dofs(n: int, plane: str) -> np.ndarray:
+    idx = np.arange(n)
+    a, b = (X, PHI) if plane == "x" else (Y, THETA)
+    return (idx % 4 == a) | (idx % 4 == b)
+
+
+def param_system(model: Model, rig: Rig, params: ParamsFile) -> ParamSystem:
+    """Delta patterns of ``params`` on ``model`` (whose rig description is ``rig``)."""
+    check_against(params, rig, list(model.axes))
+    n, a = model.n_dof, len(model.axes)
+    P = len(params.parameters)
+    dK, dC = np.zeros((P, n, n)), np.zeros((P, n, n))
+    dkn, dki = np.zeros((P, a)), np.zeros((P, a))
+    supports = {s.name: s for s in rig.supports if s.name}
+    C_base = None
+    for i, p in enumerate(params.parameters):
+        if p.kind in ("bearing_kn", "bearing_ki"):
+            for ax in p.axes:
+                j = model.axes.index(ax)
+                if p.kind == "bearing_kn":
+                    dkn[i, j] = model.kn[j]
+                else:
+                    dki[i, j] = model.ki[j]
+        elif p.kind == "member_damping":
+            if C_base is None:
+                C_base = assemble(rig).C
+            members = [m.model_copy(update={"damping": m.damping.model_copy(update={
+                "mass": 2 * m.damping.mass, "stiffness": 2 * m.damping.stiffness})})
+                if m.name == p.member else m for m in rig.members]
+            dCm = assemble(rig.model_copy(update={"members": members})).C - C_base
+            mask = np.zeros(n, bool)
+            for pl in p.planes:
+                mask |= _plane_dofs(n, pl)
+            dC[i] = dCm * np.outer(mask, mask)
+        else:
+            for s in p.supports:
+                sp = supports[s]
+                k = model.node_index[sp.node]
+                (kxx, _), (_, kyy) = sp.lateral()[0]
+                krx, kry = sp.rotational()
+                for pl in p.planes:
+                    if p.kind == "support_lateral":
+                        dof, val = (k + X, kxx) if pl == "x" else (k + Y, kyy)
+                    else:
+                        dof, val = (k + PHI, krx) if pl == "x" else (k + THETA, kry)
+                    dK[i, dof, dof] += val
+        if not (np.any(dK[i]) or np.any(dC[i]) or np.any(dkn[i]) or np.any(dki[i])):
+            raise InputError(f"parameter {p.name!r} scales a quantity that is zero in the "
+                             "nominal model", field=f"parameters[{i}]")
+    labels = ([f"internal_{ax}" for ax in model.axes]
+              + [f"external_{ax}" for ax in model.external_axes])
+    return ParamSystem(
+        names=[p.name for p in params.parameters], kinds=[p.kind for p in params.parameters],
+        M=model.M, K0=model.K + model.K_active, C0=model.C + model.C_active, Bf=model.Bf,
+        kn0=model.kn.copy(), ki0=model.ki.copy(), Cy=np.vstack([model.C_internal,
+                                                                model.C_external]),
+        dK=dK, dC=dC, dkn=dkn, dki=dki, output_labels=labels)
+
+
+# ------------------------------------------------------------------------------------------
+# reduced test system on a fixed basis
+@dataclass
+class ReducedSystem:
+    """The test system projected on a fixed M-orthonormal basis Phi (n, r)."""
+
+    ps: ParamSystem
+    Phi: np.ndarray
+    K0: np.ndarray  # (r, r)
+    C0: np.ndarray
+    dK: np.ndarray  # (P, r, r)
+    dC: np.ndarray
+    Bf: np.ndarray  # (r, a)
+    Cy: np.ndarray  # (ny, r)
+
+    @property
+    def r(self) -> int:
+        return self.Phi.shape[1]
+
+    def matrices(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(K (r, r) incl. bearings, C (r, r), B (r, a) per A) at ``theta``; M_r = I."""
+        d = np.asarray(theta, float) - 1.0
+        ps = self.ps
+        kn = ps.kn0 + d @ ps.dkn
+        ki = ps.ki0 + d @ ps.dki
+        K = self.K0 + np.tensordot(d, self.dK, 1) - (self.Bf * kn) @ self.Bf.T
+        C = self.C0 + np.tensordot(d, self.dC, 1)
+        return K, C, self.Bf * ki
+
+    def eigen(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Modal form of the first-order system: (lambda (2r,) rad/s, Cv (ny, 2r), W (2r, a))
+        with x = V z, Cv = [Cy 0] V and W = V^-1 B."""
+        K, C, B = self.matrices(theta)
+        r = self.r
+        A = np.block([[np.zeros((r, r)), np.eye(r)], [-K, -C]])
+        lam, V = sla.eig(A)
+        W = np.linalg.solve(V, np.vstack([np.zeros_like(B), B]))
+        return lam, self.Cy @ V[:r], W
+
+
+def reduced_system(ps: ParamSystem, theta: np.ndarray, max_hz: float) -> ReducedSystem:
+    """Basis: undamped modes of the model at ``theta`` up to ``max_hz`` plus the static
+    deflections K^-1 Bf, orthonormalised and diagonalised (Rayleigh-Ritz)."""
+    Kt = ps.stiffness(theta)
+    w2, V = sla.eigh(Kt, ps.M)
+    keep = w2 <= (TWO_PI * max_hz) ** 2
+    if not np.any(keep):
+        raise InputError(f"no mode below basis_max_hz = {max_hz:g} Hz", field="basis_max_hz")
+    try:
+        S = np.linalg.solve(Kt, ps.Bf)
+    except np.linalg.LinAlgError:
+        S = np.zeros((Kt.shape[0], 0))
+    T = np.hstack([V[:, keep], S])
+    Q, _ = np.linalg.qr(T)
+    w2r, Vr = sla.eigh(Q.T @ Kt @ Q, Q.T @ ps.M @ Q)
+    Phi = Q @ Vr  # M-orthonormal
+    P = len(ps.names)
+
+    def proj(X: np.ndarray) -> np.ndarray:
+        return Phi.T @ X @ Phi
+
+    return ReducedSystem(
+        ps=ps, Phi=Phi, K0=proj(ps.K0), C0=proj(ps.C0),
+        dK=np.array([proj(ps.dK[i]) for i in range(P)]).reshape(P, Phi.shape[1], -1),
+        dC=np.array([proj(ps.dC[i]) for i in range(P)]).reshape(P, Phi.shape[1], -1),
+        Bf=Phi.T @ ps.Bf, Cy=ps.Cy @ Phi)
+
+
+def basis_error(rs: ReducedSystem, theta: np.ndarray, band_hz: float) -> float:
+    """Largest relative error of the reduced undamped natural frequencies below ``band_hz``
+    against the full model's, at ``theta``."""
+    Kt = rs.ps.stiffness(theta)
+    wf = np.sqrt(np.abs(sla.eigh(Kt, rs.ps.M, eigvals_only=True)))
+    K, _, _ = rs.matrices(theta)
+    wr = np.sqrt(np.abs(np.linalg.eigvalsh(K)))
+    f = wf[wf <= TWO_PI * band_hz]
+    if len(f) == 0:
+        return 0.0
+    wr = np.sort(wr)[:len(f)]
+    return float(np.max(np.abs(wr - f) / np.maximum(f, 1e-9)))
+
+
+# ------------------------------------------------------------------------------------------
+# data
+@dataclass
+class RecordData:
+    """One record prepared for fitting: u (N, a) A, y (N, ny) m, fs Hz."""
+
+    name: str
+    u: np.ndarray
+    y: np.ndarray
+    fs: float
+    scale: np.ndarray  # (ny,) RMS of each measured channel (mean removed), m
+    frf: FRF | None = None
+    time: np.ndarray | None = None
+
+
+@dataclass
+class FRF:
+    """H1 estimate: freq_hz (F,), H (F, ny, a), weight (F, ny, a) = |H| / sigma_H."""
+
+    freq_hz: np.ndarray
+    H: np.ndarray
+    weight: np.ndarray
+
+
+def prepare(records: list[tuple[str, Record]], model: Model) -> list[RecordData]:
+    """Check each record against the model (axes, external sensors) and prepare it."""
+    out = []
+    rates = set()
+    for name, rec in records:
+        try:
+            check_axes(rec, model.axes)
+        except InputError as exc:
+            raise InputError(str(exc).split(": ", 1)[-1], file=name) from None
+        if rec.external is None or sorted(model.external_axes) != sorted(rec.axes):
+            raise InputError("the record has no external sensors matching the model's "
+                             f"{model.external_axes}", file=name)
+        ext = rec.external[:, [list(rec.axes).index(ax) for ax in model.external_axes]]
+        if rec.speed is not None and np.any(rec.speed > 0):
+            raise InputError("identification uses standstill records (speed 0)", file=name)
+        if rec.n < 64:
+            raise InputError(f"only {rec.n} samples; at least 64 are needed", file=name)
+        rates.add(rec.sample_rate_hz)
+        y = np.hstack([rec.internal, ext])
+        out.append(RecordData(name, rec.current.astype(float), y, float(rec.sample_rate_hz),
+                              np.maximum(np.std(y, axis=0), 1e-15), time=rec.time))
+    return out
+
+
+def check_sample_rates(data: list[RecordData], basis_max_hz: float, f_max_hz: float) -> None:
+    """The records' Nyquist frequency must cover the frequency stage band."""
+    for d in data:
+        if f_max_hz >= d.fs / 2:
+            raise InputError(f"sample rate {d.fs:g} Hz: its Nyquist frequency is below the "
+                             f"fitted band's upper limit {f_max_hz:g} Hz", file=d.name)
+
+
+def simulate(rs: ReducedSystem, theta: np.ndarray, d: RecordData) -> np.ndarray:
+    """Outputs (N, ny) m of the reduced test system from rest to the record's currents.
+
+    ZOH at the record's rate h = 1/fs, mode by mode (x = V z):
+    z_{k+1} = e^{lambda h} z_k + (e^{lambda h} - 1)/lambda W u_k, y_k = Re(Cv z_k); a
+    complex pair is run once and doubled, real modes once.
+    """
+    lam, Cv, W = rs.eigen(theta)
+    n = d.u.shape[0]
+    h = 1.0 / d.fs
+    e1 = np.exp(lam * h)
+    small = np.abs(lam) < 1e-9
+    g = np.where(small, h, (e1 - 1.0) / np.where(small, 1.0, lam))
+    up = lam.imag > 1e-9 * np.maximum(np.abs(lam), 1.0)
+    real = np.abs(lam.imag) <= 1e-9 * np.maximum(np.abs(lam), 1.0)
+    sel = np.nonzero(up | real)[0]
+    fac = np.where(up[sel], 2.0, 1.0)
+    v = d.u @ (g[sel, None] * W[sel]).T  # (N, m) modal inputs
+    z = np.empty((n, len(sel)), dtype=complex)
+    for j, k in enumerate(sel):
+        z[:, j] = lfilter([0.0, 1.0], [1.0, -e1[k]], v[:, j])
+    return (z @ (Cv[:, sel] * fac).T).real
+
+
+def welch_frf(u: np.ndarray, y: np.ndarray, fs: float, segment_s: float, f_lo: float,
+              f_hi: float) -> FRF:
+    """MIMO H1 = S_yu S_uu^-1 (Welch: Hann, 50 % overlap) on [f_lo, f_hi] Hz, with the
+    per-bin weight |H_oa| / sigma with sigma^2 = S_nn,o [S_uu^-1]_aa / n_segments."""
+    n = len(u)
+    L = int(min(round(segment_s * fs), n // 2))
+    step = max(L // 2, 1)
+    starts = np.arange(0, n - L + 1, step)
+    w = np.hanning(L)
+    idx = starts[:, None] + np.arange(L)[None, :]
+    Uf = np.fft.rfft((u[idx] - u[idx].mean(axis=1, keepdims=True)) * w[None, :, None], axis=1)
+    Yf = np.fft.rfft((y[idx] - y[idx].mean(axis=1, keepdims=True)) * w[None, :, None], axis=1)
+    f = np.fft.rfftfreq(L, 1.0 / fs)
+    sel = (f >= f_lo) & (f <= f_hi)
+    Uf, Yf, f = Uf[:, sel], Yf[:, sel], f[sel]
+    Suu = np.einsum("sfa,sfb->fab", Uf, Uf.conj()) / len(starts)
+    Syu = np.einsum("sfo,sfb->fob", Yf, Uf.conj()) / len(starts)
+    Syy = np.einsum("sfo,sfo->fo", Yf, Yf.conj()).real / len(starts)
+    Suu_inv = np.linalg.inv(Suu)
+    H = Syu @ Suu_inv
+    Spred = np.einsum("foa,fab,fob->fo", H, Suu, H.conj()).real
+    Snn = np.maximum(Syy - Spred, 1e-12 * Syy.max())
+    var = Snn[:, :, None] * np.real(np.einsum("faa->fa", Suu_inv))[:, None, :] / len(starts)
+    weight = np.abs(H) / np.sqrt(var)
+    return FRF(f, H, weight)
+
+
+# ------------------------------------------------------------------------------------------
+# fitting
+@dataclass
+class StageResult:
+    index: int
+    domain: str
+    theta_start: np.ndarray
+    theta: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    free: np.ndarray  # (P,) bool
+    at_bound: list[str]
+    cost: float
+    nfev: int
+    basis_modes: int
+    basis_error: float
+    seconds: float
+    message: str
+
+
+@dataclass
+class Identification:
+    """Result of :func:`identify`; values are factors on the nominal quantities."""
+
+    names: list[str]
+    kinds: list[str]
+    theta: np.ndarray  # (P,)
+    stderr: np.ndarray  # (P,) standard errors of the factors
+    correlation: np.ndarray  # (P, P)
+    at_bound: list[str]
+    stages: list[StageResult]
+    fit_before: dict[str, float]
+    fit_after: dict[str, float]
+    output_labels: list[str]
+    sim_before: list[np.ndarray] = field(default_factory=list)
+    sim_after: list[np.ndarray] = field(default_factory=list)
+    seconds: float = 0.0
+    basis_error: float = 0.0
+
+    def correlated_pairs(self, threshold: float = CORRELATED) -> list[tuple[str, str, float]]:
+        out = []
+        P = len(self.names)
+        for i in range(P):
+            for j in range(i + 1, P):
+                r = self.correlation[i, j]
+                if np.isfinite(r) and abs(r) > threshold:
+                    out.append((self.names[i], self.names[j], float(r)))
+        return out
+
+
+def nrmse(y_sim: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Per channel ||y_sim - y|| / ||y - mean(y)||, (ny,)."""
+    den = np.sqrt(np.sum((y - y.mean(axis=0)) ** 2, axis=0))
+    return np.sqrt(np.sum((y_sim - y) ** 2, axis=0)) / np.maximum(den, 1e-300)
+
+
+def fit_table(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData]
+              ) -> tuple[dict[str, float], list[np.ndarray]]:
+    """NRMSE per channel over all records (and 'overall' = RMS over channels), with sims."""
+    sims = [simulate(rs, theta, d) for d in data]
+    num = sum(np.sum((s - d.y) ** 2, axis=0) for s, d in zip(sims, data, strict=True))
+    den = sum(np.sum((d.y - d.y.mean(axis=0)) ** 2, axis=0) for d in data)
+    e = np.sqrt(num / np.maximum(den, 1e-300))
+    out = {lab: float(v) for lab, v in zip(rs.ps.output_labels, e, strict=True)}
+    out["overall"] = float(np.sqrt(np.mean(e**2)))
+    return out, sims
+
+
+def _residual_time(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData]) -> np.ndarray:
+    parts = []
+    for d in data:
+        e = (simulate(rs, theta, d) - d.y) / d.scale
+        parts.append(e.ravel() / np.sqrt(len(d.y)))
+    return np.concatenate(parts)
+
+
+def _residual_freq(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData],
+                   opts) -> np.ndarray:
+    parts = []
+    for d in data:
+        assert d.frf is not None
+        ys = simulate(rs, theta, d)
+        Hs = welch_frf(d.u, ys, d.fs, opts.segment_s, opts.f_min_hz, opts.f_max_hz).H
+        ratio = Hs / np.where(d.frf.H == 0, 1e-300, d.frf.H)
+        w = np.where(d.frf.weight >= MIN_SNR, np.minimum(d.frf.weight, MAX_SNR), 0.0)
+        w = w / np.sqrt(max(np.sum(w**2), 1e-300))
+        lm = np.log(np.maximum(np.abs(ratio), 1e-12))
+        ph = np.angle(ratio) * opts.phase_weight
+        parts += [(w * lm).ravel(), (w * ph).ravel()]
+    return np.concatenate(parts)
+
+
+def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str, Record]],
+             progress: Progress = _noop) -> Identification:
+    """Fit the factors of ``params`` to ``records`` in stages (module docstring).
+
+    Raises InputError for bad inputs and CheckFailed if the final fit does not converge.
+    """
+    t0 = time.perf_counter()
+    ps = param_system(model, rig, params)
+    fo = params.frequency
+    if fo.f_min_hz >= fo.f_max_hz:
+        raise InputError(f"f_min_hz {fo.f_min_hz:g} must be below f_max_hz {fo.f_max_hz:g}",
+                         field="frequency")
+    data = prepare(records, model)
+    check_sample_rates(data, params.basis_max_hz, fo.f_max_hz)
+    P = len(ps.names)
+    lo_abs = np.array([p.bounds[0] for p in params.parameters])
+    hi_abs = np.array([p.bounds[1] for p in params.parameters])
+    widen_ok = np.array([p.widen for p in params.parameters])
+    kinds = np.array(ps.kinds)
+    theta = np.ones(P)
+    width = np.full(P, params.stage_width)
+
+    rs0 = reduced_system(ps, theta, params.basis_max_hz)
+    before, sims_before = fit_table(rs0, theta, data)
+    if any(d.frf is None for d in data) and any(s.domain == "frequency" for s in params.stages):
+        for d in data:
+            d.frf = welch_frf(d.u, d.y, d.fs, fo.segment_s, fo.f_min_hz, fo.f_max_hz)
+
+    stages = list(params.stages)
+    extra = 0
+    results: list[StageResult] = []
+    rs = rs0
+    k = 0
+    res = None
+    while k < len(stages):
+        st = stages[k]
+        ts = time.perf_counter()
+        progress(f"stage {k + 1} ({st.domain})", 0, 1)
+        rs = rs0 if k == 0 else reduced_system(ps, theta, params.basis_max_hz)
+        free = np.ones(P, bool) if st.kinds is None else np.isin(kinds, st.kinds)
+        if not np.any(free):
+            raise InputError(f"stage {k + 1} frees no parameter (kinds {st.kinds})",
+                             field=f"stages[{k}]")
+        lower = np.maximum(theta * (1 - width), lo_abs)
+        upper = np.minimum(theta * (1 + width), hi_abs)
+        fi = np.nonzero(free)[0]
+        x0 = np.clip(theta[fi], lower[fi] + 1e-12, upper[fi] - 1e-12)
+
+        def full(x: np.ndarray, fi: np.ndarray = fi, base: np.ndarray = theta.copy()
+                 ) -> np.ndarray:
+            th = base.copy()
+            th[fi] = x
+            return th
+
+        if st.domain == "time":
+            def fun(x: np.ndarray, rs: ReducedSystem = rs) -> np.ndarray:
+                return _residual_time(rs, full(x), data)
+        else:
+            def fun(x: np.ndarray, rs: ReducedSystem = rs) -> np.ndarray:
+                return _residual_freq(rs, full(x), data, fo)
+        try:
+            res = least_squares(fun, x0, bounds=(lower[fi], upper[fi]), x_scale="jac",
+                                diff_step=1e-4, max_nfev=params.max_nfev * (1 + len(fi) // 10),
+                                xtol=1e-6, ftol=1e-8, gtol=1e-8)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise CheckFailed(f"stage {k + 1} ({st.domain}) failed: {exc}") from None
+        theta_start = theta.copy()
+        theta = full(res.x)
+        tol = 1e-6
+        hit = [i for i in fi if (theta[i] <= lower[i] * (1 + tol) and lower[i] > lo_abs[i])
+               or (theta[i] >= upper[i] * (1 - tol) and upper[i] < hi_abs[i])]
+        hit_abs = [i for i in fi if theta[i] <= lo_abs[i] * (1 + tol)
+                   or theta[i] >= hi_abs[i] * (1 - tol)]
+        at = sorted(set(hit) | set(hit_abs))
+        width = np.full(P, params.stage_width)
+        widen = [i for i in hit if widen_ok[i]]
+        width[widen] = params.stage_width * params.widen_factor
+        results.append(StageResult(
+            k + 1, st.domain, theta_start, theta.copy(), lower, upper, free,
+            [ps.names[i] for i in at], float(res.cost), int(res.nfev), rs.r,
+            basis_error(rs, theta, min(fo.f_max_hz * 2, params.basis_max_hz)),
+            time.perf_counter() - ts, str(res.message)))
+        progress(f"stage {k + 1} ({st.domain})", 1, 1)
+        if (k == len(stages) - 1 and widen and st.domain == "time"
+                and extra < params.max_extra_stages):
+            stages.append(st)
+            extra += 1
+        k += 1
+
+    assert res is not None
+    if res.status <= 0:
+        raise CheckFailed(f"the final stage did not converge: {res.message}")
+    # standard errors from the final (time-domain) Jacobian on all parameters
+    rs_fin = reduced_system(ps, theta, params.basis_max_hz)
+    r0 = _residual_time(rs_fin, theta, data)
+    J = np.empty((len(r0), P))
+    for i in range(P):
+        step = 1e-5 * max(abs(theta[i]), 1e-3)
+        tp, tm = theta.copy(), theta.copy()
+        tp[i] += step
+        tm[i] -= step
+        J[:, i] = (_residual_time(rs_fin, tp, data) - _residual_time(rs_fin, tm, data)) / (
+            2 * step)
+    dof = max(len(r0) - P, 1)
+    s2 = float(r0 @ r0) / dof
+    JtJ = J.T @ J
+    cov = s2 * np.linalg.pinv(JtJ, rcond=1e-14)
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(se, se)
+    if not np.all(np.isfinite(theta)):
+        raise CheckFailed("the fit produced non-finite parameters")
+    after, sims_after = fit_table(rs_fin, theta, data)
+    last = results[-1]
+    return Identification(
+        names=ps.names, kinds=ps.kinds, theta=theta, stderr=se, correlation=corr,
+        at_bound=last.at_bound, stages=results, fit_before=before, fit_after=after,
+        output_labels=ps.output_labels, sim_before=sims_before, sim_after=sims_after,
+        seconds=time.perf_counter() - t0,
+        basis_error=basis_error(rs_fin, theta, min(fo.f_max_hz * 2, params.basis_max_hz)))
+
+
+# ------------------------------------------------------------------------------------------
+# the identified model
+def identified_model(model: Model, ps: ParamSystem, theta: np.ndarray) -> Model:
+    """``model`` with K, C, kn, ki at factors ``theta`` (couplings unchanged).
+
+    The bearing constant k0 is re-derived from the identified ki (k0 = ki g0^2 / ib) where
+    the bias is positive, so that eq. 5.12 rescaling with the bias keeps the identified ki.
+    """
+    K, C, kn, ki = ps.matrices(theta)
+    K = K - model.K_active
+    C = C - model.C_active
+    k0 = np.where(model.bias_current > 0,
+                  ki * model.gap**2 / np.where(model.bias_current > 0, model.bias_current, 1),
+                  model.bearing_constant)
+    return replace(model, K=K, C=C, kn=kn, ki=ki, bearing_constant=k0)
+
+
+def natural_frequencies(model: Model, n_modes: int = 12) -> dict[str, dict[str, float]]:
+    """Table 6.2: first and second natural frequency (Hz) of each member alone per plane,
+    keys '1x', '1y', '2x', '2y' (member modes: its elements, discs and supports)."""
+    out: dict[str, dict[str, float]] = {}
+    for m in model.members:
+        modes = member_modes(model, m.name, n_modes)
+        row: dict[str, float] = {}
+        for pl in ("x", "y"):
+            f = sorted(float(v) for v, p, z in zip(modes.frequency_hz, modes.plane,
+                                                   modes.damping_ratio, strict=True)
+                       if p == pl and v > 0.5 and z < 1.0)
+            for i, v in enumerate(f[:2]):
+                row[f"{i + 1}{pl}"] = v
+        out[m.name] = row
+    return out
+
+
+def summary(ident: Identification, model: Model, ps: ParamSystem,
+            freqs: dict[str, dict[str, float]]) -> dict:
+    """The `--json` object (see the CLI help)."""
+    params = {}
+    for i, name in enumerate(ident.names):
+        nominal, unit = _nominal(model, ps, i)
+        params[name] = {"value": float(ident.theta[i] * nominal), "nominal": float(nominal),
+                        "stderr": float(ident.stderr[i] * abs(nominal)),
+                        "factor": float(ident.theta[i]),
+                        "factor_stderr": float(ident.stderr[i]), "units": unit,
+                        "at_bound": name in ident.at_bound}
+    return {
+        "parameters": params,
+        "fit_before": ident.fit_before,
+        "fit_after": ident.fit_after,
+        "natural_frequencies_hz": freqs,
+        "correlated_pairs": [{"a": a, "b": b, "r": r} for a, b, r in ident.correlated_pairs()],
+        "stages": [{"stage": s.index, "domain": s.domain, "cost": s.cost, "nfev": s.nfev,
+                    "at_bound": s.at_bound, "seconds": round(s.seconds, 3),
+                    "basis_modes": s.basis_modes, "basis_error": s.basis_error}
+                   for s in ident.stages],
+        "basis_error": ident.basis_error,
+        "seconds": round(ident.seconds, 3),
+    }
+
+
+def _nominal(model: Model, ps: ParamSystem, i: int) -> tuple[float, str]:
+    """A representative nominal value of factor i: the mean of what it scales, with units."""
+    kind = ps.kinds[i]
+    if kind == "bearing_kn":
+        v = ps.dkn[i][ps.dkn[i] != 0]
+        return float(np.mean(v)), "N/m"
+    if kind == "bearing_ki":
+        v = ps.dki[i][ps.dki[i] != 0]
+        return float(np.mean(v)), "N/A"
+    if kind == "member_damping":
+        return 1.0, "1 (factor on Rayleigh damping)"
+    d = np.diag(ps.dK[i])
+    return float(np.mean(d[d != 0])), "N/m" if kind == "support_lateral" else "N m/rad"
+
+
+def explain_correlations(ident: Identification) -> list[str]:
+    """Plain-language notes on strongly correlated pairs (Section 6.3: lateral and torsional
+    clamp stiffness can be played off against each other)."""
+    notes = []
+    kinds = dict(zip(ident.names, ident.kinds, strict=True))
+    for a, b, r in ident.correlated_pairs():
+        pair = {kinds[a], kinds[b]}
+        why = ("lateral and torsional support stiffness trade off: the data cannot separate "
+               "them" if pair == {"support_lateral", "support_rotational"} else
+               "the data cannot separate them well")
+        notes.append(f"{a} and {b} are strongly correlated (r = {r:+.3f}): {why}")
+    return notes
+
+
+# ------------------------------------------------------------------------------------------
+# artifacts
+def build_identified(rig: Rig, config_text: str, model_id: Model):
+    """A :class:`rotorcli.build.BuildResult` (modes, Campbell, unbalance, SVs) of the
+    identified model, computed exactly as `rotor build` does for an assembled rig."""
+    from .build import build_model
+
+    return build_model(rig, config_text, model=model_id)
+
+
+def write_identified(path: str, result, ident: Identification, ps: ParamSystem,
+                     model: Model, prov: dict, freqs: dict[str, dict[str, float]]) -> None:
+    """Write the identified model as a `rotor-model` artifact plus an /identification group
+    (factors, nominal values, standard errors, correlation, stages, fit), atomically."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    import h5py
+
+    from .artifacts import write_array
+    from .build import write_model
+
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".h5", dir=p.parent)
+    os.close(fd)
+    try:
+        write_model(result, tmp, prov)
+        with h5py.File(tmp, "a") as f:
+            f.attrs["identified"] = True
+            g = f.create_group("identification")
+            g.attrs["note"] = ("value = factor x nominal (eq. 6.18-6.19); stderr from "
+                               "cov = s^2 (J^T J)^-1 of the final time-domain stage")
+            write_array(g, "names", np.array(ident.names, dtype=object), "1")
+            write_array(g, "kinds", np.array(ident.kinds, dtype=object), "1")
+            write_array(g, "factor", ident.theta, "1")
+            write_array(g, "factor_stderr", ident.stderr, "1")
+            nom = [_nominal(model, ps, i) for i in range(len(ident.names))]
+            write_array(g, "nominal", np.array([v for v, _ in nom]), "mixed",
+                        units_each=np.array([u for _, u in nom], dtype=object))
+            write_array(g, "correlation", ident.correlation, "1")
+            write_array(g, "at_bound", np.array([n in ident.at_bound for n in ident.names]),
+                        "1")
+            write_array(g, "output_labels", np.array(ident.output_labels, dtype=object), "1")
+            for key in ("fit_before", "fit_after"):
+                fit = getattr(ident, key)
+                write_array(g, key, np.array([fit[k] for k in ident.output_labels]), "1",
+                            note="NRMSE per output channel")
+                g.attrs[f"{key}_overall"] = fit["overall"]
+            g.attrs["basis_error"] = ident.basis_error
+            g.attrs["seconds"] = ident.seconds
+            s = g.create_group("stages")
+            for st in ident.stages:
+                gs = s.create_group(str(st.index))
+                gs.attrs.update(domain=st.domain, cost=st.cost, nfev=st.nfev,
+                                basis_modes=st.basis_modes, basis_error=st.basis_error,
+                                message=st.message, at_bound=",".join(st.at_bound))
+                write_array(gs, "factor", st.theta, "1")
+                write_array(gs, "lower", st.lower, "1")
+                write_array(gs, "upper", st.upper, "1")
+            nf = g.create_group("natural_frequencies")
+            for member, row in freqs.items():
+                gm = nf.create_group(member)
+                for k, v in row.items():
+                    gm.attrs[k] = v
+        os.replace(tmp, p)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)

@@ -1,0 +1,181 @@
+"""The parameters file of `rotor identify`: which physical quantities may move, and how.
+
+Every parameter is a dimensionless factor theta on named quantities of the rig (value =
+theta * nominal), so the test system is linear in the factors, eq. 6.18-6.19::
+
+    K(theta) = K0 + sum_i (theta_i - 1) dK_i,   C(theta) = C0 + sum_i (theta_i - 1) dC_i
+
+with dK_i, dC_i the nominal contribution of the quantity (support stiffness, member Rayleigh
+damping) and the bearings' kn, ki per axis scaled the same way. Schema (YAML)::
+
+    stage_width: 0.2          # each stage: +-20 % about the previous values (Section 6.3)
+    widen_factor: 2.0         # a parameter that ended on a stage bound and may widen gets x2
+    max_extra_stages: 2       # time stages repeated while widenable parameters hit bounds
+    basis_max_hz: 2500        # modal basis of the reduced test system, Hz
+    frequency: {f_min_hz: 5, f_max_hz: 450, segment_s: 0.5}
+    stages:                   # in order; 'kinds' limits the free parameters (default: all)
+      - {domain: frequency, kinds: [bearing_kn, support_lateral, support_rotational]}
+      - {domain: time}
+    parameters:
+      - {name: kn_x1, kind: bearing_kn, axes: [x1]}
+      - {name: ki_1, kind: bearing_ki, axes: [x1, y1]}
+      - {name: rotor_damping, kind: member_damping, member: rotor}
+      - {name: rb1_x, kind: support_lateral, supports: [rolling_bearing_1], planes: [x]}
+      - {name: clamp1_kr_x, kind: support_rotational, supports: [clamp_1a, clamp_1b],
+         planes: [x], bounds: [0.3, 3.0], widen: false}
+
+``bounds`` are the absolute limits of the factor (default [0.5, 2.0]) and must contain 1.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .config import Rig
+from .config import _loc as _field_path
+from .errors import InputError
+
+KINDS = ("bearing_kn", "bearing_ki", "member_damping", "support_lateral", "support_rotational")
+Kind = Literal["bearing_kn", "bearing_ki", "member_damping", "support_lateral",
+               "support_rotational"]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Parameter(_Strict):
+    """One identified factor; ``planes`` (x: x-z plane, y: y-z plane) default to both."""
+
+    name: str = Field(pattern=r"^[A-Za-z_][A-Za-z0-9_.-]*$")
+    kind: Kind
+    axes: list[str] = []
+    member: str | None = None
+    supports: list[str] = []
+    planes: list[Literal["x", "y"]] = ["x", "y"]
+    bounds: tuple[float, float] = (0.5, 2.0)
+    widen: bool = True
+    description: str = ""
+
+    @model_validator(mode="after")
+    def _targets(self) -> Parameter:
+        lo, hi = self.bounds
+        if not (0 < lo <= 1.0 <= hi):
+            raise ValueError(f"bounds [{lo:g}, {hi:g}] must satisfy 0 < low <= 1 <= high: a "
+                             "factor's bounds must include the nominal value 1")
+        if self.kind in ("bearing_kn", "bearing_ki") and not self.axes:
+            raise ValueError(f"kind {self.kind} needs 'axes' (e.g. [x1])")
+        if self.kind == "member_damping" and not self.member:
+            raise ValueError("kind member_damping needs 'member'")
+        if self.kind.startswith("support_") and not self.supports:
+            raise ValueError(f"kind {self.kind} needs 'supports' (names of rig supports)")
+        if not self.planes:
+            raise ValueError("planes must name x, y or both")
+        return self
+
+
+class Stage(_Strict):
+    domain: Literal["frequency", "time"]
+    kinds: list[Kind] | None = None
+
+
+class FrequencyOptions(_Strict):
+    f_min_hz: float = Field(5.0, gt=0)
+    f_max_hz: float = Field(450.0, gt=0)
+    segment_s: float = Field(0.5, gt=0)
+    phase_weight: float = Field(0.3, ge=0)
+
+
+class ParamsFile(_Strict):
+    stage_width: float = Field(0.2, gt=0, le=1.0)
+    widen_factor: float = Field(2.0, ge=1.0)
+    max_extra_stages: int = Field(2, ge=0, le=10)
+    basis_max_hz: float = Field(2500.0, gt=0)
+    max_nfev: int = Field(60, ge=1)
+    frequency: FrequencyOptions = FrequencyOptions()
+    stages: list[Stage] = Field(default_factory=lambda: [Stage(domain="frequency"),
+                                                         Stage(domain="time")], min_length=1)
+    parameters: list[Parameter] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _unique(self) -> ParamsFile:
+        seen: set[str] = set()
+        for p in self.parameters:
+            if p.name in seen:
+                raise ValueError(f"duplicate parameter name {p.name!r}")
+            seen.add(p.name)
+        if self.stages[-1].domain != "time":
+            raise ValueError("the last stage must fit the time records (domain: time)")
+        return self
+
+
+def parse_params(text: str, file: str = "<params>") -> ParamsFile:
+    """Validate the parameters YAML ``text`` (schema only; see :func:`check_against`)."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise InputError(f"not valid YAML: {exc}", file=file) from None
+    if not isinstance(data, dict):
+        raise InputError("the top level must be a mapping", file=file)
+    try:
+        return ParamsFile.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden":
+            msg = f"unknown key {err['loc'][-1]!r} (see rotorcli/identify_params.py)"
+        elif err["type"] == "missing":
+            msg = "required field is missing"
+        elif err["type"] == "literal_error":
+            msg = f"value {err.get('input')!r}: {msg}"
+        raise InputError(msg, file=file, field=_field_path(tuple(err["loc"]))) from None
+
+
+def load_params(path: str | Path) -> tuple[ParamsFile, str]:
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise InputError(f"cannot read the file: {exc.strerror}", file=str(p)) from None
+    return parse_params(text, str(p)), text
+
+
+def check_against(params: ParamsFile, rig: Rig, axes: list[str], file: str = "<params>") -> None:
+    """Check the names in ``params`` exist in ``rig`` and no quantity is claimed twice."""
+    supports = {s.name: s for s in rig.supports if s.name}
+    members = {m.name: m for m in rig.members}
+    claimed: dict[tuple, str] = {}
+    for i, p in enumerate(params.parameters):
+        where = f"parameters[{i}]"
+
+        def fail(field: str, msg: str, where: str = where) -> None:
+            raise InputError(msg, file=file, field=f"{where}.{field}")
+
+        keys: list[tuple] = []
+        if p.kind in ("bearing_kn", "bearing_ki"):
+            for ax in p.axes:
+                if ax not in axes:
+                    fail("axes", f"unknown bearing axis {ax!r}; axes: {axes}")
+                keys.append((p.kind, ax))
+        elif p.kind == "member_damping":
+            m = members.get(p.member or "")
+            if m is None:
+                fail("member", f"unknown member {p.member!r}; members: {list(members)}")
+            assert m is not None
+            if m.damping.mass == 0 and m.damping.stiffness == 0:
+                fail("member", f"member {p.member!r} has no damping to scale (nominal 0)")
+            keys += [(p.kind, p.member, pl) for pl in p.planes]
+        else:
+            for s in p.supports:
+                if s not in supports:
+                    fail("supports", f"unknown support {s!r}; named supports: "
+                         f"{list(supports)}")
+                keys += [(p.kind, s, pl) for pl in p.planes]
+        for k in keys:
+            if k in claimed:
+                fail("name", f"{p.name!r} and {claimed[k]!r} both scale {k}")
+            claimed[k] = p.name
