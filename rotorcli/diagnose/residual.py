@@ -1,0 +1,402 @@
+"""Model prediction of a record and the residual's signatures (issue 6, step 1).
+
+The model is reduced (:func:`rotorcli.reduce.reduce`), rebuilt at each record's mean speed
+(gyroscopic term) and bias current, and discretised at the record's sample rate with a
+zero-order hold on the demanded current. The effects of :mod:`.effects` enter through a
+:class:`Spec`: a changed structure (re-assembled), a first-order amplifier lag and a loop delay
+on the current path (exact ZOH discretisation of a fractional delay), a constant force at the
+bearing axes, and a gain per output channel.
+
+Outputs per record: ``[internal x1..; external x1..]`` (N, ny) m (external only where the record
+has them). Residual = measured - predicted.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.linalg as sla
+from scipy import signal
+
+from ..errors import InputError
+from ..fe.assembly import Model
+from ..records import Record, check_axes
+from ..reduce import Reduced, bearing_gains, reduce, reduced_state_space
+
+TWO_PI = 2.0 * np.pi
+ORDERS = (1.0, 2.0, 0.5, 1.0 / 3.0)  # speed-locked components looked for: 1x, 2x, 1/2x, 1/3x
+NPERSEG = 512
+
+
+@dataclass
+class Spec:
+    """What the effects add to the model's prediction.
+
+    struct: tuple of (effect name, parameter tuple) that change the structure (re-assembled);
+    bandwidth_hz: first-order amplifier corner, Hz (None: ideal); delay_s: loop delay, s;
+    force_offset_m: (a,) m bearing-centre offsets (static force kn(ib) e); gain: (ny,) output
+    gain per channel; extra: anything an effect needs to carry.
+    """
+
+    struct: tuple = ()
+    bandwidth_hz: float | None = None
+    delay_s: float = 0.0
+    force_offset_m: np.ndarray | None = None
+    gain: np.ndarray | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Context:
+    """The model, the records and the caches shared by every prediction.
+
+    model: the model under diagnosis; rig_text: its YAML (``/config`` of the artifact, '' if
+    none) for effects that re-assemble; records; build: (struct) -> Model for structural
+    effects (set by :mod:`.effects`).
+    """
+
+    model: Model
+    records: list[Record]
+    rig_text: str = ""
+    builders: dict[str, Callable[..., Model]] = field(default_factory=dict)
+    rig: Any = None  # the parsed rig_text, once an effect needs it
+    _reduced: dict = field(default_factory=dict)
+    _sim: dict = field(default_factory=dict)
+    _unit: dict = field(default_factory=dict)
+
+    def channels(self, i: int) -> list[str]:
+        rec = self.records[i]
+        out = [f"internal_{a}" for a in rec.axes]
+        if rec.external is not None:
+            out += [f"external_{a}" for a in self.model.external_axes]
+        return out
+
+    def measured(self, i: int) -> np.ndarray:
+        """(N, ny) m: the record's sensor channels in :meth:`channels` order."""
+        rec = self.records[i]
+        if rec.external is None:
+            return np.asarray(rec.internal)
+        return np.hstack([rec.internal, rec.external])
+
+    def reduced(self, struct: tuple) -> Reduced:
+        if struct not in self._reduced:
+            model = self.model
+            for name, params in struct:
+                model = self.builders[name](self, model, params)
+            self._reduced[struct] = reduce(model)
+        return self._reduced[struct]
+
+
+def check_records(model: Model, records: list[Record]) -> None:
+    """Refuse records the diagnosis cannot simulate (InputError, exit 2)."""
+    if not records:
+        raise InputError("no record given", field="RECORD")
+    for rec in records:
+        check_axes(rec, model.axes)
+        if rec.kind == "sweep":
+            raise InputError("a sweep record switches one end's bearing off; diagnose "
+                             "simulates records at one bias current (use prbs or impulse "
+                             "records)", file=rec.path, field="kind")
+        if rec.n < 2 * NPERSEG:
+            raise InputError(f"{rec.n} samples; diagnose needs at least {2 * NPERSEG}",
+                             file=rec.path, field="/time")
+        if rec.external is not None and len(model.external_axes) != rec.external.shape[1]:
+            raise InputError(f"/external has {rec.external.shape[1]} axes, the model's external"
+                             f" sensors {model.external_axes}", file=rec.path, field="/external")
+
+
+def mean_speed(rec: Record) -> float:
+    return float(np.mean(rec.speed)) if rec.speed is not None else 0.0
+
+
+def _zoh_delay(A: np.ndarray, B: np.ndarray, T: float, delay: float
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Exact ZOH discretisation with an input delay ``delay`` = m T + d (0 <= d < T).
+
+    x[k+1] = Phi x[k] + Ga u[k-m] + Gb u[k-m-1]. Returns (Phi, Ga, Gb, m).
+    """
+    m = int(np.floor(delay / T + 1e-9))
+    d = max(delay - m * T, 0.0)
+    r, nu = B.shape
+
+    def phi_gamma(t: float) -> tuple[np.ndarray, np.ndarray]:
+        E = sla.expm(np.block([[A, B], [np.zeros((nu, r + nu))]]) * t)
+        return E[:r, :r], E[:r, r:]
+
+    Phi, _ = phi_gamma(T)
+    P1, Ga = phi_gamma(T - d)
+    _, G0 = phi_gamma(d) if d > 0 else (None, np.zeros_like(B))
+    return Phi, Ga, P1 @ G0, m
+
+
+def _dsim(Phi: np.ndarray, Ga: np.ndarray, Gb: np.ndarray, m: int, u: np.ndarray
+          ) -> np.ndarray:
+    """States (N, r) of x[k+1] = Phi x[k] + Ga u[k-m] + Gb u[k-m-1], x[0] = 0."""
+    N = u.shape[0]
+    ud = np.zeros_like(u)
+    if m < N:
+        ud[m:] = u[:N - m]
+    w = ud @ Ga.T
+    w[1:] += ud[:-1] @ Gb.T
+    x = np.zeros((N, Phi.shape[0]))
+    xk = np.zeros(Phi.shape[0])
+    PT = Phi.T
+    for k in range(N - 1):
+        xk = xk @ PT + w[k]
+        x[k + 1] = xk
+    return x
+
+
+def _plant(ctx: Context, i: int, struct: tuple, bandwidth_hz: float | None, inputs: str):
+    """Continuous (A, B, C, D) of record i's plant, the amplifier lag appended as states."""
+    rec = ctx.records[i]
+    red = ctx.reduced(struct)
+    A, B, C, D = reduced_state_space(red, mean_speed(rec), rec.bias_current_a, inputs=inputs)
+    ny = len(ctx.channels(i))
+    C, D = C[:ny], D[:ny]
+    if bandwidth_hz is None or inputs != "current":
+        return A, B, C, D
+    wb = TWO_PI * bandwidth_hz
+    a = B.shape[1]
+    r = A.shape[0]
+    Aa = np.block([[A, B], [np.zeros((a, r)), -wb * np.eye(a)]])
+    Ba = np.vstack([np.zeros((r, a)), wb * np.eye(a)])
+    return Aa, Ba, np.hstack([C, D]), np.zeros_like(D)
+
+
+def _limit(cache: dict, size: int = 400) -> None:
+    if len(cache) > size:
+        for k in list(cache)[: len(cache) // 2]:
+            del cache[k]
+
+
+def current_response(ctx: Context, i: int, spec: Spec) -> np.ndarray:
+    """(N, ny) m: record i's demanded current through the plant, lag and delay of ``spec``."""
+    key = (i, spec.struct, spec.bandwidth_hz, round(spec.delay_s, 12))
+    if key not in ctx._sim:
+        rec = ctx.records[i]
+        A, B, C, D = _plant(ctx, i, spec.struct, spec.bandwidth_hz, "current")
+        Phi, Ga, Gb, m = _zoh_delay(A, B, 1.0 / rec.sample_rate_hz, spec.delay_s)
+        x = _dsim(Phi, Ga, Gb, m, np.asarray(rec.current))
+        _limit(ctx._sim)
+        ctx._sim[key] = x @ C.T
+    return ctx._sim[key]
+
+
+def force_steps(ctx: Context, i: int, struct: tuple) -> np.ndarray:
+    """(a, N, ny) m/N: outputs after a unit constant bearing force per axis from t = 0."""
+    key = (i, struct)
+    if key not in ctx._unit:
+        rec = ctx.records[i]
+        A, B, C, D = _plant(ctx, i, struct, None, "force")
+        Phi, Ga, Gb, m = _zoh_delay(A, B, 1.0 / rec.sample_rate_hz, 0.0)
+        G = Ga + Gb  # a constant input: both parts of the hold act from the second step
+        X = np.zeros((rec.n, Phi.shape[0], B.shape[1]))
+        Xk = np.zeros((Phi.shape[0], B.shape[1]))
+        Xk1 = Ga.copy()  # x[1] = Ga u[0] (u[-1] = 0)
+        X[1] = Xk1
+        Xk = Xk1
+        for k in range(1, rec.n - 1):
+            Xk = Phi @ Xk + G
+            X[k + 1] = Xk
+        out = np.einsum("cr,nra->anc", C, X) + D.T[:, None, :]
+        _limit(ctx._unit, 100)
+        ctx._unit[key] = out
+    return ctx._unit[key]
+
+
+def bearing_kn(ctx: Context, i: int, struct: tuple = ()) -> np.ndarray:
+    """(a,) N/m: negative stiffness kn at record i's bias current."""
+    red = ctx.reduced(struct)
+    kn, _ = bearing_gains(red.kn, red.ki, red.bias_current, red.k0, red.gap,
+                          ctx.records[i].bias_current_a)
+    return kn
+
+
+def predict(ctx: Context, i: int, spec: Spec) -> np.ndarray:
+    """(N, ny) m: the model (with the effects in ``spec``) predicting record i."""
+    y = current_response(ctx, i, spec).copy()
+    if spec.force_offset_m is not None and np.any(spec.force_offset_m != 0):
+        f = bearing_kn(ctx, i, spec.struct) * spec.force_offset_m
+        y += np.einsum("j,jnc->nc", f, force_steps(ctx, i, spec.struct))
+    if spec.gain is not None:
+        y *= spec.gain[: y.shape[1]][None, :]
+    return y
+
+
+# ------------------------------------------------------------------------------------------
+# signatures
+
+
+def model_modes_hz(ctx: Context, i: int, struct: tuple = ()) -> np.ndarray:
+    """Damped natural frequencies (Hz, > 0.5 Hz, sorted) of record i's plant."""
+    A, *_ = _plant(ctx, i, struct, None, "current")
+    lam = np.linalg.eigvals(A)
+    f = np.abs(lam.imag[lam.imag > 0]) / TWO_PI
+    return np.sort(f[f > 0.5])
+
+
+def spectrum(y: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """Welch PSD: (f (F,) Hz, P (F, k) m^2/Hz) of y (N, k), Hann windows of NPERSEG samples."""
+    f, P = signal.welch(y, fs=fs, nperseg=min(NPERSEG, len(y)), axis=0, detrend="constant")
+    return f, P
+
+
+def effective_samples(r: np.ndarray, fs: float) -> float:
+    """Effective number of independent samples of a coloured residual r (N, k).
+
+    Bartlett's equivalent degrees of freedom of a Gaussian series with spectrum S:
+    N_eff = N (sum S)^2 / (F sum S^2) per channel (N for white noise, N x the occupied
+    fraction of the band for a narrowband one); summed over the channels.
+    """
+    _, P = spectrum(r, fs)
+    P = P[1:]
+    num = P.sum(0) ** 2
+    den = P.shape[0] * (P**2).sum(0)
+    ratio = np.divide(num, den, out=np.ones_like(num), where=den > 0)
+    return float(r.shape[0] * np.clip(ratio, 0.0, 1.0).sum())
+
+
+def _coherence(u: np.ndarray, r: np.ndarray, fs: float) -> np.ndarray:
+    """(k,) mean over 0-fs/2 of the multiple coherence of each residual channel with u (N, a)."""
+    f, Suu = signal.csd(u[:, :, None], u[:, None, :], fs=fs, nperseg=NPERSEG, axis=0)
+    out = np.zeros(r.shape[1])
+    Suu = Suu + 1e-30 * np.eye(u.shape[1])[None]
+    for c in range(r.shape[1]):
+        _, Sru = signal.csd(r[:, c:c + 1], u, fs=fs, nperseg=NPERSEG, axis=0)
+        _, Srr = signal.welch(r[:, c], fs=fs, nperseg=NPERSEG)
+        x = np.linalg.solve(Suu, Sru.conj()[..., None])[..., 0]
+        coh = np.real(np.einsum("fa,fa->f", Sru, x)) / np.maximum(Srr, 1e-300)
+        out[c] = float(np.clip(coh[1:], 0, 1).mean())
+    return out
+
+
+def _frf_ratio(ctx: Context, i: int, y_meas: np.ndarray, y_pred: np.ndarray
+               ) -> dict[str, Any]:
+    """Measured / model gain and phase of the direct channels (current j -> internal j).
+
+    Returns {freq_hz, ratio (F, a) complex, delay_s (phase slope), gain_slope}: estimated over
+    the frequencies where the input has power (the PRBS band) by H = S_yu S_uu^-1.
+    """
+    rec = ctx.records[i]
+    u = np.asarray(rec.current)
+    a = u.shape[1]
+    if np.std(u) == 0:
+        return {}
+    fs = rec.sample_rate_hz
+    f, Suu = signal.csd(u[:, :, None], u[:, None, :], fs=fs, nperseg=NPERSEG, axis=0)
+    Suu = Suu + 1e-30 * np.eye(a)[None]
+
+    def frf(y: np.ndarray) -> np.ndarray:
+        _, Syu = signal.csd(y[:, :a, None], u[:, None, :], fs=fs, nperseg=NPERSEG, axis=0)
+        H = np.linalg.solve(np.swapaxes(Suu, 1, 2), np.swapaxes(Syu, 1, 2))
+        return np.swapaxes(H, 1, 2)  # (F, a, a)
+
+    Hm, Hp = frf(y_meas), frf(y_pred)
+    diag_m = np.einsum("fjj->fj", Hm)
+    diag_p = np.einsum("fjj->fj", Hp)
+    ratio = diag_m / np.where(np.abs(diag_p) > 0, diag_p, 1.0)
+    band = (f > 5.0) & (f < min(0.4 * fs, 400.0))
+    ph = np.unwrap(np.angle(ratio[band]), axis=0).mean(1)
+    fb = f[band]
+    slope = float(np.polyfit(fb, ph, 1)[0]) if len(fb) > 2 else 0.0
+    g = np.abs(ratio[band]).mean(1)
+    gslope = float(np.polyfit(fb, g, 1)[0]) if len(fb) > 2 else 0.0
+    return {"freq_hz": f, "ratio": ratio, "delay_s": -slope / TWO_PI,
+            "gain_slope_per_hz": gslope, "gain_ratio_mean": float(g.mean()) if len(g) else 1.0}
+
+
+def _peaks(f: np.ndarray, P: np.ndarray, modes_hz: np.ndarray, factor: float = 8.0,
+           tol: float = 0.08) -> list[dict[str, float]]:
+    """Narrowband residual peaks: bins more than ``factor`` x the channel's median PSD and
+    local maxima; each with whether the model has a mode within ``tol`` (relative)."""
+    out = []
+    med = np.median(P[1:])
+    for k in range(2, len(f) - 1):
+        if P[k] > factor * med and P[k] >= P[k - 1] and P[k] >= P[k + 1]:
+            near = bool(np.any(np.abs(modes_hz - f[k]) <= tol * f[k] + 2 * (f[1] - f[0])))
+            out.append({"frequency_hz": float(f[k]), "ratio_to_floor": float(P[k] / med),
+                        "model_mode_near": near})
+    out.sort(key=lambda d: -d["ratio_to_floor"])
+    return out[:5]
+
+
+def signatures(ctx: Context, residuals: list[np.ndarray], preds: list[np.ndarray],
+               struct: tuple = ()) -> dict[str, Any]:
+    """The residual's evidence, per record and channel, and across records.
+
+    Per record: rms, peak (m), NRMSE per channel; DC offset (m); mean coherence with the
+    input; gain of measured on predicted (regression, per channel); FRF ratio phase slope as a
+    delay (s); narrowband peaks with whether the model has a mode there; speed-locked
+    amplitudes (m) at 1x, 2x, 1/2x, 1/3x for rotating records; x/y and end asymmetry of the
+    residual rms. Across records: DC offset against ib^2 and speed^2 (slopes, m/A^2, m/Hz^2).
+    """
+    out: dict[str, Any] = {"records": []}
+    dc_rows = []
+    for i, (r, yp) in enumerate(zip(residuals, preds, strict=True)):
+        rec = ctx.records[i]
+        ym = ctx.measured(i)
+        fs = rec.sample_rate_hz
+        chans = ctx.channels(i)
+        rms_m = np.sqrt(np.mean(ym**2, 0))
+        f, P = spectrum(r, fs)
+        modes = model_modes_hz(ctx, i, struct)
+        dc = r.mean(0)
+        gains = np.array([float(np.dot(ym[:, c], yp[:, c]) / max(np.dot(yp[:, c], yp[:, c]),
+                                                                 1e-300))
+                          for c in range(r.shape[1])])
+        sp = mean_speed(rec)
+        locked = {}
+        if sp > 0.5:
+            t = np.asarray(rec.time)
+            for o in ORDERS:
+                X = np.column_stack([np.cos(TWO_PI * o * sp * t), np.sin(TWO_PI * o * sp * t),
+                                     np.ones_like(t)])
+                coef, *_ = np.linalg.lstsq(X, r, rcond=None)
+                locked[f"{o:.3g}x"] = np.hypot(coef[0], coef[1]).tolist()
+        rr = np.sqrt(np.mean((r - dc) ** 2, 0))
+
+        def ratio(sel_a: list[int], sel_b: list[int], rr: np.ndarray = rr) -> float:
+            a_, b_ = rr[sel_a].mean(), rr[sel_b].mean()
+            return float(a_ / b_) if b_ > 0 else 1.0
+
+        xs = [k for k, c in enumerate(chans) if c.split("_")[-1].startswith("x")]
+        ys = [k for k, c in enumerate(chans) if c.split("_")[-1].startswith("y")]
+        e1 = [k for k, c in enumerate(chans) if c.endswith("1")]
+        e2 = [k for k, c in enumerate(chans) if c.endswith("2")]
+        frf = _frf_ratio(ctx, i, ym, yp)
+        out["records"].append({
+            "path": rec.path, "kind": rec.kind, "speed_hz": sp,
+            "bias_current_a": rec.bias_current_a, "channels": chans,
+            "rms_m": np.sqrt(np.mean(r**2, 0)).tolist(),
+            "peak_m": np.abs(r).max(0).tolist(),
+            "nrmse": (np.sqrt(np.mean(r**2, 0)) / np.maximum(rms_m, 1e-300)).tolist(),
+            "dc_offset_m": dc.tolist(),
+            "coherence_with_input": _coherence(np.asarray(rec.current), r, fs).tolist()
+            if np.std(rec.current) > 0 else [0.0] * r.shape[1],
+            "gain_measured_over_model": gains.tolist(),
+            "frf_delay_s": frf.get("delay_s", 0.0),
+            "frf_gain_ratio": frf.get("gain_ratio_mean", 1.0),
+            "peaks": [{"channel": chans[c], **p} for c in range(r.shape[1])
+                      for p in _peaks(f, P[:, c], modes)],
+            "model_modes_hz": modes.tolist(),
+            "speed_locked_m": locked,
+            "x_over_y": ratio(xs, ys) if xs and ys else 1.0,
+            "end1_over_end2": ratio(e1, e2) if e1 and e2 else 1.0,
+        })
+        dc_rows.append((rec.bias_current_a ** 2, sp**2, dc))
+    if len(dc_rows) >= 2:
+        B2 = np.array([b for b, _, _ in dc_rows])
+        S2 = np.array([s for _, s, _ in dc_rows])
+        Y = np.array([d for *_, d in dc_rows])
+        cols = [np.ones_like(B2)] + [c for c in (B2, S2) if np.ptp(c) > 0]
+        coef, *_ = np.linalg.lstsq(np.column_stack(cols), Y, rcond=None)
+        k = 1
+        for name, c in (("dc_vs_bias2_m_per_a2", B2), ("dc_vs_speed2_m_per_hz2", S2)):
+            if np.ptp(c) > 0:
+                out[name] = coef[k].tolist()
+                k += 1
+    return out

@@ -1,0 +1,261 @@
+"""Stage `diagnose`: find what the model lacks, name it, add it, re-fit, report before/after.
+
+Library entry :func:`run` (model + records -> :class:`Diagnosis`), :func:`write_diagnosis`
+(artifact format ``rotor-diagnosis`` v1: the input model artifact's groups copied, plus
+``/augmentation`` with the chosen effects and their parameters, and ``/diagnosis`` with the
+ranking, errors and residual spectra) and :func:`summary` (the `--json` object).
+
+Unexplained residual: after the chosen effects, residual peaks more than ``PEAK_FACTOR`` x the
+channel's median PSD (a white residual's Welch bins scatter within about x2.5 of the median
+at 99.9%; the peak must also be a local maximum) at a frequency where the model has no mode,
+or DC offsets above ``DC_FRACTION`` of the channel's RMS, are reported with their signature
+(frequency, channel, speed dependence, coherence with the input) instead of being forced on an
+effect. Nothing left and nothing accepted: "consistent with noise".
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from ..artifacts import atomic_h5, write_array, write_text
+from ..fe.assembly import Model
+from ..records import Record
+from . import rank
+from .effects import Effect, describe, library
+from .residual import Context, check_records, mean_speed, signatures, spectrum
+
+FORMAT = "rotor-diagnosis"
+VERSION = 1
+PEAK_FACTOR = 20.0
+DC_FRACTION = 0.05
+
+Progress = Callable[[str, int, int], None]
+
+
+def _noop(stage: str, i: int, n: int) -> None:
+    pass
+
+
+@dataclass
+class Diagnosis:
+    """Result of :func:`run`: baseline and final fits, greedy rounds, chosen effects (with
+    parameters and 1-sigma uncertainties), signatures before/after, unexplained items."""
+
+    ctx: Context
+    before: rank.Fit
+    after: rank.Fit
+    rounds: list[rank.Round]
+    chosen: list[dict[str, Any]]
+    reasons: dict[str, str]
+    sig_before: dict[str, Any]
+    sig_after: dict[str, Any]
+    unexplained: list[dict[str, Any]]
+    consistent_with_noise: bool
+
+
+def errors(ctx: Context, fit: rank.Fit) -> list[dict[str, Any]]:
+    """Per record: {path, channels, nrmse (per channel), peak_m (per channel), nrmse_total}."""
+    out = []
+    for i, r in enumerate(fit.residuals):
+        y = ctx.measured(i)
+        rms = np.sqrt(np.mean(y**2, 0))
+        out.append({"path": ctx.records[i].path, "channels": ctx.channels(i),
+                    "nrmse": (np.sqrt(np.mean(r**2, 0)) / np.maximum(rms, 1e-300)).tolist(),
+                    "peak_m": np.abs(r).max(0).tolist(),
+                    "nrmse_total": float(np.sqrt(np.sum(r**2) / np.sum(y**2)))})
+    return out
+
+
+def total_error(ctx: Context, fit: rank.Fit) -> float:
+    """Overall NRMSE: sqrt(sum r^2 / sum y^2) over every record and channel."""
+    num = sum(float(np.sum(r**2)) for r in fit.residuals)
+    den = sum(float(np.sum(ctx.measured(i) ** 2)) for i in range(len(ctx.records)))
+    return float(np.sqrt(num / den))
+
+
+def _unexplained(ctx: Context, sig: dict[str, Any]) -> list[dict[str, Any]]:
+    items: dict[tuple, dict[str, Any]] = {}
+    for i, r in enumerate(sig["records"]):
+        rec = ctx.records[i]
+        sp = mean_speed(rec)
+        for p in r["peaks"]:
+            if p["model_mode_near"] or p["ratio_to_floor"] < PEAK_FACTOR:
+                continue
+            f = p["frequency_hz"]
+            key = ("peak", p["channel"], round(f / 5.0))
+            order = f / sp if sp > 0.5 else None
+            it = items.setdefault(key, {
+                "kind": "narrowband residual", "channel": p["channel"], "frequency_hz": f,
+                "model_mode_near": False, "records": [], "ratio_to_floor": 0.0,
+                "speed_hz": [], "speed_order": order,
+                "coherence_with_input": r["coherence_with_input"][r["channels"].index(
+                    p["channel"])],
+            })
+            it["records"].append(rec.path)
+            it["speed_hz"].append(sp)
+            it["ratio_to_floor"] = max(it["ratio_to_floor"], p["ratio_to_floor"])
+        y = ctx.measured(i)
+        rms = np.sqrt(np.mean(y**2, 0))
+        for c, (d, s) in enumerate(zip(r["dc_offset_m"], rms, strict=True)):
+            if abs(d) > DC_FRACTION * s:
+                key = ("dc", r["channels"][c])
+                it = items.setdefault(key, {"kind": "DC offset", "channel": r["channels"][c],
+                                            "records": [], "offset_m": [], "speed_hz": [],
+                                            "bias_current_a": []})
+                it["records"].append(rec.path)
+                it["offset_m"].append(float(d))
+                it["speed_hz"].append(sp)
+                it["bias_current_a"].append(rec.bias_current_a)
+    out = list(items.values())
+    for it in out:
+        if it["kind"] == "narrowband residual":
+            sp = it["speed_hz"]
+            it["speed_dependence"] = ("records at rest: not speed-locked" if max(sp) <= 0.5
+                                      else f"{it['speed_order']:.3g} x speed")
+            it["signature"] = (f"narrowband residual at {it['frequency_hz']:.4g} Hz on "
+                               f"{it['channel']} ({it['ratio_to_floor']:.3g} x the floor), no "
+                               f"model mode there, {it['speed_dependence']}; no library effect "
+                               "explains it")
+        else:
+            it["signature"] = (f"DC offset on {it['channel']} "
+                               f"({', '.join(f'{v * 1e6:.3g}' for v in it['offset_m'])} um) "
+                               "not explained by the library")
+    return out
+
+
+def run(model: Model, records: list[Record], rig_text: str = "",
+        effects: list[Effect] | None = None, progress: Progress = _noop) -> Diagnosis:
+    """Diagnose ``model`` against ``records`` (see module and :mod:`.rank` docstrings)."""
+    check_records(model, records)
+    ctx = Context(model=model, records=records, rig_text=rig_text)
+    lib = effects if effects is not None else library()
+    before = rank.baseline(ctx)
+    sig0 = signatures(ctx, before.residuals, before.preds)
+    current, sig = before, sig0
+    rounds: list[rank.Round] = []
+    reasons: dict[str, str] = {}
+    for k in range(rank.MAX_EFFECTS):
+        progress("ranking effects", k, rank.MAX_EFFECTS)
+        rd = rank.rank_round(ctx, current, lib, sig, reference_rss=before.rss)
+        rounds.append(rd)
+        if rd.accepted is None:
+            break
+        current = rd.fits[rd.accepted]
+        eff = current.effects[-1]
+        c = rd.candidates[0]
+        reasons[eff.name] = (f"{eff.evidence(ctx, sig, current.params[-1])}; Delta BIC "
+                             f"{c['delta_bic']:.4g} (threshold {rank.DELTA_BIC:g}), explains "
+                             f"{100 * c['explained']:.3g}% of the bare model's residual energy")
+        if len(rd.candidates) > 1:
+            reasons[eff.name] += (f"; runner-up {rd.candidates[1]['name']} Delta BIC "
+                                  f"{rd.candidates[1]['delta_bic']:.4g}")
+        sig = signatures(ctx, current.residuals, current.preds, _struct(ctx, current))
+    progress("ranking effects", rank.MAX_EFFECTS, rank.MAX_EFFECTS)
+    sig_after = sig if current is not before else sig0
+    unexplained = _unexplained(ctx, sig_after)
+    chosen = [describe(ctx, e, p, s) for e, p, s in zip(current.effects, current.params,
+                                                        current.sd, strict=True)]
+    for c in chosen:
+        c["reason"] = reasons.get(c["name"], "")
+    return Diagnosis(ctx=ctx, before=before, after=current, rounds=rounds, chosen=chosen,
+                     reasons=reasons, sig_before=sig0, sig_after=sig_after,
+                     unexplained=unexplained,
+                     consistent_with_noise=not chosen and not unexplained)
+
+
+def _struct(ctx: Context, fit: rank.Fit) -> tuple:
+    return rank.build_spec(ctx, fit.effects, fit.params).struct
+
+
+def ranking(d: Diagnosis) -> list[dict[str, Any]]:
+    """First round's candidates (vs the bare model), best first: name, score (Delta BIC),
+    error_after (overall NRMSE with it), added_params, explained, significant."""
+    out = []
+    for c in d.rounds[0].candidates:
+        f = d.rounds[0].fits[c["name"]]
+        out.append({"name": c["name"], "score": c["score"], "delta_bic": c["delta_bic"],
+                    "error_after": total_error(d.ctx, f), "added_params": c["added_params"],
+                    "explained": c["explained"], "significant": c["significant"]})
+    return out
+
+
+def summary(d: Diagnosis) -> dict[str, Any]:
+    """The `--json` object."""
+    return {
+        "candidates": ranking(d),
+        "rounds": [[{k: c[k] for k in ("name", "delta_bic", "explained", "significant")}
+                    for c in rd.candidates] for rd in d.rounds],
+        "chosen": [c["name"] for c in d.chosen],
+        "effects": d.chosen,
+        "error_before": total_error(d.ctx, d.before),
+        "error_after": total_error(d.ctx, d.after),
+        "errors_before": errors(d.ctx, d.before),
+        "errors_after": errors(d.ctx, d.after),
+        "unexplained": d.unexplained,
+        "consistent_with_noise": d.consistent_with_noise,
+        "verdict": ("residual consistent with noise: nothing added" if d.consistent_with_noise
+                    else f"added {', '.join(c['name'] for c in d.chosen) or 'nothing'}"
+                    + (f"; {len(d.unexplained)} unexplained residual(s)" if d.unexplained
+                       else "")),
+    }
+
+
+def write_diagnosis(path: str | Path, d: Diagnosis, model_path: str | Path | None,
+                    prov: dict[str, Any]) -> None:
+    """Write the ``rotor-diagnosis`` artifact atomically (see module docstring)."""
+    s = summary(d)
+    with atomic_h5(path, FORMAT, VERSION, prov) as f:
+        if model_path is not None:
+            with h5py.File(model_path, "r") as src:
+                for k in src:
+                    src.copy(k, f)
+                for k, v in src.attrs.items():
+                    if k not in f.attrs:
+                        f.attrs[k] = v
+                f.attrs["model_format"] = str(src.attrs.get("format", ""))
+        a = f.create_group("augmentation")
+        a.attrs["effects"] = json.dumps([c["name"] for c in d.chosen])
+        for c in d.chosen:
+            g = a.create_group(c["name"])
+            g.attrs["reason"] = c["reason"]
+            for pn, pv in c["params"].items():
+                write_array(g, pn, pv["value"], pv["units"],
+                            sd=pv["sd"] if pv["sd"] is not None else np.nan)
+        g = f.create_group("diagnosis")
+        write_text(g, "summary_json", json.dumps(s, default=_json))
+        g.attrs["error_before"] = s["error_before"]
+        g.attrs["error_after"] = s["error_after"]
+        g.attrs["consistent_with_noise"] = d.consistent_with_noise
+        for name, fit in (("before", d.before), ("after", d.after)):
+            e = errors(d.ctx, fit)
+            eg = g.create_group(f"errors_{name}")
+            for i, row in enumerate(e):
+                rg = eg.create_group(f"record_{i}")
+                rg.attrs["path"] = row["path"]
+                write_array(rg, "channels", np.array(row["channels"], dtype=object), "1")
+                write_array(rg, "nrmse", row["nrmse"], "1")
+                write_array(rg, "peak_m", row["peak_m"], "m")
+        sg = g.create_group("spectra")
+        for i, (rb, ra) in enumerate(zip(d.before.residuals, d.after.residuals, strict=True)):
+            fs = d.ctx.records[i].sample_rate_hz
+            fr, Pb = spectrum(rb, fs)
+            _, Pa = spectrum(ra, fs)
+            rg = sg.create_group(f"record_{i}")
+            write_array(rg, "frequency_hz", fr, "Hz")
+            write_array(rg, "before", Pb, "m^2/Hz")
+            write_array(rg, "after", Pa, "m^2/Hz")
+
+
+def _json(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o))

@@ -1,0 +1,161 @@
+"""`rotor diagnose`: one (or two) undeclared effects in the virtual rig found, named, fitted.
+
+Records: two open-loop PRBS tests (0.05 A, 1.5 s at 2 kHz) at bias 3 A and 2 A on the nominal
+thesis rig plus a truth section with sensor noise and the effect(s) under test.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rotorcli.config import load_rig
+from rotorcli.diagnose.stage import run, summary
+from rotorcli.fe.assembly import assemble
+from rotorcli.measure import MeasureOptions, measure
+from rotorcli.sim.truth import parse_truth
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+NOISE = {"internal": {"noise": 0.1e-6}, "external": {"noise": 0.1e-6}}
+ECC = {"x1": 1.0e-5, "y1": -6.0e-6, "x2": -5.0e-6, "y2": 8.0e-6}
+EXT = {"x1": 1.6, "y1": 1.7, "x2": 1.4, "y2": 1.4}
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    rig, text = load_rig(CONFIGS / "thesis_rig.yaml")
+    return rig, text, assemble(rig)
+
+
+def records(rig, truth: dict, seeds=(1, 2)):
+    t = {"sensors": dict(NOISE)}
+    for k, v in truth.items():
+        t[k] = {**t.get(k, {}), **v} if isinstance(v, dict) else v
+    r = rig.model_copy(update={"truth": t})
+    tr = parse_truth(r)
+    return [measure(r, tr, MeasureOptions(test="prbs", duration_s=1.5, sample_rate_hz=2000.0,
+                                          seed=s, bias_current_a=b, amplitude_a=0.05))
+            for s, b in zip(seeds, (3.0, 2.0), strict=True)]
+
+
+def params(d, name):
+    c = next(c for c in d.chosen if c["name"] == name)
+    return {k: v["value"] for k, v in c["params"].items()}
+
+
+CASES = {
+    "external_sensor_scale": ({"sensors": {"external": {"noise": 0.1e-6, "scale": EXT}}},
+                              {f"scale_{a}": v for a, v in EXT.items()}),
+    "loop_delay": ({"amplifier": {"delay_s": 3.0e-4}}, {"delay_s": 3.0e-4}),
+    "amplifier_lag": ({"amplifier": {"bandwidth_hz": 300.0}}, {"bandwidth_hz": 300.0}),
+    "bearing_eccentricity": ({"bearings": {"eccentricity": ECC}},
+                             {f"eccentricity_{a}": v for a, v in ECC.items()}),
+    "base_plate": ({"base_plate": {"frequency_hz": 60.0, "damping_ratio": 0.02}},
+                   {"frequency_hz": 60.0, "damping_ratio": 0.02, "mass_kg": 60.75}),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_one_undeclared_effect_found(nominal, name):
+    rig, text, model = nominal
+    truth, expect = CASES[name]
+    d = run(model, records(rig, truth), rig_text=text)
+    s = summary(d)
+    assert s["candidates"][0]["name"] == name
+    assert s["chosen"][0] == name
+    got = params(d, name)
+    for k, v in expect.items():
+        assert got[k] == pytest.approx(v, rel=0.10), (k, got[k], v)
+    assert s["error_after"] <= 0.5 * s["error_before"]
+    assert d.reasons[name]
+
+
+def test_two_undeclared_effects_found(nominal):
+    rig, text, model = nominal
+    truth = {"sensors": {"external": {"noise": 0.1e-6, "scale": EXT}},
+             "bearings": {"eccentricity": ECC}}
+    d = run(model, records(rig, truth), rig_text=text)
+    s = summary(d)
+    assert set(s["chosen"][:2]) == {"external_sensor_scale", "bearing_eccentricity"}
+    got = params(d, "bearing_eccentricity")
+    for a, v in ECC.items():
+        assert got[f"eccentricity_{a}"] == pytest.approx(v, rel=0.10)
+    assert s["error_after"] <= 0.5 * s["error_before"]
+
+
+def test_noise_only_adds_nothing(nominal):
+    rig, text, model = nominal
+    d = run(model, records(rig, {}), rig_text=text)
+    s = summary(d)
+    assert s["chosen"] == []
+    assert s["consistent_with_noise"]
+    assert "consistent with noise" in s["verdict"]
+    assert not any(c["significant"] for c in s["candidates"])
+
+
+def test_effect_outside_library_is_unexplained(nominal):
+    """A narrowband disturbance at 233 Hz (no model mode, not coherent with the input) on
+    one external sensor, e.g. a loose sensor mount ringing: reported, not misattributed."""
+    rig, text, model = nominal
+    recs = records(rig, {})
+    for rec in recs:
+        rec.external[:, 0] += 2.0e-6 * np.sin(2 * np.pi * 233.0 * rec.time + 0.3)
+    d = run(model, recs, rig_text=text)
+    s = summary(d)
+    assert s["chosen"] == []
+    assert not s["consistent_with_noise"]
+    hits = [u for u in s["unexplained"] if u["kind"] == "narrowband residual"]
+    assert hits
+    assert {u["channel"] for u in hits} == {"external_x1"}
+    assert hits[0]["frequency_hz"] == pytest.approx(233.0, abs=4.0)
+    assert "not speed-locked" in hits[0]["signature"]
+
+
+def test_cli_writes_artifact_and_json(nominal, tmp_path):
+    from typer.testing import CliRunner
+
+    from rotorcli.artifacts import Artifact
+    from rotorcli.build import build_model, write_model
+    from rotorcli.cli import app
+    from rotorcli.records import write_record
+
+    rig, text, _ = nominal
+    mpath = tmp_path / "model.h5"
+    write_model(build_model(rig, text), str(mpath), {})
+    paths = []
+    for i, rec in enumerate(records(rig, {"bearings": {"eccentricity": ECC}})):
+        p = tmp_path / f"rec{i}.h5"
+        write_record(p, rec, {})
+        paths.append(str(p))
+    out = tmp_path / "diag.h5"
+    res = CliRunner().invoke(app, ["diagnose", str(mpath), *paths, "-o", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    js = json.loads(res.output.strip().splitlines()[-1])
+    for k in ("candidates", "chosen", "error_before", "error_after", "unexplained"):
+        assert k in js
+    assert js["chosen"] == ["bearing_eccentricity"]
+    assert {"name", "score", "error_after", "added_params"} <= set(js["candidates"][0])
+    assert (tmp_path / "diag_residual_spectra.png").stat().st_size > 1000
+    with Artifact(out, "rotor-diagnosis") as art:
+        assert "matrices" in art.f and "augmentation" in art.f
+        assert json.loads(art.f["augmentation"].attrs["effects"]) == ["bearing_eccentricity"]
+        v = art.array("augmentation/bearing_eccentricity/eccentricity_x1")
+        assert float(v) == pytest.approx(ECC["x1"], rel=0.1)
+        assert art.f["augmentation/bearing_eccentricity/eccentricity_x1"].attrs["sd"] > 0
+        assert art.array("diagnosis/spectra/record_0/before").shape[1] == 8
+
+    # bad input: a missing record, a model passed as a record, a record passed as the model
+    r = CliRunner().invoke(app, ["diagnose", str(mpath), str(tmp_path / "nope.h5"),
+                                 "-o", str(tmp_path / "x.h5")])
+    assert r.exit_code == 2
+    r = CliRunner().invoke(app, ["diagnose", str(mpath), str(mpath), "-o",
+                                 str(tmp_path / "x.h5")])
+    assert r.exit_code == 2
+    r = CliRunner().invoke(app, ["diagnose", paths[0], paths[0], "-o", str(tmp_path / "x.h5"),
+                                 "--json"])
+    assert r.exit_code == 2
+    assert json.loads(r.output.strip().splitlines()[-1])["exit_code"] == 2
