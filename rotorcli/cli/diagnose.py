@@ -1,0 +1,51 @@
+"""`rotor diagnose`: what is left between model and measurement, named and added (issue 6)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from . import app
+from .common import JSON_OPTION, OUT_OPTION, emit_json, handle_errors, progress_bar
+
+
+@app.command()
+@handle_errors
+def diagnose(
+    model: Path = typer.Argument(..., help="model artifact (`rotor build`, or identified)"),
+    records: list[Path] = typer.Argument(..., help="test record(s) (`rotor measure`)"),
+    output: Path = OUT_OPTION,
+    figures: bool = typer.Option(True, "--figures/--no-figures", help="write the residual "
+                                 "spectra PNG beside the artifact"),
+    json_out: bool = JSON_OPTION,
+) -> None:
+    """Simulate each record through the model, analyse the residual, fit and rank the effect
+    library (BIC), add the winner(s), re-fit -> diagnosis artifact with the augmented model."""
+    from ..artifacts import Artifact, provenance
+    from ..diagnose.stage import run, summary, write_diagnosis
+    from ..fe.model_io import load_model
+    from ..records import read_record
+
+    with Artifact(model, "rotor-model") as art:
+        m = load_model(art)
+        text = art.text("config") if "config" in art.f else ""
+    recs = [read_record(p) for p in records]
+    with progress_bar("diagnose") as update:
+        d = run(m, recs, rig_text=text, progress=update)
+    write_diagnosis(output, d, model, provenance(text, [model, *records]))
+    if figures:
+        from ..diagnose.report import write_figures
+
+        write_figures(d, output)
+    s = summary(d)
+    typer.echo(f"error before {s['error_before']:.4g}, after {s['error_after']:.4g}: "
+               f"{s['verdict']}")
+    for c in d.chosen:
+        ps = ", ".join(f"{k} = {v['value']:.4g} +/- {v['sd'] or float('nan'):.2g} {v['units']}"
+                       for k, v in c["params"].items())
+        typer.echo(f"  {c['name']}: {ps}")
+    for u in d.unexplained:
+        typer.echo(f"  unexplained: {u['signature']}")
+    if json_out:
+        emit_json(s)
