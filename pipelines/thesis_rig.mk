@@ -6,14 +6,17 @@ TRUTH := configs/thesis_rig_truth.yaml
 REC := $(TR)/records
 BAL_RECS := $(REC)/balance_asis.h5 $(REC)/balance_trial_R5.h5 $(REC)/balance_trial_R9.h5 \
             $(REC)/balance_slowroll.h5
-TR_RECS := $(REC)/prbs.h5 $(REC)/impulse.h5 $(REC)/sweep.h5 $(BAL_RECS)
+ID_RECS := $(REC)/prbs_id.h5
+DIAG_RECS := $(REC)/prbs_diag_3A.h5 $(REC)/prbs_diag_2A.h5
+TR_RECS := $(REC)/prbs.h5 $(REC)/impulse.h5 $(REC)/sweep.h5 $(BAL_RECS) $(ID_RECS) $(DIAG_RECS)
 
 .PHONY: thesis_rig
 TR_RUNDOWNS := $(TR)/rundown_none.h5 $(TR)/rundown_pd.h5 $(TR)/rundown_hinf.h5
 TR_FIGS := $(TR)/prbs.png $(TR)/impulse.png $(TR)/sweep.png $(TR)/balance_trial_R5.png \
            $(TR)/pd.response.png $(TR)/hinf.response.png
 TR_OUT := $(TR)/model.h5 $(TR)/campbell.png $(TR)/reduced.h5 $(TR_RECS) $(TR)/balance.h5 \
-          $(TR)/pd.h5 $(TR)/hinf.h5 $(TR_RUNDOWNS) $(TR)/metrics.json $(TR_FIGS)
+          $(TR)/identified.h5 $(TR)/diagnosed.h5 $(TR)/pd.h5 $(TR)/hinf.h5 $(TR_RUNDOWNS) \
+          $(TR)/metrics.json $(TR_FIGS)
 thesis_rig: $(TR_OUT)
 
 $(TR)/model.h5: configs/thesis_rig.yaml | $(STAMP)
@@ -33,6 +36,18 @@ $(REC)/impulse.h5: $(TRUTH) | $(STAMP)
 	$(ROTOR) measure $< --test impulse --seed 2 -o $@
 $(REC)/sweep.h5: $(TRUTH) | $(STAMP)
 	$(ROTOR) measure $< --test sweep --seed 3 --dwell 0.5 -o $@
+# identification and diagnosis records: small PRBS amplitudes keep the nonlinear bearing in
+# its linear range (at the default 0.2 A it alone leaves 10-20 % NRMSE against any linear
+# model); the 400 Hz PRBS clock divides the 4 kHz record rate
+$(REC)/prbs_id.h5: $(TRUTH) | $(STAMP)
+	$(ROTOR) measure $< --test prbs --seed 21 --duration 2 --amplitude 0.02 \
+	  --sample-rate 4000 --control-rate 8000 -o $@
+$(REC)/prbs_diag_3A.h5: $(TRUTH) | $(STAMP)
+	$(ROTOR) measure $< --test prbs --seed 22 --duration 1.5 --amplitude 0.05 \
+	  --sample-rate 2000 -o $@
+$(REC)/prbs_diag_2A.h5: $(TRUTH) | $(STAMP)
+	$(ROTOR) measure $< --test prbs --seed 23 --duration 1.5 --amplitude 0.05 \
+	  --sample-rate 2000 --bias-current 2 -o $@
 # balance trials at 39 Hz (Figure 6.14) and a slow roll for the run-out
 $(REC)/balance_asis.h5: $(TRUTH) | $(STAMP)
 	$(ROTOR) measure $< --test balance --speed 39 --seed 11 -o $@
@@ -49,6 +64,14 @@ $(REC)/balance_slowroll.h5: $(TRUTH) | $(STAMP)
 $(TR)/%.png: $(REC)/%.h5
 	$(ROTOR) figures $< -d $(TR)
 
+# identification (Section 6.3) and diagnosis of what is left
+$(TR)/identified.h5: $(TR)/model.h5 $(ID_RECS) configs/thesis_rig_params.yaml
+	set -o pipefail; $(ROTOR) identify $< $(ID_RECS) --params configs/thesis_rig_params.yaml \
+	  -o $@ --json | tail -n 1 > $(TR)/identify.json
+$(TR)/diagnosed.h5: $(TR)/identified.h5 $(DIAG_RECS)
+	set -o pipefail; $(ROTOR) diagnose $< $(DIAG_RECS) -o $@ --json \
+	  | tail -n 1 > $(TR)/diagnose.json
+
 # controller figures: Figure 7.7 and the predicted unbalance response (7.20, 7.27)
 $(TR)/%.response.png: $(TR)/%.h5
 	$(ROTOR) figures $< -d $(TR)
@@ -57,18 +80,20 @@ $(TR)/balance.h5: $(BAL_RECS) $(TR)/model.h5
 	set -o pipefail; $(ROTOR) balance $(BAL_RECS) --model $(TR)/model.h5 -o $@ --json \
 	  | tail -n 1 > $(TR)/balance.json
 
-$(TR)/pd.h5: $(TR)/model.h5
+# controllers designed on the identified model (Section 7.2)
+$(TR)/pd.h5: $(TR)/identified.h5
 	set -o pipefail; $(ROTOR) synth pd $< -o $@ --json | tail -n 1 > $(TR)/pd.json
-$(TR)/hinf.h5: $(TR)/model.h5
+$(TR)/hinf.h5: $(TR)/identified.h5
 	set -o pipefail; $(ROTOR) synth hinf $< -o $@ --json | tail -n 1 > $(TR)/hinf.json
 
-# run-downs (Section 7.3): spin up to 150 Hz or touchdown, then coast down; one unbalance
-$(TR)/rundown_none.h5: $(TR)/model.h5
-	set -o pipefail; $(ROTOR) rundown $< --controller none -o $@ --json \
+# run-downs (Section 7.3) on the "real" rig: spin up to 150 Hz or touchdown, then coast
+# down; the same unbalance (the truth's, scaled until the uncontrolled rotor touches down)
+$(TR)/rundown_none.h5: $(TR)/identified.h5 $(TRUTH)
+	set -o pipefail; $(ROTOR) rundown $< --truth $(TRUTH) --controller none -o $@ --json \
 	  | tail -n 1 > $(TR)/rundown_none.json
-$(TR)/rundown_%.h5: $(TR)/model.h5 $(TR)/%.h5
-	set -o pipefail; $(ROTOR) rundown $< --controller $(TR)/$*.h5 -o $@ --json \
-	  | tail -n 1 > $(TR)/rundown_$*.json
+$(TR)/rundown_%.h5: $(TR)/identified.h5 $(TR)/%.h5 $(TRUTH)
+	set -o pipefail; $(ROTOR) rundown $< --truth $(TRUTH) --controller $(TR)/$*.h5 -o $@ \
+	  --json | tail -n 1 > $(TR)/rundown_$*.json
 
 $(TR)/metrics.json: $(filter %.h5,$(TR_OUT))
 	$(ROTOR) metrics $(TR)

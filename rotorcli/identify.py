@@ -393,6 +393,16 @@ class Identification:
         return out
 
 
+def offset_free(e: np.ndarray) -> np.ndarray:
+    """The output error (N, ny) with its per-channel mean removed.
+
+    The rig's sensors read relative to their initial readings (Section 7.1), and a static
+    offset (bearing eccentricity, sensor zero) is no dynamics to identify: one constant per
+    channel is eliminated from the fit; `rotor diagnose` looks at the offsets themselves.
+    """
+    return e - e.mean(axis=0)
+
+
 def nrmse(y_sim: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Per channel ||y_sim - y|| / ||y - mean(y)||, (ny,)."""
     den = np.sqrt(np.sum((y - y.mean(axis=0)) ** 2, axis=0))
@@ -403,7 +413,7 @@ def fit_table(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData]
               ) -> tuple[dict[str, float], list[np.ndarray]]:
     """NRMSE per channel over all records (and 'overall' = RMS over channels), with sims."""
     sims = [simulate(rs, theta, d) for d in data]
-    num = sum(np.sum((s - d.y) ** 2, axis=0) for s, d in zip(sims, data, strict=True))
+    num = sum(np.sum(offset_free(s - d.y) ** 2, axis=0) for s, d in zip(sims, data, strict=True))
     den = sum(np.sum((d.y - d.y.mean(axis=0)) ** 2, axis=0) for d in data)
     e = np.sqrt(num / np.maximum(den, 1e-300))
     out = {lab: float(v) for lab, v in zip(rs.ps.output_labels, e, strict=True)}
@@ -414,7 +424,7 @@ def fit_table(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData]
 def _residual_time(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData]) -> np.ndarray:
     parts = []
     for d in data:
-        e = (simulate(rs, theta, d) - d.y) / d.scale
+        e = offset_free(simulate(rs, theta, d) - d.y) / d.scale
         parts.append(e.ravel() / np.sqrt(len(d.y)))
     return np.concatenate(parts)
 

@@ -60,6 +60,8 @@ def reduced_metrics(f: h5py.File) -> Metrics:
     """rotor-reduced: orders, worst band error per validation speed, DC gain error."""
     m: Metrics = {"states_full": int(f.attrs["states_full"]), "states": int(f.attrs["states"]),
                   "method": str(f.attrs["method"])}
+    if "validation" not in f:  # reduced without validation data (e.g. identify's sibling)
+        return m
     speeds = f["validation/speeds_hz"][()]
     err = f["validation/max_rel_error_band"][()]
     for s, e in zip(speeds, err, strict=True):
@@ -111,8 +113,20 @@ def rundown_metrics(f: h5py.File) -> Metrics:
             "max_rotor_amplitude_m": float(f.attrs["max_rotor_amplitude_m"])}
 
 
+def diagnosis_metrics(f: h5py.File) -> Metrics:
+    """rotor-diagnosis: the effects chosen and the error before and after."""
+    import json as _json
+
+    g = f["diagnosis"]
+    s = _json.loads(g["summary_json"][()])
+    return {"chosen": ",".join(s.get("chosen", [])) or "none",
+            "error_before": float(g.attrs["error_before"]),
+            "error_after": float(g.attrs["error_after"]),
+            "unexplained": len(s.get("unexplained", []))}
+
+
 EXTRACTORS: dict[str, Callable[[h5py.File], Metrics]] = {
-    "rotor-rundown": rundown_metrics,
+    "rotor-rundown": rundown_metrics, "rotor-diagnosis": diagnosis_metrics,
     "rotor-model": model_metrics, "rotor-reduced": reduced_metrics,
     "rotor-controller": controller_metrics, "rotor-balance": balance_metrics}
 

@@ -19,7 +19,7 @@ import h5py
 from .config import parse_rig
 from .errors import InputError
 from .fe.assembly import assemble
-from .thesis import ROWS, Row, artifact_rows, rundown_rows
+from .thesis import ROWS, Row, artifact_rows, diagnosis_table, rundown_rows
 
 CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
 table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;
@@ -70,6 +70,7 @@ def rig_section(folder: Path) -> str:
         if rows:
             parts.append("<h3>Thesis against this run</h3>")
             parts.append(_rows_table(rows))
+    parts.append(diagnosis_table(folder))
     parts.append("<h3>Figures</h3>")
     parts += [_figure(p) for p in sorted(folder.glob("*.png"))]
     arts = sorted(folder.glob("*.h5"))

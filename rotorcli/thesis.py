@@ -186,3 +186,44 @@ def rundown_rows(folder) -> list[Row]:
         rows.append(Row(f"Run-down, controller {kind}", RUNDOWN_THESIS[kind], ours, unit="",
                         note=note))
     return rows
+
+
+def diagnosis_table(folder) -> str:
+    """HTML table of the diagnosis: error before and after per record and channel, the
+    effects added and the ranking (empty string if the folder has no diagnosis)."""
+    import html
+    import json
+    from pathlib import Path
+
+    import h5py
+
+    p = Path(folder) / "diagnosed.h5"
+    if not p.exists():
+        return ""
+    with h5py.File(p, "r") as f:
+        g = f["diagnosis"]
+        summary = json.loads(g["summary_json"][()])
+        rows = []
+        for rec in sorted(g["errors_before"]):
+            b, a = g[f"errors_before/{rec}"], g[f"errors_after/{rec}"]
+            chans = [c.decode() if isinstance(c, bytes) else str(c) for c in b["channels"][()]]
+            for c, nb, na, pb, pa in zip(chans, b["nrmse"][()], a["nrmse"][()],
+                                         b["peak_m"][()], a["peak_m"][()], strict=True):
+                rows.append((rec, c, nb, na, pb, pa))
+    out = ["<h3>Diagnosis: error before and after</h3>",
+           f"<p>chosen: {html.escape(', '.join(summary.get('chosen', [])) or 'none')}; "
+           f"overall NRMSE {summary.get('error_before', float('nan')):.3g} &rarr; "
+           f"{summary.get('error_after', float('nan')):.3g}; "
+           f"{len(summary.get('unexplained', []))} unexplained residual signature(s)</p>",
+           "<table><tr><th>record</th><th>channel</th><th>NRMSE before</th><th>after</th>"
+           "<th>peak error before (um)</th><th>after (um)</th></tr>"]
+    for rec, c, nb, na, pb, pa in rows:
+        out.append(f"<tr><td>{rec}</td><td>{html.escape(c)}</td><td>{nb:.3g}</td>"
+                   f"<td>{na:.3g}</td><td>{1e6 * pb:.3g}</td><td>{1e6 * pa:.3g}</td></tr>")
+    out.append("</table><table><tr><th>candidate</th><th>score (delta BIC)</th>"
+               "<th>error after</th><th>added parameters</th></tr>")
+    for c in summary.get("candidates", []):
+        out.append(f"<tr><td>{html.escape(str(c['name']))}</td><td>{c['score']:.4g}</td>"
+                   f"<td>{c['error_after']:.3g}</td><td>{c['added_params']}</td></tr>")
+    out.append("</table>")
+    return "\n".join(out)
