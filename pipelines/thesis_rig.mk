@@ -1,6 +1,6 @@
 # Thesis Chapter 6/7 test rig: build, reduce, virtual-rig records from the "real" rig
-# (configs/thesis_rig_truth.yaml), balance, synth PD and H-infinity. Later stages are added
-# as they land.
+# (configs/thesis_rig_truth.yaml), identify, diagnose, balance, synth PD and H-infinity,
+# closed-loop impulse and sweep tests, run-downs.
 TR := $(RESULTS)/thesis_rig
 TRUTH := configs/thesis_rig_truth.yaml
 REC := $(TR)/records
@@ -8,12 +8,15 @@ BAL_RECS := $(REC)/balance_asis.h5 $(REC)/balance_trial_R5.h5 $(REC)/balance_tri
             $(REC)/balance_slowroll.h5
 ID_RECS := $(REC)/prbs_id.h5
 DIAG_RECS := $(REC)/prbs_diag_3A.h5 $(REC)/prbs_diag_2A.h5
-TR_RECS := $(REC)/prbs.h5 $(REC)/impulse.h5 $(REC)/sweep.h5 $(BAL_RECS) $(ID_RECS) $(DIAG_RECS)
+CL_RECS := $(REC)/impulse_pd.h5 $(REC)/impulse_hinf.h5 $(REC)/sweep_pd.h5 $(REC)/sweep_hinf.h5
+TR_RECS := $(REC)/prbs.h5 $(REC)/impulse.h5 $(REC)/sweep.h5 $(BAL_RECS) $(ID_RECS) $(DIAG_RECS) \
+           $(CL_RECS)
 
 .PHONY: thesis_rig
 TR_RUNDOWNS := $(TR)/rundown_none.h5 $(TR)/rundown_pd.h5 $(TR)/rundown_hinf.h5
 TR_FIGS := $(TR)/prbs.png $(TR)/impulse.png $(TR)/sweep.png $(TR)/balance_trial_R5.png \
-           $(TR)/pd.response.png $(TR)/hinf.response.png
+           $(TR)/pd.response.png $(TR)/hinf.response.png $(TR)/impulse_compare.png \
+           $(TR)/sweep_compare.png
 TR_OUT := $(TR)/model.h5 $(TR)/campbell.png $(TR)/reduced.h5 $(TR_RECS) $(TR)/balance.h5 \
           $(TR)/identified.h5 $(TR)/diagnosed.h5 $(TR)/pd.h5 $(TR)/hinf.h5 $(TR_RUNDOWNS) \
           $(TR)/metrics.json $(TR_FIGS)
@@ -71,6 +74,16 @@ $(TR)/identified.h5: $(TR)/model.h5 $(ID_RECS) configs/thesis_rig_params.yaml
 $(TR)/diagnosed.h5: $(TR)/identified.h5 $(DIAG_RECS)
 	set -o pipefail; $(ROTOR) diagnose $< $(DIAG_RECS) -o $@ --json \
 	  | tail -n 1 > $(TR)/diagnose.json
+
+# the thesis's tests in closed loop (Section 7.3.3-7.3.4), compared with open loop
+$(REC)/impulse_%.h5: $(TRUTH) $(TR)/%.h5
+	$(ROTOR) measure $< --test impulse --seed 2 --controller $(TR)/$*.h5 -o $@
+$(REC)/sweep_%.h5: $(TRUTH) $(TR)/%.h5
+	$(ROTOR) measure $< --test sweep --seed 3 --dwell 0.5 --controller $(TR)/$*.h5 -o $@
+$(TR)/impulse_compare.png: $(REC)/impulse.h5 $(REC)/impulse_pd.h5 $(REC)/impulse_hinf.h5
+	$(ROTOR) compare $^ --labels none,pd,hinf -o $@
+$(TR)/sweep_compare.png: $(REC)/sweep.h5 $(REC)/sweep_pd.h5 $(REC)/sweep_hinf.h5
+	$(ROTOR) compare $^ --labels none,pd,hinf -o $@
 
 # controller figures: Figure 7.7 and the predicted unbalance response (7.20, 7.27)
 $(TR)/%.response.png: $(TR)/%.h5

@@ -116,3 +116,41 @@ def record_figures(path: str | Path, outdir: str | Path) -> list[Path]:
     if fn is None:
         return []
     return [save_png(fn(rec), Path(outdir) / f"{Path(path).stem}.png")]
+
+
+def compare_figure(records: dict[str, Record], signal: str = "external") -> Figure:
+    """Figures 7.18 / 7.25 (impulse) and 7.19 / 7.26 (sweep): the same test uncontrolled and
+    with each controller, axis by axis: impulse amplitude spectra or sweep gains."""
+    kinds = {r.kind for r in records.values()}
+    if len(kinds) != 1 or next(iter(kinds)) not in ("impulse", "sweep"):
+        raise ValueError(f"compare needs records of one kind, impulse or sweep; got {kinds}")
+    kind = next(iter(kinds))
+    first = next(iter(records.values()))
+    fig, axs = plt.subplots(1, len(first.axes), figsize=(4.2 * len(first.axes), 3.8),
+                            squeeze=False)
+    for label, rec in records.items():
+        if kind == "impulse":
+            sp = impulse_spectrum(rec, signal)
+            x, y = sp.freq_hz, sp.magnitude
+        else:
+            g = sweep_gains(rec)
+            x, y = g.forcing_hz, 1e6 * g.magnitude(signal)
+        for j, a in enumerate(axs[0]):
+            if kind == "sweep":
+                sel = np.array([e == first.axes[j][1:] for e in sweep_gains(rec).end])
+                a.semilogy(x[sel], y[sel, j], "-o", ms=2, label=label)
+            else:
+                a.semilogy(x, y[:, j], lw=0.9, label=label)
+    for j, a in enumerate(axs[0]):
+        a.set_title(f"{kind}: {signal} {first.axes[j]}")
+        a.set_xlabel("frequency (Hz)")
+        a.set_xlim(0, 200 if kind == "impulse" else None)
+        a.grid(alpha=0.3, which="both")
+        a.legend(fontsize=8)
+    axs[0][0].set_ylabel("amplitude (m s)" if kind == "impulse" else "gain (um/A)")
+    if kind == "impulse":
+        for a in axs[0]:
+            lines = [ln.get_ydata() for ln in a.get_lines()]
+            top = max(float(np.max(v)) for v in lines)
+            a.set_ylim(top * 1e-4, top * 3)
+    return fig

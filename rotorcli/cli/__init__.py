@@ -18,6 +18,7 @@ app = typer.Typer(
 
 from . import balance as _balance  # noqa: E402,F401
 from . import build as _build  # noqa: E402,F401  (registers commands)
+from . import compare as _compare  # noqa: E402,F401
 from . import diagnose as _diagnose  # noqa: E402,F401
 from . import identify as _identify  # noqa: E402,F401
 from . import inspect as _inspect  # noqa: E402,F401

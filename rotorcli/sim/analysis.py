@@ -115,8 +115,9 @@ def impulse_spectrum(rec: Record, signal: str = "internal", *, start_s: float | 
                      pad: int = 8, window: str = "none") -> Spectrum:
     """|FFT| of ``signal`` ('internal' or 'external') after the burst, mean removed.
 
-    ``start_s``: where the analysis starts (default: the end of the current burst, found as
-    the last sample with a non-zero demand in the first half of the record). ``pad``: zero
+    ``start_s``: where the analysis starts (default: the end of the burst from the record's
+    ``impulse_start_s`` + ``impulse_width_s`` attributes, else the last sample with a non-zero
+    demand in the first half of the record). ``pad``: zero
     padding factor for a finer frequency grid. ``window``: 'none' (rectangular: the response
     decays within the record, and a taper would hide its start, where the faster-decaying
     shaft modes are) or 'hann'.
@@ -124,6 +125,9 @@ def impulse_spectrum(rec: Record, signal: str = "internal", *, start_s: float | 
     y = getattr(rec, signal)
     if y is None:
         raise ValueError(f"the record has no /{signal} data")
+    if start_s is None and "impulse_start_s" in rec.attrs and "impulse_width_s" in rec.attrs:
+        # the burst's own timing: in closed loop /current also carries the controller's demand
+        start_s = float(rec.attrs["impulse_start_s"]) + float(rec.attrs["impulse_width_s"])
     if start_s is None:
         half = rec.n // 2
         on = np.nonzero(np.any(rec.current[:half] != 0, axis=1))[0]

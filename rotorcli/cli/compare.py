@@ -1,0 +1,37 @@
+"""`rotor compare`: one test, uncontrolled and with each controller, in one figure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from . import app
+from .common import handle_errors
+
+
+@app.command()
+@handle_errors
+def compare(
+    records: list[Path] = typer.Argument(..., help="records of one impulse or sweep test"),
+    labels: str = typer.Option(None, "--labels", help="comma-separated, one per record"),
+    signal: str = typer.Option("external", "--signal", help="external or internal sensors"),
+    output: Path = typer.Option(..., "-o", "--output", help="PNG to write"),
+) -> None:
+    """Figures 7.18/7.25 (impulse spectra) and 7.19/7.26 (sweep gains) of several records."""
+    from ..errors import InputError
+    from ..figures_record import compare_figure
+    from ..plots import save_png
+    from ..records import read_record
+
+    names = labels.split(",") if labels else [p.stem for p in records]
+    if len(names) != len(records):
+        raise InputError(f"{len(names)} labels for {len(records)} records", field="--labels")
+    if signal not in ("external", "internal"):
+        raise InputError(f"{signal!r}: expected external or internal", field="--signal")
+    recs = {n: read_record(p) for n, p in zip(names, records, strict=True)}
+    try:
+        fig = compare_figure(recs, signal)
+    except ValueError as exc:
+        raise InputError(str(exc), file=", ".join(map(str, records))) from None
+    typer.echo(f"written {save_png(fig, output)}")
