@@ -40,6 +40,9 @@ test: $(STAMP)
 check-golden: reproduce
 	$(ROTOR) diff $(RESULTS)/case_study $(RESULTS)/golden/case_study
 	$(ROTOR) diff $(RESULTS)/thesis_rig $(RESULTS)/golden/thesis_rig
+	@echo "rotor inspect on every artifact (count by kind):"
+	@set -o pipefail; for f in $(RESULTS)/*/*.h5 $(RESULTS)/*/records/*.h5; do \
+	  $(ROTOR) inspect $$f | sed -n 1p || exit 1; done | awk '{print $$2}' | sort | uniq -c
 
 ci: test check-golden
 
