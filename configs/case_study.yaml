@@ -69,3 +69,4 @@ analysis:
   sv_points: 500
   sv_max_hz: 150
   sv_speed: 62
+  shape_speed: 62               # Figures 3.9, 3.10

@@ -367,6 +367,10 @@ class Analysis(Strict):
     sv_speed: FreqNN | None = Field(
         None, description="rotor speed for the receptance singular values; default max speed"
     )
+    shape_speed: FreqNN | None = Field(
+        None, description="speed of the unbalance response-shape figure (Figures 3.9, 3.10); "
+        "default the uncoupled response peak"
+    )
 
 
 class Rig(Strict):

@@ -47,6 +47,8 @@ def model_figures(path: str | Path, outdir: str | Path) -> list[Path]:
             spd = float(f["singular_values"].attrs["speed_hz"])
             written.append(save_png(singular_value_figure(fr, curves, spd),
                                     out / "singular_values.png"))
+        if "unbalance" in f and len(model.members) > 1:
+            written.append(save_png(response_shape_figure(model, art), out / "response_shape.png"))
         freqs = art.array("modal/coupled/frequency_hz")
         shapes = art.array("modal/coupled/shapes")
         rows = []
@@ -62,3 +64,30 @@ def model_figures(path: str | Path, outdir: str | Path) -> list[Path]:
         written.append(save_png(mode_shape_figure(rows, f"First coupled mode, {freqs[k]:.1f} Hz"),
                                 out / "mode_1.png"))
     return written
+
+
+def response_shape_figure(model, art):
+    """Figures 3.9 / 3.10: deflected shape (orbit major semi-axis along z) of the rotor with
+    the couplings off and on, and of the secondary shafts with them on, at the speed of the
+    uncoupled response peak, for the config's unbalance."""
+    from .config import parse_rig
+    from .fe.response import orbit_radii, unbalance_response
+
+    rig = parse_rig(art.text("config"), art.path)
+    ub = [(u.node, u.mass * u.radius, u.phase) for u in rig.unbalance]
+    sp = art.array("unbalance/speeds_hz")
+    key = "couplings_off" if "unbalance/couplings_off" in art.f else "declared"
+    speed = (rig.analysis.shape_speed if rig.analysis.shape_speed is not None
+             else float(sp[np.argmax(art.array(f"unbalance/{key}/rms_rotor_m"))]))
+    rows = []
+    for label, cpl in (("couplings off", "none"), ("couplings on", "all")):
+        Q = unbalance_response(model, np.array([speed]), ub, couplings=cpl)
+        for m in model.members:
+            if cpl == "none" and not m.rotating:
+                continue
+            first = m.first_dof + 4 * np.arange(len(m.nodes))
+            major, _ = orbit_radii(Q, first)
+            rows.append((f"{m.name}, {label}", m.z, 1e3 * major[0]))
+    fig = mode_shape_figure(rows, f"Unbalance response shape at {speed:.1f} Hz")
+    fig.axes[0].set_ylabel("orbit major semi-axis (mm)")
+    return fig

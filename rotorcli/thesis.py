@@ -130,11 +130,44 @@ def artifact_rows(folder) -> list[Row]:
     d = Path(folder)
     rows: list[Row] = []
     if (d / "reduced.h5").exists():
+        import h5py
+
         a = _attrs(d / "reduced.h5")
         rows.append(Row("Section 6.2 reduced order (modes below 1 kHz)", "12",
                         f"{a.get('states')} ({a.get('method')})", unit="states",
                         note="12 modes below 1 kHz need 24 real states; the default adds 4 "
                         "static-correction vectors (exact DC at every speed and bias)"))
+        with h5py.File(d / "reduced.h5", "r") as f:
+            if "validation" in f:
+                sp = f["validation/speeds_hz"][()]
+                err = f["validation/max_rel_error_band"][()]
+                rows.append(Row("Figures 6.3-6.5: reduced vs full, max error 0-200 Hz",
+                                "nearly identical", " / ".join(
+                                    f"{100 * float(e.max()):.2f}% @ {s:g} Hz"
+                                    for s, e in zip(sp, err, strict=True)), unit="",
+                                note="per channel: largest |H_r - H_f| over the band / the "
+                                "channel's peak; DC error "
+                                f"{float(f['validation/dc_gain_rel_error'][()].max()):.1e}"))
+    if (d / "identified.h5").exists():
+        import h5py
+
+        with h5py.File(d / "identified.h5", "r") as f:
+            for name, (t1, t2) in (("rotor", ((46.8, 46.8), (366, 367))),
+                                   ("shaft_1", ((103, 129), (760, 805))),
+                                   ("shaft_2", ((114, 129), (774, 805)))):
+                key = f"modal/members/{name}"
+                if key not in f:
+                    continue
+                fr = f[f"{key}/frequency_hz"][()]
+                pl = [p.decode() if isinstance(p, bytes) else str(p) for p in f[f"{key}/plane"][()]]
+                xs = [v for v, p in zip(fr, pl, strict=True) if p == "x" and v > 1][:2]
+                ys = [v for v, p in zip(fr, pl, strict=True) if p == "y" and v > 1][:2]
+                if len(xs) == 2 and len(ys) == 2:
+                    rows.append(Row(f"Table 6.2 identified {name}: w1x / w1y / w2x / w2y",
+                                    f"{t1[0]} / {t1[1]} / {t2[0]} / {t2[1]}",
+                                    f"{xs[0]:.1f} / {ys[0]:.1f} / {xs[1]:.0f} / {ys[1]:.0f}",
+                                    note="identified from virtual-rig PRBS records of "
+                                    "configs/thesis_rig_truth.yaml"))
     if (d / "pd.h5").exists():
         a = _attrs(d / "pd.h5")
         rm = a["info"].get("rotor_mode", {})
