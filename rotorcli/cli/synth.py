@@ -22,6 +22,9 @@ ZONE = typer.Option("C", "--max-zone",
 STEP = typer.Option(25.0, "--speed-step", help="verification speed step, Hz")
 UNB = typer.Option(None, "--unbalance-node", help="rotor node of the unbalance (default: "
                    "the middle rotor node)")
+DESIGN_SPEED = typer.Option(0.0, "--design-speed", help="design rotor speed, Hz")
+CUTOFF = typer.Option(1000.0, "--cutoff-hz", help="design model cut-off, Hz")
+TIMEOUT = typer.Option(120.0, "--timeout", help="synthesis time limit, s")
 
 
 def _load(model: Path):
@@ -125,12 +128,12 @@ def hinf_cmd(
     output: Path = OUT_OPTION,
     weights: Path = typer.Option(None, "--weights", help="weights YAML (default: the thesis's "
                                  "controller 2, rotorcli/control/weights_default.yaml)"),
-    design_speed: float = typer.Option(0.0, "--design-speed", help="design rotor speed, Hz"),
-    cutoff_hz: float = typer.Option(1000.0, "--cutoff-hz", help="design model cut-off, Hz"),
+    design_speed: float = DESIGN_SPEED,
+    cutoff_hz: float = CUTOFF,
     gamma_backoff: float = typer.Option(0.1, "--gamma-backoff",
                                         help="design at (1 + this) x the best gamma"),
     gamma_rtol: float = typer.Option(0.01, "--gamma-rtol", help="bisection relative tolerance"),
-    timeout: float = typer.Option(120.0, "--timeout", help="synthesis time limit, s"),
+    timeout: float = TIMEOUT,
     sample_rate: float = RATE,
     discretisation: str = DISC,
     max_zone: str = ZONE,
@@ -162,11 +165,11 @@ def mixsyn_cmd(
     output: Path = OUT_OPTION,
     weights: Path = typer.Option(None, "--weights", help="YAML with W1 (required), W2, W3 "
                                  "(null to omit); default rotorcli.control.mixsyn's"),
-    design_speed: float = typer.Option(0.0, "--design-speed", help="design rotor speed, Hz"),
-    cutoff_hz: float = typer.Option(1000.0, "--cutoff-hz", help="design model cut-off, Hz"),
+    design_speed: float = DESIGN_SPEED,
+    cutoff_hz: float = CUTOFF,
     observer_factor: float = typer.Option(5.0, "--observer-factor",
                                           help="observer poles x faster than the plant's"),
-    timeout: float = typer.Option(120.0, "--timeout", help="synthesis time limit, s"),
+    timeout: float = TIMEOUT,
     sample_rate: float = RATE,
     discretisation: str = DISC,
     max_zone: str = ZONE,
