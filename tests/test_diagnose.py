@@ -1,7 +1,9 @@
 """`rotor diagnose`: one (or two) undeclared effects in the virtual rig found, named, fitted.
 
 Records: two open-loop PRBS tests (0.05 A, 1.5 s at 2 kHz) at bias 3 A and 2 A on the nominal
-thesis rig plus a truth section with sensor noise and the effect(s) under test.
+thesis rig plus a truth section with sensor noise and the effect(s) under test; for the
+speed-dependent effects (run-out, aerodynamic load) three open-loop balance-kind runs at 10, 20
+and 30 Hz (1 s after 1 s of settling) with the truth's unbalance removed.
 """
 
 from __future__ import annotations
@@ -42,10 +44,28 @@ def records(rig, truth: dict, seeds=(1, 2)):
             for s, b in zip(seeds, (3.0, 2.0), strict=True)]
 
 
+SPEEDS = (10.0, 20.0, 30.0)
+
+
+def rotating_records(rig, truth: dict):
+    t = {"sensors": dict(NOISE), "unbalance": [], **truth}
+    r = rig.model_copy(update={"truth": t})
+    tr = parse_truth(r)
+    return [measure(r, tr, MeasureOptions(test="balance", speed_hz=sp, duration_s=1.0,
+                                          settle_s=1.0, sample_rate_hz=2000.0, seed=k + 1,
+                                          bias_current_a=3.0))
+            for k, sp in enumerate(SPEEDS)]
+
+
 def params(d, name):
     c = next(c for c in d.chosen if c["name"] == name)
     return {k: v["value"] for k, v in c["params"].items()}
 
+
+CLAMPS = [{"support": "clamp_1a", "x": 0.6, "y": 1.0}, {"support": "clamp_1b", "x": 0.6, "y": 1.0},
+          {"support": "clamp_2a", "x": 1.0, "y": 1.5}, {"support": "clamp_2b", "x": 1.0, "y": 1.5}]
+RUNOUT = [{"end": 1, "amplitude": 1.5e-5, "phase": 40}, {"end": 2, "amplitude": 1.0e-5,
+                                                         "phase": -110}]
 
 CASES = {
     "external_sensor_scale": ({"sensors": {"external": {"noise": 0.1e-6, "scale": EXT}}},
@@ -56,14 +76,32 @@ CASES = {
                              {f"eccentricity_{a}": v for a, v in ECC.items()}),
     "base_plate": ({"base_plate": {"frequency_hz": 60.0, "damping_ratio": 0.02}},
                    {"frequency_hz": 60.0, "damping_ratio": 0.02, "mass_kg": 60.75}),
+    # a stable (not circulatory) cross-coupling at the turbine, R7: the effect's fixed node
+    "cross_coupling": ({"cross_coupling": [{"node": "R7", "kxy": 3.0e4, "kyx": 1.5e4}]},
+                       {"kxy": 3.0e4, "kyx": 1.5e4}),
+    "support_anisotropy": ({"supports": CLAMPS},
+                           {"scale_shaft_1_x": 0.6, "scale_shaft_1_y": 1.0,
+                            "scale_shaft_2_x": 1.0, "scale_shaft_2_y": 1.5}),
+}
+ROTATING = {
+    "rotor_runout": ({"runout": RUNOUT},
+                     {"amplitude_1": 1.5e-5, "phase_1": 40.0, "amplitude_2": 1.0e-5,
+                      "phase_2": -110.0}),
+    "aero_load": ({"aero": [{"node": "R7", "coefficient": 1.0e-3, "angle": 90}]},
+                  {"coefficient": 1.0e-3, "angle": 90.0}),
 }
 
 
-@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.parametrize("name", list(CASES) + list(ROTATING))
 def test_one_undeclared_effect_found(nominal, name):
     rig, text, model = nominal
-    truth, expect = CASES[name]
-    d = run(model, records(rig, truth), rig_text=text)
+    if name in ROTATING:
+        truth, expect = ROTATING[name]
+        recs = rotating_records(rig, truth)
+    else:
+        truth, expect = CASES[name]
+        recs = records(rig, truth)
+    d = run(model, recs, rig_text=text)
     s = summary(d)
     assert s["candidates"][0]["name"] == name
     assert s["chosen"][0] == name
@@ -87,9 +125,11 @@ def test_two_undeclared_effects_found(nominal):
     assert s["error_after"] <= 0.5 * s["error_before"]
 
 
-def test_noise_only_adds_nothing(nominal):
+@pytest.mark.parametrize("kind", ["prbs", "rotating"])
+def test_noise_only_adds_nothing(nominal, kind):
     rig, text, model = nominal
-    d = run(model, records(rig, {}), rig_text=text)
+    recs = records(rig, {}) if kind == "prbs" else rotating_records(rig, {})
+    d = run(model, recs, rig_text=text)
     s = summary(d)
     assert s["chosen"] == []
     assert s["consistent_with_noise"]

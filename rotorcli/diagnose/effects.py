@@ -20,10 +20,23 @@ Library:
   lateral mode (frequency Hz, damping ratio, mass kg) under every named support, external
   sensors measuring relative to the plate; residual peak where the model has no mode.
   Needs the rig YAML in the model artifact (``/config``).
+- ``rotor_runout`` (rotating records): a synchronous 1x component of constant amplitude and
+  phase per end, seen by both sensor sets, r cos(theta + p) (y 90 degrees behind x).
+- ``aero_load`` (rotating records): a static side force c speed^2 at an angle on one rotor
+  node (chosen by a linear scan of the DC offsets against each node's static compliance); DC
+  offsets growing with speed squared.
+- ``cross_coupling`` (records with an input): cross-coupled stiffness kxy, kyx at the rotor's
+  heaviest disc (the turbine), added to the reduced stiffness
+  (it is not symmetric, so it is projected on the nominal basis rather than re-reduced);
+  x/y cross-talk in the response to the input.
+- ``support_anisotropy`` (records with an input): x and y stiffness scale factors of the
+  named supports of each non-rotating member (e.g. the clamps of each secondary shaft;
+  re-assembled); shaft resonances shifted differently per axis and end. Needs ``/config``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -31,7 +44,16 @@ from typing import Any
 import numpy as np
 
 from ..fe.assembly import Model, assemble
-from .residual import Context, Spec
+from ..reduce import Reduced
+from .residual import (
+    Context,
+    Spec,
+    channel_ends,
+    mean_speed,
+    predict,
+    rotor_angle,
+    static_compliance,
+)
 
 AXES_DEFAULT = ("x1", "y1", "x2", "y2")
 
@@ -266,6 +288,349 @@ class BasePlatePlate(Effect):
                 f"(damping {p[1]:.3g}, {p[2]:.3g} kg)")
 
 
+# ------------------------------------------------------------------------------------------
+# speed-dependent effects (rotating records)
+
+
+def _rotating(ctx: Context) -> list[int]:
+    return [i for i, r in enumerate(ctx.records) if r.speed is not None and mean_speed(r) > 0.5]
+
+
+def _with_input(ctx: Context) -> bool:
+    return any(np.std(r.current) > 0 for r in ctx.records)
+
+
+def _bare_residual(ctx: Context, i: int) -> np.ndarray:
+    return ctx.measured(i) - predict(ctx, i, Spec())
+
+
+def _ends(ctx: Context) -> list[str]:
+    return sorted({a[1:] for a in list(ctx.model.axes) + list(ctx.model.external_axes)})
+
+
+def _wrap_deg(v: np.ndarray) -> np.ndarray:
+    return (np.asarray(v, float) + 180.0) % 360.0 - 180.0
+
+
+@dataclass(frozen=True)
+class RotorRunout(Effect):
+    """Run-out per end: internal x = [amplitude um, phase deg] per end."""
+
+    def param_names(self, ctx: Context) -> list[str]:
+        return [n for e in _ends(ctx) for n in (f"amplitude_{e}", f"phase_{e}")]
+
+    def units(self, ctx: Context) -> list[str]:
+        return ["m", "deg"] * len(_ends(ctx))
+
+    def available(self, ctx: Context) -> bool:
+        return bool(_rotating(ctx))
+
+    def initial(self, ctx: Context, sig: dict[str, Any]) -> list[np.ndarray]:
+        out = []
+        for e in _ends(ctx):
+            rows, rhs = [], []
+            for i in _rotating(ctx):
+                th = rotor_angle(ctx.records[i])
+                r = _bare_residual(ctx, i)
+                for c, (plane, end) in enumerate(channel_ends(ctx, i)):
+                    if end != e:
+                        continue
+                    # x: u cos th - v sin th; y: u sin th + v cos th (u + i v = a e^{ip})
+                    cu, cv = ((np.cos(th), -np.sin(th)) if plane == "x"
+                              else (np.sin(th), np.cos(th)))
+                    rows.append(np.column_stack([cu, cv]))
+                    rhs.append(r[:, c] - r[:, c].mean())
+            if rows:
+                (u, v), *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
+            else:
+                u = v = 0.0
+            out += [np.hypot(u, v) * 1e6, math.degrees(math.atan2(v, u))]
+        return [np.array(out)]
+
+    def bounds(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
+        n = len(_ends(ctx))
+        return np.tile([0.0, -720.0], n), np.tile([2000.0, 720.0], n)
+
+    def to_phys(self, x: np.ndarray) -> np.ndarray:
+        p = np.asarray(x, float).copy()
+        p[0::2] *= 1e-6
+        p[1::2] = _wrap_deg(p[1::2])
+        return p
+
+    def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
+        spec.extra = {**spec.extra, "runout": {
+            e: (float(p[2 * k]), math.radians(float(p[2 * k + 1])))
+            for k, e in enumerate(_ends(ctx))}}
+
+    def evidence(self, ctx: Context, sig: dict[str, Any], p: np.ndarray) -> str:
+        amps = ", ".join(f"end {e}: {p[2 * k] * 1e6:.3g} um at {p[2 * k + 1]:.3g} deg"
+                         for k, e in enumerate(_ends(ctx)))
+        return ("a synchronous 1x residual of constant amplitude and phase at every speed, on "
+                f"both sensor sets of an end: rotor run-out ({amps})")
+
+
+def _rotor_nodes(ctx: Context) -> list[str]:
+    return list(ctx.model.rotor.nodes)
+
+
+@dataclass(frozen=True)
+class AeroLoad(Effect):
+    """Static side force c speed^2 at one rotor node; internal x = [c in 1e-4 N/Hz^2, angle
+    deg]. The node is chosen in :meth:`initial` (``ctx.extra['aero_node']``)."""
+
+    def param_names(self, ctx: Context) -> list[str]:
+        return ["coefficient", "angle"]
+
+    def units(self, ctx: Context) -> list[str]:
+        return ["N/Hz^2", "deg"]
+
+    def available(self, ctx: Context) -> bool:
+        return len({round(mean_speed(ctx.records[i]), 1) for i in _rotating(ctx)}) >= 2
+
+    def _node(self, ctx: Context) -> str:
+        nodes = _rotor_nodes(ctx)
+        return ctx.extra.get("aero_node", nodes[len(nodes) // 2])
+
+    def initial(self, ctx: Context, sig: dict[str, Any]) -> list[np.ndarray]:
+        rot = _rotating(ctx)
+        w = [1.0 / np.maximum(np.sqrt(np.mean(ctx.measured(i) ** 2, 0)), 1e-12) for i in rot]
+        dc = [(_bare_residual(ctx, i)).mean(0) for i in rot]
+        best = None
+        for node in _rotor_nodes(ctx):
+            A = np.vstack([wi[:, None] * mean_speed(ctx.records[i]) ** 2
+                           * static_compliance(ctx, i, (), node)
+                           for i, wi in zip(rot, w, strict=True)])
+            b = np.concatenate([wi * d for wi, d in zip(w, dc, strict=True)])
+            f, *_ = np.linalg.lstsq(A, b, rcond=None)
+            rss = float(np.sum((A @ f - b) ** 2))
+            if best is None or rss < best[0]:
+                best = (rss, node, f)
+        assert best is not None
+        _, node, (fx, fy) = best
+        ctx.extra["aero_node"] = node
+        return [np.array([np.hypot(fx, fy) * 1e4, math.degrees(math.atan2(fy, fx))])]
+
+    def bounds(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
+        return np.array([0.0, -720.0]), np.array([1e4, 720.0])
+
+    def to_phys(self, x: np.ndarray) -> np.ndarray:
+        return np.array([float(x[0]) * 1e-4, float(_wrap_deg(x[1]))])
+
+    def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
+        a = math.radians(float(p[1]))
+        spec.extra = {**spec.extra, "aero": (self._node(ctx), float(p[0]) * math.cos(a),
+                                             float(p[0]) * math.sin(a))}
+
+    def evidence(self, ctx: Context, sig: dict[str, Any], p: np.ndarray) -> str:
+        return (f"DC offsets growing with speed squared across the rotating records: a static "
+                f"side load {p[0]:.3g} N/Hz^2 x speed^2 at {p[1]:.3g} deg on node "
+                f"{self._node(ctx)}")
+
+
+# ------------------------------------------------------------------------------------------
+# structural effects seen at rest (records with an input)
+
+
+def _cc_reduced(ctx: Context, red: Reduced, params: tuple) -> Reduced:
+    node, kxy, kyx = params
+    if red.kind != "second-order" or red.K0 is None:
+        raise ValueError("cross_coupling needs a second-order reduced model")
+    j = ctx.model_for(()).node_index[node]
+    T = red.basis
+    K0 = red.K0 + kxy * np.outer(T[j], T[j + 1]) + kyx * np.outer(T[j + 1], T[j])
+    return dataclasses.replace(red, K0=K0)
+
+
+def _cc_full(model: Model, params: tuple) -> np.ndarray:
+    node, kxy, kyx = params
+    j = model.node_index[node]
+    K = np.zeros((model.n_dof, model.n_dof))
+    K[j, j + 1] += kxy
+    K[j + 1, j] += kyx
+    return K
+
+
+CC_SCALE = 1e4  # N/m per internal unit
+
+
+@dataclass(frozen=True)
+class CrossCouplingStiffness(Effect):
+    """Cross-coupled stiffness kxy, kyx at one rotor node (:meth:`_node`); internal x in
+    1e4 N/m."""
+
+    def param_names(self, ctx: Context) -> list[str]:
+        return ["kxy", "kyx"]
+
+    def units(self, ctx: Context) -> list[str]:
+        return ["N/m", "N/m"]
+
+    def available(self, ctx: Context) -> bool:
+        self._register(ctx)
+        return _with_input(ctx)
+
+    def _register(self, ctx: Context) -> None:
+        ctx.reduced_builders.setdefault(self.name, _cc_reduced)
+        ctx.extra.setdefault(f"{self.name}:full_stiffness", _cc_full)
+
+    def _node(self, ctx: Context) -> str:
+        """The rotor's heaviest disc (the turbine: where seal and blade-tip forces act), else
+        the rotor's middle node. From the bearing-end sensors alone a cross-coupling at another
+        node acting on the same modes is nearly indistinguishable (only its size changes), so
+        the node is fixed rather than fitted."""
+        if "cross_coupling_node" not in ctx.extra:
+            nodes = _rotor_nodes(ctx)
+            node = nodes[len(nodes) // 2]
+            if ctx.rig_text:
+                from ..config import parse_rig
+
+                if ctx.rig is None:
+                    ctx.rig = parse_rig(ctx.rig_text)
+                discs = [d for d in ctx.rig.discs if d.node in nodes]
+                if discs:
+                    node = max(discs, key=lambda d: d.mass).node
+            ctx.extra["cross_coupling_node"] = node
+        return ctx.extra["cross_coupling_node"]
+
+    def initial(self, ctx: Context, sig: dict[str, Any]) -> list[np.ndarray]:
+        self._register(ctx)
+        node = self._node(ctx)
+        recs = [i for i, r in enumerate(ctx.records) if np.std(r.current) > 0]
+        w = [1.0 / np.maximum(np.sqrt(np.mean(ctx.measured(i) ** 2, 0)), 1e-12) for i in recs]
+        base = [predict(ctx, i, Spec()) for i in recs]
+        b = np.concatenate([(wi * (ctx.measured(i) - y0)).ravel()
+                            for i, wi, y0 in zip(recs, w, base, strict=True)])
+
+        def cols(kk: tuple[float, float]) -> np.ndarray:
+            spec = Spec(struct=((self.name, (node, *kk)),))
+            return np.concatenate([(wi * (predict(ctx, i, spec) - y0)).ravel()
+                                   for i, wi, y0 in zip(recs, w, base, strict=True)])
+
+        # a linear estimate (small dk), then the true RSS at a few fractions of it
+        dk = 1e3
+        A = np.column_stack([cols((dk, 0.0)), cols((0.0, dk))]) / dk
+        k, *_ = np.linalg.lstsq(A, b, rcond=None)
+        k = np.clip(k, -9e6, 9e6)
+        best = (float(np.sum(b**2)), np.zeros(2))
+        for frac in (0.1, 0.3, 1.0):
+            kk = (float(frac * k[0]), float(frac * k[1]))
+            rss = float(np.sum((cols(kk) - b) ** 2))
+            if math.isfinite(rss) and rss < best[0]:
+                best = (rss, np.array(kk))
+        return [np.clip(best[1] / CC_SCALE, -900.0, 900.0)]
+
+    def bounds(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
+        return np.full(2, -1e3), np.full(2, 1e3)
+
+    def to_phys(self, x: np.ndarray) -> np.ndarray:
+        return np.asarray(x, float) * CC_SCALE
+
+    def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
+        self._register(ctx)
+        key = (self._node(ctx), float(f"{p[0]:.6g}"), float(f"{p[1]:.6g}"))
+        spec.struct = spec.struct + ((self.name, key),)
+
+    def evidence(self, ctx: Context, sig: dict[str, Any], p: np.ndarray) -> str:
+        return (f"x/y cross-talk in the response to the input that the model's symmetric "
+                f"stiffness cannot give: cross-coupled stiffness kxy {p[0]:.3g}, kyx "
+                f"{p[1]:.3g} N/m at node {self._node(ctx)}")
+
+
+def _support_groups(ctx: Context) -> dict[str, list[str]]:
+    """{member: [named supports on it]} for the non-rotating members."""
+    from ..config import parse_rig
+
+    if ctx.rig is None:
+        ctx.rig = parse_rig(ctx.rig_text)
+    members = ctx.rig.node_member()
+    rotor = ctx.rig.rotor.name
+    out: dict[str, list[str]] = {}
+    for sp in ctx.rig.supports:
+        m = members.get(sp.node)
+        if sp.name and m is not None and m != rotor:
+            out.setdefault(m, []).append(sp.name)
+    return out
+
+
+GRID = (0.4, 0.55, 0.75, 1.35, 1.8, 2.5)
+
+
+def _anisotropy_builder(ctx: Context, model: Model, params: tuple) -> Model:
+    from ..sim.truth import SupportScale, Truth, scaled_supports_rig
+
+    groups = _support_groups(ctx)
+    scales = []
+    for k, names in enumerate(groups.values()):
+        for n in names:
+            scales.append(SupportScale(support=n, x=params[2 * k], y=params[2 * k + 1]))
+    return assemble(scaled_supports_rig(ctx.rig, Truth(supports=scales)))
+
+
+@dataclass(frozen=True)
+class SupportAnisotropy(Effect):
+    """x and y stiffness scale of the named supports of each non-rotating member; internal
+    x = ln(scale)."""
+
+    def param_names(self, ctx: Context) -> list[str]:
+        return [f"scale_{m}_{p}" for m in _support_groups(ctx) for p in ("x", "y")]
+
+    def units(self, ctx: Context) -> list[str]:
+        return ["1"] * (2 * len(_support_groups(ctx)))
+
+    def available(self, ctx: Context) -> bool:
+        if not ctx.rig_text or not _with_input(ctx) or not _support_groups(ctx):
+            return False
+        ctx.builders.setdefault(self.name, _anisotropy_builder)
+        return True
+
+    def initial(self, ctx: Context, sig: dict[str, Any]) -> list[np.ndarray]:
+        """A shifted lightly damped resonance is far outside a local fit's reach, so each
+        scale is first searched on a coarse grid with the others at 1 (the members and planes
+        barely interact), and the best values combined."""
+        ctx.builders.setdefault(self.name, _anisotropy_builder)
+        n = 2 * len(_support_groups(ctx))
+        recs = [i for i, r in enumerate(ctx.records) if np.std(r.current) > 0]
+        w = [1.0 / np.maximum(np.sqrt(np.mean(ctx.measured(i) ** 2, 0)), 1e-12) for i in recs]
+
+        def rss(p: np.ndarray) -> float:
+            spec = Spec(struct=((self.name, tuple(float(f"{v:.6g}") for v in p)),))
+            try:
+                return float(sum(np.sum((wi * (ctx.measured(i) - predict(ctx, i, spec))) ** 2)
+                                 for i, wi in zip(recs, w, strict=True)))
+            except Exception:  # noqa: BLE001 - a grid point the structure cannot take
+                return math.inf
+
+        r1 = rss(np.ones(n))
+        start = np.zeros(n)
+        for j in range(n):
+            best = r1
+            for v in GRID:
+                p = np.ones(n)
+                p[j] = v
+                r = rss(p)
+                if r < best:
+                    best, start[j] = r, math.log(v)
+        return [start, np.zeros(n)] if np.any(start) else [start]
+
+    def bounds(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
+        n = 2 * len(_support_groups(ctx))
+        return np.full(n, math.log(0.2)), np.full(n, math.log(5.0))
+
+    def to_phys(self, x: np.ndarray) -> np.ndarray:
+        return np.exp(np.asarray(x, float))
+
+    def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
+        ctx.builders.setdefault(self.name, _anisotropy_builder)
+        key = tuple(float(f"{v:.6g}") for v in p)
+        spec.struct = spec.struct + ((self.name, key),)
+
+    def evidence(self, ctx: Context, sig: dict[str, Any], p: np.ndarray) -> str:
+        g = list(_support_groups(ctx))
+        txt = "; ".join(f"{m} supports x {p[2 * k]:.3g}, y {p[2 * k + 1]:.3g}"
+                        for k, m in enumerate(g))
+        return ("residual coherent with the input around the shaft resonances, shifted "
+                f"differently per axis and end: support stiffness scaled ({txt})")
+
+
 def library() -> list[Effect]:
     """Every effect of the library, in a fixed order."""
     return [
@@ -277,6 +642,10 @@ def library() -> list[Effect]:
         LoopDelay("loop_delay", "phase lag growing linearly with frequency at constant gain"),
         Eccentricity("bearing_eccentricity", "DC offset growing with bias current squared"),
         BasePlatePlate("base_plate", "residual peak at a frequency with no model mode"),
+        CrossCouplingStiffness("cross_coupling", "x/y cross-talk in the response to the input"),
+        SupportAnisotropy("support_anisotropy", "shaft resonances shifted per axis and end"),
+        RotorRunout("rotor_runout", "synchronous 1x of constant amplitude and phase per end"),
+        AeroLoad("aero_load", "DC offset growing with speed squared"),
     ]
 
 

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
+from ..errors import InputError
 from .effects import Effect
 from .residual import Context, Spec, effective_samples, predict
 
@@ -100,9 +101,22 @@ def fit(ctx: Context, effects: list[Effect], starts: list[list[np.ndarray]],
     def phys(x: np.ndarray) -> list[np.ndarray]:
         return [e.to_phys(xi) for e, xi in zip(effects, np.split(x, split), strict=True)]
 
+    bad = None
+
     def fun(x: np.ndarray) -> np.ndarray:
-        res, _ = evaluate(ctx, effects, phys(x))
-        return _stack(res, w)
+        # a structural effect may propose a structure the reduction refuses (e.g. a support
+        # scaled to a near-rigid-body mode): a large finite residual steers the fit away
+        nonlocal bad
+        try:
+            res, _ = evaluate(ctx, effects, phys(x))
+            out = _stack(res, w)
+            if np.all(np.isfinite(out)):
+                return out
+        except (InputError, np.linalg.LinAlgError, ValueError):
+            pass
+        if bad is None:
+            bad = 10.0 * _stack([ctx.measured(i) for i in range(len(ctx.records))], w) + 10.0
+        return bad
 
     best = None
     nfev = 0

@@ -5,7 +5,9 @@ The model is reduced (:func:`rotorcli.reduce.reduce`), rebuilt at each record's 
 zero-order hold on the demanded current. The effects of :mod:`.effects` enter through a
 :class:`Spec`: a changed structure (re-assembled), a first-order amplifier lag and a loop delay
 on the current path (exact ZOH discretisation of a fractional delay), a constant force at the
-bearing axes, and a gain per output channel.
+bearing axes, a gain per output channel, and for rotating records a run-out per end (1x of the
+rotor angle, :func:`rotor_angle`) and a static side load growing with speed^2 (through the full
+model's static compliance, :func:`static_compliance`).
 
 Outputs per record: ``[internal x1..; external x1..]`` (N, ny) m (external only where the record
 has them). Residual = measured - predicted.
@@ -38,7 +40,8 @@ class Spec:
     struct: tuple of (effect name, parameter tuple) that change the structure (re-assembled);
     bandwidth_hz: first-order amplifier corner, Hz (None: ideal); delay_s: loop delay, s;
     force_offset_m: (a,) m bearing-centre offsets (static force kn(ib) e); gain: (ny,) output
-    gain per channel; extra: anything an effect needs to carry.
+    gain per channel; extra: anything an effect needs to carry ('runout': {end: (amplitude m,
+    phase rad)}; 'aero': (node, Fx, Fy) N/Hz^2).
     """
 
     struct: tuple = ()
@@ -63,6 +66,10 @@ class Context:
     rig_text: str = ""
     builders: dict[str, Callable[..., Model]] = field(default_factory=dict)
     rig: Any = None  # the parsed rig_text, once an effect needs it
+    reduced_builders: dict[str, Callable[..., Reduced]] = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)  # e.g. a node an effect chose
+    _models: dict = field(default_factory=dict)
+    _static: dict = field(default_factory=dict)
     _reduced: dict = field(default_factory=dict)
     _sim: dict = field(default_factory=dict)
     _unit: dict = field(default_factory=dict)
@@ -81,12 +88,28 @@ class Context:
             return np.asarray(rec.internal)
         return np.hstack([rec.internal, rec.external])
 
-    def reduced(self, struct: tuple) -> Reduced:
-        if struct not in self._reduced:
+    def model_for(self, struct: tuple) -> Model:
+        """The model with the structural effects of ``struct`` that re-assemble it."""
+        mstruct = tuple(s for s in struct if s[0] in self.builders)
+        if mstruct not in self._models:
             model = self.model
-            for name, params in struct:
+            for name, params in mstruct:
                 model = self.builders[name](self, model, params)
-            self._reduced[struct] = reduce(model)
+            self._models[mstruct] = model
+        return self._models[mstruct]
+
+    def reduced(self, struct: tuple) -> Reduced:
+        """The reduced model of ``struct``: re-assembling effects first, then the effects that
+        change the reduced matrices (``reduced_builders``, e.g. a non-symmetric stiffness)."""
+        if struct not in self._reduced:
+            mstruct = tuple(s for s in struct if s[0] in self.builders)
+            if mstruct not in self._reduced:
+                self._reduced[mstruct] = reduce(self.model_for(mstruct))
+            red = self._reduced[mstruct]
+            for name, params in struct:
+                if name in self.reduced_builders:
+                    red = self.reduced_builders[name](self, red, params)
+            self._reduced[struct] = red
         return self._reduced[struct]
 
 
@@ -216,12 +239,67 @@ def bearing_kn(ctx: Context, i: int, struct: tuple = ()) -> np.ndarray:
     return kn
 
 
+def rotor_angle(rec: Record) -> np.ndarray:
+    """(N,) rad: the rotor angle at the record's samples, zero at the start of the run (the
+    record starts ``settle_s`` after it, at the record's first speed)."""
+    if rec.speed is None:
+        return np.zeros(rec.n)
+    sp = np.asarray(rec.speed, float)
+    t = np.asarray(rec.time, float)
+    th = np.concatenate([[0.0], np.cumsum(0.5 * (sp[1:] + sp[:-1]) * np.diff(t))])
+    settle = float(rec.attrs.get("settle_s", 0.0) or 0.0)
+    return TWO_PI * (th + sp[0] * (settle + t[0]))
+
+
+def channel_ends(ctx: Context, i: int) -> list[tuple[str, str]]:
+    """(plane 'x'/'y', end '1', '2', ...) of each output channel of record i."""
+    out = []
+    for c in ctx.channels(i):
+        ax = c.split("_", 1)[1]
+        out.append((ax[0], ax[1:]))
+    return out
+
+
+def static_compliance(ctx: Context, i: int, struct: tuple, node: str) -> np.ndarray:
+    """(ny, 2) m/N: static output per N of lateral force [Fx, Fy] at ``node``, record i's bias
+    (the full model of ``struct``: members, supports, couplings, bearings' kn)."""
+    key = (i, struct, node)
+    if key not in ctx._static:
+        model = ctx.model_for(struct)
+        kn = bearing_kn(ctx, i, struct)
+        K = model.K + model.K_active - model.Bf @ np.diag(kn) @ model.Bf.T
+        for name, params in struct:
+            kc = ctx.extra.get(f"{name}:full_stiffness")
+            if kc is not None:
+                K = K + kc(model, params)
+        j = model.node_index[node]
+        F = np.zeros((model.n_dof, 2))
+        F[j, 0] = F[j + 1, 1] = 1.0
+        Cy = np.vstack([model.C_internal, model.C_external])[: len(ctx.channels(i))]
+        _limit(ctx._static, 200)
+        ctx._static[key] = Cy @ np.linalg.solve(K, F)
+    return ctx._static[key]
+
+
 def predict(ctx: Context, i: int, spec: Spec) -> np.ndarray:
     """(N, ny) m: the model (with the effects in ``spec``) predicting record i."""
     y = current_response(ctx, i, spec).copy()
     if spec.force_offset_m is not None and np.any(spec.force_offset_m != 0):
         f = bearing_kn(ctx, i, spec.struct) * spec.force_offset_m
         y += np.einsum("j,jnc->nc", f, force_steps(ctx, i, spec.struct))
+    rec = ctx.records[i]
+    aero = spec.extra.get("aero")
+    if aero is not None and rec.speed is not None:
+        node, fx, fy = aero
+        sp2 = np.asarray(rec.speed, float) ** 2
+        y += sp2[:, None] * (static_compliance(ctx, i, spec.struct, node) @ [fx, fy])[None]
+    ro = spec.extra.get("runout")
+    if ro is not None and rec.speed is not None:
+        th = rotor_angle(rec)
+        for c, (plane, end) in enumerate(channel_ends(ctx, i)):
+            if end in ro:
+                amp, ph = ro[end]
+                y[:, c] += amp * np.cos(th + ph - (0.0 if plane == "x" else np.pi / 2))
     if spec.gain is not None:
         y *= spec.gain[: y.shape[1]][None, :]
     return y
