@@ -1,4 +1,4 @@
-"""Benchmark: identify the 21 parameters of configs/thesis_rig_params.yaml from one 2 s PRBS
+"""Benchmark: identify the 23 parameters of configs/thesis_rig_params.yaml from one 2 s PRBS
 record at 5 kHz of a deviated thesis rig (target: under 30 s). Prints the wall time.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_identify.py
@@ -37,6 +37,8 @@ def main() -> None:
           f"{rec.sample_rate_hz:g} Hz: {dt:.1f} s wall (target < 30 s); NRMSE "
           f"{ident.fit_before['overall']:.4f} -> {ident.fit_after['overall']:.4f}; stages "
           + ", ".join(f"{s.domain} {s.seconds:.1f} s" for s in ident.stages))
+    for name, why in ident.frozen.items():
+        print(f"  not identifiable from this record: {name} ({why})")
 
 
 if __name__ == "__main__":

@@ -23,8 +23,25 @@ deltas are projected once per stage) and fitted by bounded nonlinear least squar
 Each stage bounds every free factor to +-``stage_width`` about its previous value (inside
 the factor's absolute bounds); a factor that ends on a stage bound and may ``widen`` gets
 ``widen_factor`` x the width in the next stage, and time stages are repeated (up to
-``max_extra_stages``) while that happens. Standard errors come from the final Jacobian,
-cov = s^2 (J^T J)^-1 with s^2 = |r|^2 / (m - p).
+``max_extra_stages``) while that happens.
+
+With ``freeze_unidentifiable``, after the first time stage (at a fitted point, so that
+s^2 is close to the noise level) the factors these records cannot determine are fixed at
+their current values for the remaining stages and reported as not identifiable
+(:func:`unidentifiable`: a pair with |r| > ``unidentifiable_correlation`` keeps its better
+determined member; then relative standard errors above ``unidentifiable_stderr`` go).
+
+Standard errors: from the final time-domain Jacobian, cov = s^2 (J^T J)^-1 with
+s^2 = |r|^2 / (m - p) (free factors conditional on the frozen ones), plus in quadrature the
+model-error part that this covariance cannot see: the first-order shift of the factors by
+the bearings' nonlinearity (:func:`nonlinearity_shift`). Not used: a sandwich or an
+effective-sample-count (N / tau) correction, because the time residual of these records is
+white (integrated autocorrelation time 0.7-1.2 samples, Newey-West ratios 0.7-1.5): the
+model error is a deterministic bias of the factors, not a coloured noise.
+
+PRBS records at a rate that the PRBS clock does not divide (5 kHz, 400 Hz clock): the
+current switches between samples (:func:`prbs_edges`) and :func:`simulate` integrates the
+step at its true time instead of the next sample's.
 """
 
 from __future__ import annotations
@@ -249,6 +266,7 @@ class RecordData:
     scale: np.ndarray  # (ny,) RMS of each measured channel (mean removed), m
     frf: FRF | None = None
     time: np.ndarray | None = None
+    edge: np.ndarray | None = None  # (N - 1,) switch time of u between samples, / h (0, 1]
 
 
 @dataclass
@@ -279,9 +297,42 @@ def prepare(records: list[tuple[str, Record]], model: Model) -> list[RecordData]
             raise InputError(f"only {rec.n} samples; at least 64 are needed", file=name)
         rates.add(rec.sample_rate_hz)
         y = np.hstack([rec.internal, ext])
-        out.append(RecordData(name, rec.current.astype(float), y, float(rec.sample_rate_hz),
-                              np.maximum(np.std(y, axis=0), 1e-15), time=rec.time))
+        u = rec.current.astype(float)
+        out.append(RecordData(name, u, y, float(rec.sample_rate_hz),
+                              np.maximum(np.std(y, axis=0), 1e-15), time=rec.time,
+                              edge=prbs_edges(rec, u)))
     return out
+
+
+def prbs_edges(rec: Record, u: np.ndarray) -> np.ndarray | None:
+    """Where, within each sample interval, a PRBS record's current really switched.
+
+    The PRBS is held for 1/prbs_clock_hz s and switches on the control clock (the record's
+    ``control_rate_hz``), which need not be a multiple of the clock at the record's rate:
+    at 5 kHz a 400 Hz clock edge falls every 12.5 samples, so every other edge is half a
+    sample before the recorded step. Simulating the recorded current as a ZOH at the
+    record's rate moves those edges by h/2 (a delay of 0.1 ms, 16 deg at 450 Hz, on half
+    the edges: a model error that doubles the nominal model's NRMSE floor). Returns, for
+    each interval [t_k, t_k+1] in which u changes, the switch time (t_s - t_k) / h in
+    (0, 1], else 1 (a plain ZOH); None when the record carries no PRBS clock or every edge
+    is on the record's grid.
+    """
+    clock = float(rec.attrs.get("prbs_clock_hz", 0) or 0)
+    ctrl = float(rec.attrs.get("control_rate_hz", 0) or 0)
+    if rec.kind != "prbs" or clock <= 0 or ctrl <= 0 or len(u) < 2:
+        return None
+    fs = float(rec.sample_rate_hz)
+    h = 1.0 / fs
+    frac = np.ones(len(u) - 1)
+    j = np.nonzero(np.any(np.diff(u, axis=0) != 0, axis=1))[0]
+    t1 = (j + 1) * h  # the record's clock starts with the test signal (t = 0)
+    m = np.floor(t1 * clock + 1e-9)  # the clock bit held at t_j+1
+    ts = np.ceil(m / clock * ctrl - 1e-6) / ctrl  # its first control tick
+    f = (ts - j * h) / h
+    ok = (f > 1e-9) & (f <= 1.0 + 1e-9)
+    frac[j[ok]] = np.minimum(f[ok], 1.0)
+    frac = np.round(frac, 9)
+    return None if np.all(frac == 1.0) else frac
 
 
 def check_sample_rates(data: list[RecordData], basis_max_hz: float, f_max_hz: float) -> None:
@@ -297,7 +348,9 @@ def simulate(rs: ReducedSystem, theta: np.ndarray, d: RecordData) -> np.ndarray:
 
     ZOH at the record's rate h = 1/fs, mode by mode (x = V z):
     z_{k+1} = e^{lambda h} z_k + (e^{lambda h} - 1)/lambda W u_k, y_k = Re(Cv z_k); a
-    complex pair is run once and doubled, real modes once.
+    complex pair is run once and doubled, real modes once. Where the current switched
+    inside the interval, at t_k + delta (``d.edge``, :func:`prbs_edges`), the exact
+    increment adds (e^{lambda (h - delta)} - 1)/lambda W (u_{k+1} - u_k).
     """
     lam, Cv, W = rs.eigen(theta)
     n = d.u.shape[0]
@@ -310,6 +363,13 @@ def simulate(rs: ReducedSystem, theta: np.ndarray, d: RecordData) -> np.ndarray:
     sel = np.nonzero(up | real)[0]
     fac = np.where(up[sel], 2.0, 1.0)
     v = d.u @ (g[sel, None] * W[sel]).T  # (N, m) modal inputs
+    if d.edge is not None:
+        du = np.diff(d.u, axis=0)
+        for f in np.unique(d.edge[d.edge < 1.0]):
+            mask = d.edge == f
+            g2 = (np.exp(lam[sel] * h * (1.0 - f)) - 1.0) / np.where(small[sel], 1.0, lam[sel])
+            g2 = np.where(small[sel], h * (1.0 - f), g2)
+            v[:-1][mask] += du[mask] @ (g2[:, None] * W[sel]).T
     z = np.empty((n, len(sel)), dtype=complex)
     for j, k in enumerate(sel):
         z[:, j] = lfilter([0.0, 1.0], [1.0, -e1[k]], v[:, j])
@@ -381,6 +441,7 @@ class Identification:
     sim_after: list[np.ndarray] = field(default_factory=list)
     seconds: float = 0.0
     basis_error: float = 0.0
+    frozen: dict[str, str] = field(default_factory=dict)  # not identifiable: name -> why
 
     def correlated_pairs(self, threshold: float = CORRELATED) -> list[tuple[str, str, float]]:
         out = []
@@ -445,6 +506,63 @@ def _residual_freq(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData],
     return np.concatenate(parts)
 
 
+def _jacobian(fun: Callable[[np.ndarray], np.ndarray], theta: np.ndarray, idx: np.ndarray,
+              r0: np.ndarray, central: bool = False, rel: float = 1e-5) -> np.ndarray:
+    """Finite-difference Jacobian of ``fun`` at ``theta`` in the factors ``idx``."""
+    J = np.empty((len(r0), len(idx)))
+    for c, i in enumerate(idx):
+        step = rel * max(abs(theta[i]), 1e-3)
+        tp = theta.copy()
+        tp[i] += step
+        if central:
+            tm = theta.copy()
+            tm[i] -= step
+            J[:, c] = (fun(tp) - fun(tm)) / (2 * step)
+        else:
+            J[:, c] = (fun(tp) - r0) / step
+    return J
+
+
+def unidentifiable(J: np.ndarray, r0: np.ndarray, names: list[str], se_max: float,
+                   r_max: float) -> dict[int, str]:
+    """Columns of J (factors) that the records cannot determine, with the reason.
+
+    From cov = s^2 (J^T J)^-1 of all the factors: for each pair with |r| > ``r_max`` (they
+    trade off, e.g. clamp lateral vs torsional stiffness), most correlated first and unless
+    one of them has gone already, the factor with the smaller sensitivity (larger
+    conditional standard error s / sqrt((J^T J)_ii)) goes and the other is kept. Then, the
+    covariance of the rest recomputed after each, while a relative standard error exceeds
+    ``se_max`` the largest goes.
+    """
+    m, P = J.shape
+    s2 = float(r0 @ r0) / max(m - P, 1)
+    JtJ = J.T @ J
+
+    def stats(cols: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        cov = s2 * np.linalg.pinv(JtJ[np.ix_(cols, cols)], rcond=1e-14)
+        se = np.sqrt(np.maximum(np.diag(cov), 1e-300))
+        return se, cov / np.outer(se, se)
+
+    out: dict[int, str] = {}
+    _, corr = stats(list(range(P)))
+    pairs = sorted(((abs(corr[i, j]), i, j) for i in range(P) for j in range(i + 1, P)
+                    if abs(corr[i, j]) > r_max), reverse=True)
+    for r, i, j in pairs:
+        if i in out or j in out:
+            continue
+        drop, keep = (i, j) if JtJ[i, i] < JtJ[j, j] else (j, i)
+        out[drop] = f"|r| = {r:.3f} with {names[keep]}, which is kept"
+    active = [i for i in range(P) if i not in out]
+    while len(active) > 1:
+        se, _ = stats(active)
+        w = int(np.argmax(se))
+        if se[w] <= se_max:
+            break
+        out[active[w]] = f"relative standard error {se[w]:.2f} if fitted"
+        del active[w]
+    return dict(sorted(out.items()))
+
+
 def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str, Record]],
              progress: Progress = _noop) -> Identification:
     """Fit the factors of ``params`` to ``records`` in stages (module docstring).
@@ -474,6 +592,7 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
             d.frf = welch_frf(d.u, d.y, d.fs, fo.segment_s, fo.f_min_hz, fo.f_max_hz)
 
     stages = list(params.stages)
+    frozen: dict[int, str] = {}
     extra = 0
     results: list[StageResult] = []
     rs = rs0
@@ -485,6 +604,7 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
         progress(f"stage {k + 1} ({st.domain})", 0, 1)
         rs = rs0 if k == 0 else reduced_system(ps, theta, params.basis_max_hz)
         free = np.ones(P, bool) if st.kinds is None else np.isin(kinds, st.kinds)
+        free[list(frozen)] = False
         if not np.any(free):
             raise InputError(f"stage {k + 1} frees no parameter (kinds {st.kinds})",
                              field=f"stages[{k}]")
@@ -528,6 +648,15 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
             basis_error(rs, theta, min(fo.f_max_hz * 2, params.basis_max_hz)),
             time.perf_counter() - ts, str(res.message)))
         progress(f"stage {k + 1} ({st.domain})", 1, 1)
+        if (params.freeze_unidentifiable and st.domain == "time" and not frozen
+                and k + 1 < len(stages)):
+            # which factors can these records determine at all? (the first time stage's
+            # final Jacobian; those that cannot be are fixed at their current values)
+            cand = fi
+            bad = unidentifiable(np.asarray(res.jac), np.asarray(res.fun),
+                                 [ps.names[i] for i in cand], params.unidentifiable_stderr,
+                                 params.unidentifiable_correlation)
+            frozen = {int(cand[c]): why for c, why in bad.items()}
         if (k == len(stages) - 1 and widen and st.domain == "time"
                 and extra < params.max_extra_stages):
             stages.append(st)
@@ -539,22 +668,20 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
         raise CheckFailed(f"the final stage did not converge: {res.message}")
     # standard errors from the final (time-domain) Jacobian on all parameters
     rs_fin = reduced_system(ps, theta, params.basis_max_hz)
-    r0 = _residual_time(rs_fin, theta, data)
-    J = np.empty((len(r0), P))
-    for i in range(P):
-        step = 1e-5 * max(abs(theta[i]), 1e-3)
-        tp, tm = theta.copy(), theta.copy()
-        tp[i] += step
-        tm[i] -= step
-        J[:, i] = (_residual_time(rs_fin, tp, data) - _residual_time(rs_fin, tm, data)) / (
-            2 * step)
-    dof = max(len(r0) - P, 1)
-    s2 = float(r0 @ r0) / dof
-    JtJ = J.T @ J
-    cov = s2 * np.linalg.pinv(JtJ, rcond=1e-14)
-    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+
+    def ffun(th: np.ndarray) -> np.ndarray:
+        return _residual_time(rs_fin, th, data)
+
+    r0 = ffun(theta)
+    J = _jacobian(ffun, theta, np.arange(P), r0, central=True)
+    fr = np.array([i not in frozen for i in range(P)])
+    cov, cov_all = covariance(J, r0, fr)
+    shift = nonlinearity_shift(rs_fin, theta, data, model, J, fr)
+    se_stat = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    se = np.sqrt(se_stat**2 + shift**2)
+    se_all = np.sqrt(np.maximum(np.diag(cov_all), 0.0))
     with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov / np.outer(se, se)
+        corr = cov_all / np.outer(se_all, se_all)
     if not np.all(np.isfinite(theta)):
         raise CheckFailed("the fit produced non-finite parameters")
     after, sims_after = fit_table(rs_fin, theta, data)
@@ -564,7 +691,64 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
         at_bound=last.at_bound, stages=results, fit_before=before, fit_after=after,
         output_labels=ps.output_labels, sim_before=sims_before, sim_after=sims_after,
         seconds=time.perf_counter() - t0,
-        basis_error=basis_error(rs_fin, theta, min(fo.f_max_hz * 2, params.basis_max_hz)))
+        basis_error=basis_error(rs_fin, theta, min(fo.f_max_hz * 2, params.basis_max_hz)),
+        frozen={ps.names[i]: why for i, why in sorted(frozen.items())})
+
+
+def nonlinearity_shift(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData],
+                       model: Model, J: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """The factors' first-order shift (P,) by the bearings' nonlinearity, which the linear
+    test system (eq. 3.18) leaves out: its model-error part of the standard error.
+
+    Along an axis the force of eq. 5.9, with u = d / g0 and v = i / ib, is
+    F = kn g0 (u + v + 2 u^3 + u v^2 + 3 u^2 v + ...) and the fit sees the linear part only;
+    the cubic part (from the measured d, i: the internal sensors and the currents) acts as
+    an extra current F3 / ki, and its output y3 (the test system's response) moves the
+    least-squares factors by dtheta = (J^T J)^-1 J^T r3, r3 the residual of y3 normalised as
+    the time residual (free factors only; frozen ones 0). With a Gaussian (u, v) this is the
+    describing-function bias: kn by 6 <u^2> + <v^2> + 6 <uv>, ki by 3 <u^2> + 2 <uv>
+    (Stein's lemma), about 2e-4 at 0.02 A PRBS, well above the noise-only standard errors.
+    """
+    ps = rs.ps
+    _, _, kn, ki = ps.matrices(theta)
+    on = (model.bias_current > 0) & (np.abs(ki) > 0) & (model.gap > 0)
+    a = len(kn)
+    if not np.any(on):
+        return np.zeros(J.shape[1])
+    parts = []
+    for d in data:
+        x = d.y[:, :a] - d.y[:, :a].mean(axis=0)
+        u = x / np.where(on, model.gap, 1.0)
+        v = d.u / np.where(on, model.bias_current, 1.0)
+        f3 = kn * model.gap * (2 * u**3 + u * v**2 + 3 * u**2 * v)
+        eq = np.where(on, f3 / np.where(on, ki, 1.0), 0.0)
+        y3 = simulate(rs, theta, replace(d, u=eq, edge=None))
+        parts.append((offset_free(y3) / d.scale).ravel() / np.sqrt(len(d.y)))
+    r3 = np.concatenate(parts)
+    f = np.nonzero(free)[0]
+    out = np.zeros(J.shape[1])
+    out[f] = np.linalg.lstsq(J[:, f], r3, rcond=None)[0]
+    return np.abs(out)
+
+
+def covariance(J: np.ndarray, r0: np.ndarray, free: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Covariances (P, P) of the factors from the final Jacobian J (m, P) and residual r0:
+    (reported, all). ``all`` treats every factor as fitted (its correlations are reported);
+    in ``reported`` the free factors' block is conditional on the frozen ones (fixed at
+    nominal), and a frozen factor's row and column are those of ``all`` (the uncertainty it
+    would have if it were fitted too, which is why it was frozen).
+    """
+    P = J.shape[1]
+    s2 = float(r0 @ r0) / max(len(r0) - int(np.sum(free)), 1)
+    cov = s2 * np.linalg.pinv(J.T @ J, rcond=1e-14)
+    f = np.nonzero(free)[0]
+    if len(f) < P:
+        cov_f = s2 * np.linalg.pinv(J[:, f].T @ J[:, f], rcond=1e-14)
+        cov_all, cov = cov, cov.copy()
+        cov[np.ix_(f, f)] = cov_f
+        return cov, cov_all
+    return cov, cov
 
 
 # ------------------------------------------------------------------------------------------
@@ -611,13 +795,15 @@ def summary(ident: Identification, model: Model, ps: ParamSystem,
                         "stderr": float(ident.stderr[i] * abs(nominal)),
                         "factor": float(ident.theta[i]),
                         "factor_stderr": float(ident.stderr[i]), "units": unit,
-                        "at_bound": name in ident.at_bound}
+                        "at_bound": name in ident.at_bound,
+                        "identifiable": name not in ident.frozen}
     return {
         "parameters": params,
         "fit_before": ident.fit_before,
         "fit_after": ident.fit_after,
         "natural_frequencies_hz": freqs,
         "correlated_pairs": [{"a": a, "b": b, "r": r} for a, b, r in ident.correlated_pairs()],
+        "not_identifiable": [{"name": n, "reason": why} for n, why in ident.frozen.items()],
         "stages": [{"stage": s.index, "domain": s.domain, "cost": s.cost, "nfev": s.nfev,
                     "at_bound": s.at_bound, "seconds": round(s.seconds, 3),
                     "basis_modes": s.basis_modes, "basis_error": s.basis_error}
@@ -645,7 +831,9 @@ def _nominal(model: Model, ps: ParamSystem, i: int) -> tuple[float, str]:
 def explain_correlations(ident: Identification) -> list[str]:
     """Plain-language notes on strongly correlated pairs (Section 6.3: lateral and torsional
     clamp stiffness can be played off against each other)."""
-    notes = []
+    notes = [f"{n} is not identifiable from these records ({why}): fixed at x "
+             f"{ident.theta[ident.names.index(n)]:.4f} after the first time stage"
+             for n, why in ident.frozen.items()]
     kinds = dict(zip(ident.names, ident.kinds, strict=True))
     for a, b, r in ident.correlated_pairs():
         pair = {kinds[a], kinds[b]}
@@ -689,7 +877,11 @@ def write_identified(path: str, result, ident: Identification, ps: ParamSystem,
             f.attrs["identified"] = True
             g = f.create_group("identification")
             g.attrs["note"] = ("value = factor x nominal (eq. 6.18-6.19); stderr from "
-                               "cov = s^2 (J^T J)^-1 of the final time-domain stage")
+                               "cov = s^2 (J^T J)^-1 of the final time-domain stage plus, "
+                               "in quadrature, the bearing-nonlinearity shift")
+            g.attrs["not_identifiable"] = ",".join(ident.frozen)
+            write_array(g, "identifiable", np.array([n not in ident.frozen
+                                                     for n in ident.names]), "1")
             write_array(g, "names", np.array(ident.names, dtype=object), "1")
             write_array(g, "kinds", np.array(ident.kinds, dtype=object), "1")
             write_array(g, "factor", ident.theta, "1")

@@ -12,6 +12,9 @@ damping) and the bearings' kn, ki per axis scaled the same way. Schema (YAML)::
     widen_factor: 2.0         # a parameter that ended on a stage bound and may widen gets x2
     max_extra_stages: 2       # time stages repeated while widenable parameters hit bounds
     basis_max_hz: 2500        # modal basis of the reduced test system, Hz
+    freeze_unidentifiable: true     # after the frequency stages, fix at nominal (1) the
+    unidentifiable_stderr: 0.1      # factors these records cannot determine: relative
+    unidentifiable_correlation: 0.99  # standard error above 0.1, or |r| > 0.99 with another
     frequency: {f_min_hz: 5, f_max_hz: 450, segment_s: 0.5}
     stages:                   # in order; 'kinds' limits the free parameters (default: all)
       - {domain: frequency, kinds: [bearing_kn, support_lateral, support_rotational]}
@@ -96,6 +99,9 @@ class ParamsFile(_Strict):
     max_extra_stages: int = Field(2, ge=0, le=10)
     basis_max_hz: float = Field(2500.0, gt=0)
     max_nfev: int = Field(60, ge=1)
+    freeze_unidentifiable: bool = False
+    unidentifiable_stderr: float = Field(0.1, gt=0)
+    unidentifiable_correlation: float = Field(0.99, gt=0, le=1.0)
     frequency: FrequencyOptions = FrequencyOptions()
     stages: list[Stage] = Field(default_factory=lambda: [Stage(domain="frequency"),
                                                          Stage(domain="time")], min_length=1)

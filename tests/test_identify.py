@@ -137,10 +137,11 @@ def test_nominal_truth_moves_no_parameter_beyond_its_stderr(work):
     """Truth = nominal (+ noise): no factor moves by more than 0.1 %.
 
     The issue asks for "within one standard error". Measured (seed 3): the factors move by
-    at most 0.035 %, but the noise-only standard errors are 0.006-0.04 %, so kn moves by up
-    to 3.8 sigma: the residual nonlinearity of the virtual rig's bearings (0.2 % NRMSE floor
-    at 0.02 A) biases them beyond the noise. The 1-sigma criterion is NOT met; this test
-    checks 0.1 % and 5 sigma instead.
+    at most 0.09 %. The standard errors now include the bearing nonlinearity's shift of the
+    factors (identify.nonlinearity_shift), which brings kn from 3.8 to at most 2.1 sigma;
+    ki_2 (2.7 sigma) and shaft_1_damping (2.1 sigma) move by more than that shift explains
+    (their computed nonlinearity shift is ~0). The 1-sigma criterion is NOT met; this test
+    checks 0.1 % and 3 sigma instead.
     """
     rig, _ = load_rig(RIG)
     model = assemble(rig)
@@ -162,7 +163,48 @@ parameters:
     z = np.abs(ident.theta - 1.0) / ident.stderr
     assert np.all(np.abs(ident.theta - 1.0) < 1e-3), dict(zip(ident.names, ident.theta,
                                                                strict=True))
-    assert np.all(z <= 5.0), dict(zip(ident.names, z.round(2), strict=True))
+    assert np.all(z <= 3.0), dict(zip(ident.names, z.round(2), strict=True))
+
+
+def test_prbs_edges_between_samples_are_simulated_at_their_time():
+    """5 kHz record of a 400 Hz PRBS on a 10 kHz control clock: every other edge falls half a
+    sample before the recorded step. The nominal model must fit it as well as a 4 kHz one
+    (whose edges are on the grid) instead of doubling the NRMSE floor."""
+    from rotorcli.identify import fit_table, param_system, prbs_edges, prepare, reduced_system
+    from rotorcli.identify_params import load_params
+
+    rig, _ = load_rig(RIG)
+    model = assemble(rig)
+    params, _ = load_params(ROOT / "configs" / "thesis_rig_params.yaml")
+    ps = param_system(model, rig, params)
+    theta = np.ones(len(ps.names))
+    rs = reduced_system(ps, theta, params.basis_max_hz)
+    trig = parse_rig(truth_text(False))
+    floor = {}
+    for rate, ctrl in ((5000.0, 10000.0), (4000.0, 8000.0)):
+        rec = measure(trig, parse_truth(trig), MeasureOptions(
+            test="prbs", seed=1, duration_s=1.0, sample_rate_hz=rate, control_rate_hz=ctrl,
+            amplitude_a=0.02))
+        edge = prbs_edges(rec, rec.current)
+        if rate == 4000.0:
+            assert edge is None
+        else:
+            assert edge is not None and set(np.unique(edge)) == {0.5, 1.0}
+        floor[rate] = fit_table(rs, theta, prepare([("r", rec)], model))[0]["overall"]
+    assert floor[5000.0] == pytest.approx(floor[4000.0], rel=0.1), floor
+
+
+def test_unidentifiable_factors_are_found_and_named():
+    from rotorcli.identify import unidentifiable
+
+    rng = np.random.default_rng(0)
+    J = rng.standard_normal((2000, 4))
+    J[:, 1] = 0.5 * J[:, 0] + 1e-3 * rng.standard_normal(2000)  # trades off with column 0
+    J[:, 3] *= 1e-3  # hardly seen
+    r = 0.01 * rng.standard_normal(2000)
+    out = unidentifiable(J, r, ["a", "b", "c", "d"], 0.1, 0.99)
+    assert set(out) == {1, 3}
+    assert "with a, which is kept" in out[1] and "relative standard error" in out[3]
 
 
 def _params_file(work: Path, text: str) -> Path:
