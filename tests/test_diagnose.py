@@ -112,16 +112,28 @@ def test_one_undeclared_effect_found(nominal, name):
     assert d.reasons[name]
 
 
-def test_two_undeclared_effects_found(nominal):
+PAIRS = {
+    "scale+eccentricity": ({"sensors": {"external": {"noise": 0.1e-6, "scale": EXT}},
+                            "bearings": {"eccentricity": ECC}},
+                           ("external_sensor_scale", "bearing_eccentricity")),
+    "delay+eccentricity": ({"amplifier": {"delay_s": 3.0e-4}, "bearings": {"eccentricity": ECC}},
+                           ("loop_delay", "bearing_eccentricity")),
+}
+
+
+@pytest.mark.parametrize("pair", list(PAIRS))
+def test_two_undeclared_effects_found(nominal, pair):
+    """Two undeclared effects at once: both chosen, each one's parameters within 10%."""
     rig, text, model = nominal
-    truth = {"sensors": {"external": {"noise": 0.1e-6, "scale": EXT}},
-             "bearings": {"eccentricity": ECC}}
+    truth, names = PAIRS[pair]
     d = run(model, records(rig, truth), rig_text=text)
     s = summary(d)
-    assert set(s["chosen"][:2]) == {"external_sensor_scale", "bearing_eccentricity"}
-    got = params(d, "bearing_eccentricity")
-    for a, v in ECC.items():
-        assert got[f"eccentricity_{a}"] == pytest.approx(v, rel=0.10)
+    assert set(s["chosen"][:2]) == set(names)
+    single = {**CASES}
+    for name in names:
+        got = params(d, name)
+        for k, v in single[name][1].items():
+            assert got[k] == pytest.approx(v, rel=0.10), (name, k, got[k], v)
     assert s["error_after"] <= 0.5 * s["error_before"]
 
 
