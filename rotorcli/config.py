@@ -411,16 +411,6 @@ def _loc(loc: tuple) -> str:
     return out or "(top level)"
 
 
-def _value_at(data: Any, loc: tuple) -> Any:
-    cur = data
-    try:
-        for part in loc:
-            cur = cur[part]
-    except (KeyError, IndexError, TypeError):
-        return None
-    return cur
-
-
 def _cross_check(rig: Rig, file: str) -> None:
     """Checks that span several sections: names, node references, members, axes."""
 
@@ -525,6 +515,25 @@ def _cross_check(rig: Rig, file: str) -> None:
              f"axes {sorted(bearing_axes)}")
 
 
+def validation_input_error(exc: ValidationError, file: str, schema_hint: str,
+                           prefix: tuple = ()) -> InputError:
+    """The first problem of a pydantic ``exc`` as one InputError naming file, YAML path
+    (``prefix`` + the error's location), the value and what is allowed."""
+    err = exc.errors()[0]
+    loc = (*prefix, *err["loc"])
+    msg = err["msg"].removeprefix("Value error, ")
+    if err["type"] == "extra_forbidden":
+        msg = f"unknown key {loc[-1]!r} ({schema_hint})"
+    elif err["type"] == "missing":
+        msg = "required field is missing"
+    elif "input" in err and not isinstance(err["input"], dict | list):
+        msg = f"value {err['input']!r}: {msg}"
+    more = len(exc.errors()) - 1
+    if more:
+        msg += f" (and {more} more problem{'s' if more > 1 else ''})"
+    return InputError(msg, file=file, field=_loc(loc))
+
+
 def parse_rig(text: str, file: str = "<config>") -> Rig:
     """Validate rig YAML ``text``; ``file`` names it in error messages."""
     try:
@@ -536,25 +545,8 @@ def parse_rig(text: str, file: str = "<config>") -> Rig:
     try:
         rig = Rig.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = tuple(err["loc"])
-        field = _loc(loc)
-        msg = err["msg"].removeprefix("Value error, ")
-        if err["type"] == "extra_forbidden":
-            parent = _value_at(data, loc[:-1])
-            msg = f"unknown key {loc[-1]!r}"
-            if isinstance(parent, dict):
-                msg += " (check the spelling; see README for the allowed fields)"
-        elif err["type"] == "missing":
-            msg = "required field is missing"
-        else:
-            value = _value_at(data, loc)
-            if value is not None and not isinstance(value, dict | list):
-                msg = f"value {value!r}: {msg}"
-        more = len(exc.errors()) - 1
-        if more:
-            msg += f" (and {more} more problem{'s' if more > 1 else ''})"
-        raise InputError(msg, file=file, field=field) from None
+        raise validation_input_error(exc, file, "check the spelling; see README for the "
+                                     "allowed fields") from None
     _cross_check(rig, file)
     return rig
 

@@ -38,8 +38,7 @@ from typing import Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .config import Rig
-from .config import _loc as _field_path
+from .config import Rig, validation_input_error
 from .errors import InputError
 
 KINDS = ("bearing_kn", "bearing_ki", "member_damping", "support_lateral", "support_rotational")
@@ -130,15 +129,7 @@ def parse_params(text: str, file: str = "<params>") -> ParamsFile:
     try:
         return ParamsFile.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        msg = err["msg"].removeprefix("Value error, ")
-        if err["type"] == "extra_forbidden":
-            msg = f"unknown key {err['loc'][-1]!r} (see rotorcli/identify_params.py)"
-        elif err["type"] == "missing":
-            msg = "required field is missing"
-        elif err["type"] == "literal_error":
-            msg = f"value {err.get('input')!r}: {msg}"
-        raise InputError(msg, file=file, field=_field_path(tuple(err["loc"]))) from None
+        raise validation_input_error(exc, file, "see rotorcli/identify_params.py") from None
 
 
 def load_params(path: str | Path) -> tuple[ParamsFile, str]:

@@ -55,9 +55,9 @@ from ..config import (
     StiffnessNN,
     Support,
     Unbalance,
+    validation_input_error,
 )
 from ..config import Q as _Q
-from ..config import _loc as _field_path
 from ..errors import InputError
 from ..fe.assembly import Model, assemble
 from .engine import Amplifier, Bearings, Sensors, Touchdown, contact_pairs
@@ -175,16 +175,8 @@ def parse_truth(rig: Rig, file: str = "<config>") -> Truth:
     try:
         truth = Truth.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ("truth", *err["loc"])
-        msg = err["msg"].removeprefix("Value error, ")
-        if err["type"] == "extra_forbidden":
-            msg = f"unknown key {err['loc'][-1]!r} (see rotorcli/sim/truth.py for the schema)"
-        elif err["type"] == "missing":
-            msg = "required field is missing"
-        elif "input" in err and not isinstance(err["input"], dict | list):
-            msg = f"value {err['input']!r}: {msg}"
-        raise InputError(msg, file=file, field=_field_path(loc)) from None
+        raise validation_input_error(exc, file, "see rotorcli/sim/truth.py for the schema",
+                                     prefix=("truth",)) from None
 
     def fail(field: str, msg: str) -> None:
         raise InputError(msg, file=file, field=f"truth.{field}")
