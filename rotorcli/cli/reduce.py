@@ -25,25 +25,16 @@ def reduce(
     json_out: bool = JSON_OPTION,
 ) -> None:
     """Reduced-order model (Section 6.2), validated against the full one at min/mid/max speed."""
-    from ..artifacts import Artifact, provenance
+    from ..artifacts import provenance
     from ..errors import InputError
-    from ..fe.model_io import load_model
+    from ..fe.model_io import read_model_artifact
     from ..plots import save_png
     from ..reduce import METHODS, reduce, summary, validate, validation_speeds, write_reduced
     from ..reduce_figures import singular_value_comparison_figure, step_comparison_figure
 
     if method not in METHODS:
         raise InputError(f"{method!r}: expected one of {', '.join(METHODS)}", field="--method")
-    with Artifact(model, "rotor-model") as art:
-        m = load_model(art)
-        config_text = art.text("config") if "config" in art.f else ""
-        attrs = art.attrs()
-    try:
-        smin = float(attrs.get("speed_min_hz", 0.0))
-        smax = float(attrs.get("speed_max_hz", smin))
-    except (TypeError, ValueError):
-        raise InputError("attributes speed_min_hz/speed_max_hz are not numbers",
-                         file=str(model)) from None
+    m, config_text, smin, smax = read_model_artifact(model)
     with progress_bar("reduce") as prog:
         prog("reduce", 0, 1)
         try:

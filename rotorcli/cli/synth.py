@@ -27,24 +27,6 @@ CUTOFF = typer.Option(1000.0, "--cutoff-hz", help="design model cut-off, Hz")
 TIMEOUT = typer.Option(120.0, "--timeout", help="synthesis time limit, s")
 
 
-def _load(model: Path):
-    from ..artifacts import Artifact
-    from ..errors import InputError
-    from ..fe.model_io import load_model
-
-    with Artifact(model, "rotor-model") as art:
-        m = load_model(art)
-        text = art.text("config") if "config" in art.f else ""
-        at = art.attrs()
-    try:
-        smin = float(at.get("speed_min_hz", 0.0))
-        smax = float(at.get("speed_max_hz", smin))
-    except (TypeError, ValueError):
-        raise InputError("attributes speed_min_hz/speed_max_hz are not numbers",
-                         file=str(model)) from None
-    return m, text, smin, smax
-
-
 def _zone(z: str) -> str:
     from ..errors import InputError
 
@@ -109,9 +91,10 @@ def pd_cmd(
     """Per-axis PD with a filtered derivative (Table 7.1), force demand -> current via Ki."""
     from ..artifacts import provenance
     from ..control.pd import PDGains
+    from ..fe.model_io import read_model_artifact
     from ..synth import synth_pd, verification_speeds, write_controller
 
-    m, text, smin, smax = _load(model)
+    m, text, smin, smax = read_model_artifact(model)
     with progress_bar("synth pd") as prog:
         ctrl = synth_pd(m, text, PDGains(kp, kd, n, ki_int),
                         verification_speeds(smin, smax, speed_step), sample_rate,
@@ -144,9 +127,10 @@ def hinf_cmd(
     """H-inf controller 2 (Figure 7.6, Table 7.3) with freqsep and the eq. 7.13 high-pass."""
     from ..artifacts import provenance
     from ..control.weights import load_weights
+    from ..fe.model_io import read_model_artifact
     from ..synth import synth_hinf, verification_speeds, write_controller
 
-    m, text, smin, smax = _load(model)
+    m, text, smin, smax = read_model_artifact(model)
     w = load_weights(weights)
     with progress_bar("synth hinf") as prog:
         ctrl = synth_hinf(m, text, w, verification_speeds(smin, smax, speed_step),
@@ -182,9 +166,10 @@ def mixsyn_cmd(
 
     from ..artifacts import provenance
     from ..errors import InputError
+    from ..fe.model_io import read_model_artifact
     from ..synth import synth_mixsyn, verification_speeds, write_controller
 
-    m, text, smin, smax = _load(model)
+    m, text, smin, smax = read_model_artifact(model)
     spec = None
     if weights is not None:
         if not weights.is_file():

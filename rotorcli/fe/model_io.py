@@ -87,3 +87,20 @@ def load_model(art: Artifact) -> Model:
         dof_labels=labels, M=M, **mats, axes=axes, Bf=Bf, C_internal=C_int,
         external_axes=ext_axes, C_external=C_ext, node_index=node_index, **bearing,
     )
+
+
+def read_model_artifact(path) -> tuple[Model, str, float, float]:
+    """(model, its config text, speed_min_hz, speed_max_hz) of a rotor-model artifact file."""
+    from ..artifacts import Artifact
+
+    with Artifact(path, "rotor-model") as art:
+        model = load_model(art)
+        text = art.text("config") if "config" in art.f else ""
+        attrs = art.attrs()
+    try:
+        smin = float(attrs.get("speed_min_hz", 0.0))
+        smax = float(attrs.get("speed_max_hz", smin))
+    except (TypeError, ValueError):
+        raise InputError("attributes speed_min_hz/speed_max_hz are not numbers",
+                         file=str(path)) from None
+    return model, text, smin, smax
