@@ -13,8 +13,11 @@ deltas are projected once per stage) and fitted by bounded nonlinear least squar
 (``scipy.optimize.least_squares``) to the internal and external sensors together:
 
 - frequency stages: H1 FRFs (Welch, Hann, 50 % overlap) of the measured and the simulated
-  outputs to the recorded currents, log-magnitude plus (weighted) phase error, weighted by
-  each bin's signal-to-noise ratio |H| / sigma_H. The simulated FRF goes through the same
+  outputs to the recorded currents, log-magnitude error with the bin's noise floor added
+  to both, log((|H_sim| + sigma_H) / (|H| + sigma_H)), plus (weighted) phase error,
+  weighted by each bin's signal-to-noise ratio |H| / sigma_H (the floor keeps a bin of an
+  entry the model has as exactly zero, e.g. x to y at rest, from dominating the cost with
+  log(1e-12): it pulled a nominal fit 10-20 % off). The simulated FRF goes through the same
   estimator so that leakage biases both alike; the window's smoothing widens the basin of
   convergence that the time-domain output error of lightly damped modes lacks;
 - time stages: output error (ZOH discretisation at the record's rate, exact convolution
@@ -31,13 +34,22 @@ their current values for the remaining stages and reported as not identifiable
 (:func:`unidentifiable`: a pair with |r| > ``unidentifiable_correlation`` keeps its better
 determined member; then relative standard errors above ``unidentifiable_stderr`` go).
 
+Small-signal factors: the linear test system fitted to records of a nonlinear bearing
+(eq. 5.9) finds the describing-function kn, ki at the test amplitude, not the tangent values
+of eq. 5.12 that control design needs. With ``small_signal`` (default) the reported factors
+are the fitted ones less their first-order nonlinearity shift (:func:`nonlinearity_shift`,
+from the fitted model's own gap displacements; on the thesis rig at 0.02 A it reproduces the
+noise-free fit's kn bias within 10 %, +2.0 to +3.3e-4), and ``NONLINEARITY_SHIFT_UNCERTAINTY``
+x the shift enters the standard error in quadrature; without it the fitted factors are
+reported and the whole shift enters the standard error.
+
 Standard errors: from the final time-domain Jacobian, cov = s^2 (J^T J)^-1 with
-s^2 = |r|^2 / (m - p) (free factors conditional on the frozen ones), plus in quadrature the
-model-error part that this covariance cannot see: the first-order shift of the factors by
-the bearings' nonlinearity (:func:`nonlinearity_shift`). Not used: a sandwich or an
-effective-sample-count (N / tau) correction, because the time residual of these records is
-white (integrated autocorrelation time 0.7-1.2 samples, Newey-West ratios 0.7-1.5): the
-model error is a deterministic bias of the factors, not a coloured noise.
+s^2 = |r|^2 / (m - p) (free factors conditional on the frozen ones), plus the nonlinearity
+part above. Not used: a sandwich or an effective-sample-count (N / tau) correction, because
+the time residual of these records is white (integrated autocorrelation time 0.7-1.2
+samples, Newey-West ratios 0.7-1.5): the model error is a deterministic bias of the factors,
+not a coloured noise. Calibration (tests/test_identify.py): over noise realisations on a
+nominal truth the moves divided by these standard errors have RMS 0.4-1.0 per factor.
 
 PRBS records at a rate that the PRBS clock does not divide (5 kHz, 400 Hz clock): the
 current switches between samples (:func:`prbs_edges`) and :func:`simulate` integrates the
@@ -64,6 +76,7 @@ from .records import Record, check_axes
 
 TWO_PI = 2.0 * np.pi
 CORRELATED = 0.9  # |r| above which a pair of parameters is flagged
+NONLINEARITY_SHIFT_UNCERTAINTY = 0.2  # relative uncertainty of the first-order shift
 MIN_SNR, MAX_SNR = 3.0, 30.0  # FRF bins below MIN_SNR are left out; weights capped at MAX
 Progress = Callable[[str, int, int], None]
 
@@ -271,11 +284,15 @@ class RecordData:
 
 @dataclass
 class FRF:
-    """H1 estimate: freq_hz (F,), H (F, ny, a), weight (F, ny, a) = |H| / sigma_H."""
+    """H1 estimate: freq_hz (F,), H (F, ny, a) m/A, weight (F, ny, a) = |H| / sigma_H,
+    sigma (F, ny, a) m/A the standard error of H."""
 
     freq_hz: np.ndarray
     H: np.ndarray
     weight: np.ndarray
+    sigma: np.ndarray
+    # (F, ny, a) |H_model| / sigma of the stage's starting model (set per frequency stage)
+    model_weight: np.ndarray | None = None
 
 
 def prepare(records: list[tuple[str, Record]], model: Model) -> list[RecordData]:
@@ -379,7 +396,11 @@ def simulate(rs: ReducedSystem, theta: np.ndarray, d: RecordData) -> np.ndarray:
 def welch_frf(u: np.ndarray, y: np.ndarray, fs: float, segment_s: float, f_lo: float,
               f_hi: float) -> FRF:
     """MIMO H1 = S_yu S_uu^-1 (Welch: Hann, 50 % overlap) on [f_lo, f_hi] Hz, with the
-    per-bin weight |H_oa| / sigma with sigma^2 = S_nn,o [S_uu^-1]_aa / n_segments."""
+    per-bin standard error sigma^2 = S_nn,o [S_uu^-1]_aa / (n_segments - a) and weight
+    |H_oa| / sigma. S_nn = S_yy - H S_uu H^* is the residual of a fit of a inputs to
+    n_segments averages: it has n_segments - a degrees of freedom (with n_segments in the
+    denominator, 4 inputs and 7 segments, sigma came out 0.65 x too small and 2 % of the
+    bins of a structurally zero x-to-y entry passed as significant)."""
     n = len(u)
     L = int(min(round(segment_s * fs), n // 2))
     step = max(L // 2, 1)
@@ -398,9 +419,10 @@ def welch_frf(u: np.ndarray, y: np.ndarray, fs: float, segment_s: float, f_lo: f
     H = Syu @ Suu_inv
     Spred = np.einsum("foa,fab,fob->fo", H, Suu, H.conj()).real
     Snn = np.maximum(Syy - Spred, 1e-12 * Syy.max())
-    var = Snn[:, :, None] * np.real(np.einsum("faa->fa", Suu_inv))[:, None, :] / len(starts)
-    weight = np.abs(H) / np.sqrt(var)
-    return FRF(f, H, weight)
+    dof = max(len(starts) - u.shape[1], 1)
+    var = Snn[:, :, None] * np.real(np.einsum("faa->fa", Suu_inv))[:, None, :] / dof
+    sigma = np.sqrt(var)
+    return FRF(f, H, np.abs(H) / sigma, sigma)
 
 
 # ------------------------------------------------------------------------------------------
@@ -442,6 +464,8 @@ class Identification:
     seconds: float = 0.0
     basis_error: float = 0.0
     frozen: dict[str, str] = field(default_factory=dict)  # not identifiable: name -> why
+    # (P,) factor shift by the bearing nonlinearity removed from theta (zeros: not removed)
+    nonlinearity_shift: np.ndarray | None = None
 
     def correlated_pairs(self, threshold: float = CORRELATED) -> list[tuple[str, str, float]]:
         out = []
@@ -498,9 +522,12 @@ def _residual_freq(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData],
         ys = simulate(rs, theta, d)
         Hs = welch_frf(d.u, ys, d.fs, opts.segment_s, opts.f_min_hz, opts.f_max_hz).H
         ratio = Hs / np.where(d.frf.H == 0, 1e-300, d.frf.H)
-        w = np.where(d.frf.weight >= MIN_SNR, np.minimum(d.frf.weight, MAX_SNR), 0.0)
+        snr = d.frf.model_weight if d.frf.model_weight is not None else d.frf.weight
+        w = np.where(snr >= MIN_SNR, np.minimum(snr, MAX_SNR), 0.0)
         w = w / np.sqrt(max(np.sum(w**2), 1e-300))
-        lm = np.log(np.maximum(np.abs(ratio), 1e-12))
+        sg = d.frf.sigma
+        hm = np.sqrt(np.maximum(np.abs(d.frf.H) ** 2 - sg**2, 0.0))  # noise bias removed
+        lm = np.log((np.abs(Hs) + sg) / (hm + sg))
         ph = np.angle(ratio) * opts.phase_weight
         parts += [(w * lm).ravel(), (w * ph).ravel()]
     return np.concatenate(parts)
@@ -623,6 +650,12 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
             def fun(x: np.ndarray, rs: ReducedSystem = rs) -> np.ndarray:
                 return _residual_time(rs, full(x), data)
         else:
+            for d in data:  # weights from the starting model, not the noisy |H|
+                assert d.frf is not None
+                H0 = welch_frf(d.u, simulate(rs, theta, d), d.fs, fo.segment_s, fo.f_min_hz,
+                               fo.f_max_hz).H
+                d.frf.model_weight = np.abs(H0) / d.frf.sigma
+
             def fun(x: np.ndarray, rs: ReducedSystem = rs) -> np.ndarray:
                 return _residual_freq(rs, full(x), data, fo)
         try:
@@ -633,6 +666,16 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
             raise CheckFailed(f"stage {k + 1} ({st.domain}) failed: {exc}") from None
         theta_start = theta.copy()
         theta = full(res.x)
+        message = str(res.message)
+        if st.domain == "frequency":
+            # kept only if it lowers the final criterion, the time-domain output error (a
+            # factor the FRF cannot resolve, e.g. a damping below the bin width, may wander)
+            c0, c1 = (float(np.sum(_residual_time(rs, t, data) ** 2)) for t in
+                      (theta_start, theta))
+            if c1 > c0:
+                theta = theta_start.copy()
+                message += (f"; rejected: the time-domain error rose from {c0:.4g} to "
+                            f"{c1:.4g}, the stage's start is kept")
         tol = 1e-6
         hit = [i for i in fi if (theta[i] <= lower[i] * (1 + tol) and lower[i] > lo_abs[i])
                or (theta[i] >= upper[i] * (1 - tol) and upper[i] < hi_abs[i])]
@@ -646,7 +689,7 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
             k + 1, st.domain, theta_start, theta.copy(), lower, upper, free,
             [ps.names[i] for i in at], float(res.cost), int(res.nfev), rs.r,
             basis_error(rs, theta, min(fo.f_max_hz * 2, params.basis_max_hz)),
-            time.perf_counter() - ts, str(res.message)))
+            time.perf_counter() - ts, message))
         progress(f"stage {k + 1} ({st.domain})", 1, 1)
         if (params.freeze_unidentifiable and st.domain == "time" and not frozen
                 and k + 1 < len(stages)):
@@ -678,7 +721,11 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
     cov, cov_all = covariance(J, r0, fr)
     shift = nonlinearity_shift(rs_fin, theta, data, model, J, fr)
     se_stat = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    se = np.sqrt(se_stat**2 + shift**2)
+    if params.small_signal:
+        theta = np.clip(theta - shift, lo_abs, hi_abs)
+        se = np.sqrt(se_stat**2 + (NONLINEARITY_SHIFT_UNCERTAINTY * shift) ** 2)
+    else:
+        se = np.sqrt(se_stat**2 + shift**2)
     se_all = np.sqrt(np.maximum(np.diag(cov_all), 0.0))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov_all / np.outer(se_all, se_all)
@@ -692,33 +739,37 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
         output_labels=ps.output_labels, sim_before=sims_before, sim_after=sims_after,
         seconds=time.perf_counter() - t0,
         basis_error=basis_error(rs_fin, theta, min(fo.f_max_hz * 2, params.basis_max_hz)),
-        frozen={ps.names[i]: why for i, why in sorted(frozen.items())})
+        frozen={ps.names[i]: why for i, why in sorted(frozen.items())},
+        nonlinearity_shift=shift if params.small_signal else np.zeros(P))
 
 
 def nonlinearity_shift(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData],
                        model: Model, J: np.ndarray, free: np.ndarray) -> np.ndarray:
-    """The factors' first-order shift (P,) by the bearings' nonlinearity, which the linear
-    test system (eq. 3.18) leaves out: its model-error part of the standard error.
+    """The factors' first-order shift (P,), signed, by the bearings' nonlinearity, which the
+    linear test system (eq. 3.18) leaves out: fitted factor = small-signal factor + shift.
 
     Along an axis the force of eq. 5.9, with u = d / g0 and v = i / ib, is
     F = kn g0 (u + v + 2 u^3 + u v^2 + 3 u^2 v + ...) and the fit sees the linear part only;
-    the cubic part (from the measured d, i: the internal sensors and the currents) acts as
-    an extra current F3 / ki, and its output y3 (the test system's response) moves the
-    least-squares factors by dtheta = (J^T J)^-1 J^T r3, r3 the residual of y3 normalised as
-    the time residual (free factors only; frozen ones 0). With a Gaussian (u, v) this is the
-    describing-function bias: kn by 6 <u^2> + <v^2> + 6 <uv>, ki by 3 <u^2> + 2 <uv>
-    (Stein's lemma), about 2e-4 at 0.02 A PRBS, well above the noise-only standard errors.
+    the cubic part acts as an extra current F3 / ki, and its output y3 (the test system's
+    response) moves the least-squares factors by dtheta = (J^T J)^-1 J^T r3, r3 the residual
+    of y3 normalised as the time residual (free factors only; frozen ones 0). d is the
+    air-gap displacement at the bearing, Bf^T q, of the test system driven by the recorded
+    currents (the internal sensors sit beside the bearings, not in them: on the thesis rig
+    the gap moves about 1.4 x the sensor reading, so the sensor reading would give half the
+    shift). With a Gaussian (u, v) this is the describing-function bias: kn by
+    6 <u^2> + <v^2> + 6 <uv>, ki by 3 <u^2> + 2 <uv> (Stein's lemma), about 2-3e-4 at
+    0.02 A PRBS on the thesis rig, above the noise-only standard errors of kn.
     """
     ps = rs.ps
     _, _, kn, ki = ps.matrices(theta)
     on = (model.bias_current > 0) & (np.abs(ki) > 0) & (model.gap > 0)
-    a = len(kn)
     if not np.any(on):
         return np.zeros(J.shape[1])
+    gap_sys = replace(rs, Cy=rs.Bf.T)
     parts = []
     for d in data:
-        x = d.y[:, :a] - d.y[:, :a].mean(axis=0)
-        u = x / np.where(on, model.gap, 1.0)
+        x = simulate(gap_sys, theta, d)
+        u = (x - x.mean(axis=0)) / np.where(on, model.gap, 1.0)
         v = d.u / np.where(on, model.bias_current, 1.0)
         f3 = kn * model.gap * (2 * u**3 + u * v**2 + 3 * u**2 * v)
         eq = np.where(on, f3 / np.where(on, ki, 1.0), 0.0)
@@ -728,7 +779,7 @@ def nonlinearity_shift(rs: ReducedSystem, theta: np.ndarray, data: list[RecordDa
     f = np.nonzero(free)[0]
     out = np.zeros(J.shape[1])
     out[f] = np.linalg.lstsq(J[:, f], r3, rcond=None)[0]
-    return np.abs(out)
+    return out
 
 
 def covariance(J: np.ndarray, r0: np.ndarray, free: np.ndarray
@@ -796,7 +847,10 @@ def summary(ident: Identification, model: Model, ps: ParamSystem,
                         "factor": float(ident.theta[i]),
                         "factor_stderr": float(ident.stderr[i]), "units": unit,
                         "at_bound": name in ident.at_bound,
-                        "identifiable": name not in ident.frozen}
+                        "identifiable": name not in ident.frozen,
+                        "nonlinearity_correction": float(
+                            -ident.nonlinearity_shift[i] * nominal
+                            if ident.nonlinearity_shift is not None else 0.0)}
     return {
         "parameters": params,
         "fit_before": ident.fit_before,
@@ -876,9 +930,10 @@ def write_identified(path: str, result, ident: Identification, ps: ParamSystem,
         with h5py.File(tmp, "a") as f:
             f.attrs["identified"] = True
             g = f.create_group("identification")
-            g.attrs["note"] = ("value = factor x nominal (eq. 6.18-6.19); stderr from "
+            g.attrs["note"] = ("value = factor x nominal (eq. 6.18-6.19), small-signal (the "
+                               "fitted factor less nonlinearity_shift); stderr from "
                                "cov = s^2 (J^T J)^-1 of the final time-domain stage plus, "
-                               "in quadrature, the bearing-nonlinearity shift")
+                               "in quadrature, the shift's uncertainty")
             g.attrs["not_identifiable"] = ",".join(ident.frozen)
             write_array(g, "identifiable", np.array([n not in ident.frozen
                                                      for n in ident.names]), "1")
@@ -886,6 +941,10 @@ def write_identified(path: str, result, ident: Identification, ps: ParamSystem,
             write_array(g, "kinds", np.array(ident.kinds, dtype=object), "1")
             write_array(g, "factor", ident.theta, "1")
             write_array(g, "factor_stderr", ident.stderr, "1")
+            write_array(g, "nonlinearity_shift", ident.nonlinearity_shift
+                        if ident.nonlinearity_shift is not None else np.zeros(len(ident.names)),
+                        "1", note="fitted factor - reported (small-signal) factor: the "
+                        "first-order bias of the linear fit by the bearing nonlinearity")
             nom = [_nominal(model, ps, i) for i in range(len(ident.names))]
             write_array(g, "nominal", np.array([v for v, _ in nom]), "mixed",
                         units_each=np.array([u for _, u in nom], dtype=object))

@@ -15,6 +15,8 @@ damping) and the bearings' kn, ki per axis scaled the same way. Schema (YAML)::
     freeze_unidentifiable: true     # after the frequency stages, fix at nominal (1) the
     unidentifiable_stderr: 0.1      # factors these records cannot determine: relative
     unidentifiable_correlation: 0.99  # standard error above 0.1, or |r| > 0.99 with another
+    small_signal: true        # report the small-signal (tangent) factors: the fitted ones
+                              # less the first-order bearing-nonlinearity shift
     frequency: {f_min_hz: 5, f_max_hz: 450, segment_s: 0.5}
     stages:                   # in order; 'kinds' limits the free parameters (default: all)
       - {domain: frequency, kinds: [bearing_kn, support_lateral, support_rotational]}
@@ -101,6 +103,7 @@ class ParamsFile(_Strict):
     freeze_unidentifiable: bool = False
     unidentifiable_stderr: float = Field(0.1, gt=0)
     unidentifiable_correlation: float = Field(0.99, gt=0, le=1.0)
+    small_signal: bool = True
     frequency: FrequencyOptions = FrequencyOptions()
     stages: list[Stage] = Field(default_factory=lambda: [Stage(domain="frequency"),
                                                          Stage(domain="time")], min_length=1)

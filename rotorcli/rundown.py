@@ -245,16 +245,30 @@ def engine_controller(ctrl) -> Controller | None:
     return Controller(K.A, K.B, K.C, K.D)
 
 
-def plan_model(model: Model, config_text: str, f_max_hz: float) -> Plan:
-    """The model itself as the plant: nominal bearings, ideal amplifier, ideal sensors."""
+def plan_model(model: Model, config_text: str, f_max_hz: float,
+               augmentation: dict | None = None) -> Plan:
+    """The model itself as the plant: nominal bearings, the model's actuator (ideal unless
+    `rotor diagnose` found a lag or delay), ideal sensors (a scale error found by diagnose is
+    in the model's sensor rows). ``augmentation``: the diagnosis's truth mapping; its
+    engine-level effects (bearing eccentricity, run-out, aerodynamic load) are run too."""
     from .synth import config_unbalance
 
     pattern = config_unbalance(config_text)
     if not pattern:
         rn = rotor_nodes(model)
         pattern = [(rn[len(rn) // 2], 1e-4, 0.0)]
-    return Plan(make_plant(model, f_max_hz=f_max_hz), Bearings(law="nonlinear"), Amplifier(),
-                Touchdown(), Sensors(), pattern)
+    amp = Amplifier(model.amplifier_bandwidth_hz, model.loop_delay_s)
+    if not augmentation:
+        return Plan(make_plant(model, f_max_hz=f_max_hz), Bearings(law="nonlinear"), amp,
+                    Touchdown(), Sensors(), pattern)
+    from .diagnose.augment import engine_effects
+
+    eng = engine_effects(model, augmentation)
+    sensors = Sensors(runout_internal=eng["runout_internal"],
+                      runout_external=eng["runout_external"])
+    return Plan(make_plant(model, f_max_hz=f_max_hz),
+                Bearings(law="nonlinear", offset_m=eng["offset_m"]), amp, Touchdown(), sensors,
+                pattern, eng["speed2_load"])
 
 
 def plan_truth(vr, f_max_hz: float) -> Plan:

@@ -9,6 +9,7 @@ linear model misses the nominal rig's own records by 15-23 % NRMSE; at 0.02 A by
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -133,15 +134,23 @@ def test_identify_15_parameters_from_deviated_rig(work):
     assert r2.exit_code == 0, r2.output
 
 
-def test_nominal_truth_moves_no_parameter_beyond_its_stderr(work):
-    """Truth = nominal (+ noise): no factor moves by more than 0.1 %.
+def test_nominal_truth_moves_no_parameter_beyond_its_stderr():
+    """Truth = nominal: no factor moves by more than its standard error, read statistically.
 
-    The issue asks for "within one standard error". Measured (seed 3): the factors move by
-    at most 0.09 %. The standard errors now include the bearing nonlinearity's shift of the
-    factors (identify.nonlinearity_shift), which brings kn from 3.8 to at most 2.1 sigma;
-    ki_2 (2.7 sigma) and shaft_1_damping (2.1 sigma) move by more than that shift explains
-    (their computed nonlinearity shift is ~0). The 1-sigma criterion is NOT met; this test
-    checks 0.1 % and 3 sigma instead.
+    A move is bias (deterministic: bearing nonlinearity, the virtual rig's own modal
+    truncation at 3 kHz) plus noise. "No factor beyond one standard error" in every single
+    record is not a property calibrated standard errors can have (each factor exceeds 1 sigma
+    in 32 % of records; all 8 stay inside in 0.68^8 = 5 %). So over 8 noise realisations on
+    one noise-free virtual-rig record (nonlinear bearings, 0.02 A PRBS; the rig's sensor
+    noise is white Gaussian added per sample, so adding it afterwards is the same): the bias,
+    the mean move, is within 1 sigma for every factor; the standard errors are not too small
+    (RMS of move / sigma per factor <= 1.58, the chi-square(8) 99 % bound on a unit
+    variance); and no fit lands far away (|move| < 4 sigma: no false minimum).
+
+    Measured (12 realisations): mean z -0.79 to +0.18 (rotor damping the largest, from the
+    virtual rig's truncation), RMS z 0.47-1.0. Without the small-signal correction the kn
+    bias is +1.7 to +1.9 sigma, and before the frequency-stage fixes one realisation in 12
+    ended 150 sigma off.
     """
     rig, _ = load_rig(RIG)
     model = assemble(rig)
@@ -156,14 +165,27 @@ parameters:
   - {name: rotor_damping, kind: member_damping, member: rotor}
   - {name: shaft_1_damping, kind: member_damping, member: shaft_1}
 """)
-    from rotorcli.records import read_record
-
-    path = prbs_record(truth_text(False), work / "nominal.h5", seed=3)
-    ident = identify(model, rig, params, [(str(path), read_record(path))])
-    z = np.abs(ident.theta - 1.0) / ident.stderr
-    assert np.all(np.abs(ident.theta - 1.0) < 1e-3), dict(zip(ident.names, ident.theta,
-                                                               strict=True))
-    assert np.all(z <= 3.0), dict(zip(ident.names, z.round(2), strict=True))
+    d = yaml.safe_load(truth_text(False))
+    d["truth"]["sensors"] = {}
+    trig = parse_rig(yaml.safe_dump(d, sort_keys=False))
+    rec0 = measure(trig, parse_truth(trig), MeasureOptions(
+        test="prbs", seed=3, duration_s=2.0, sample_rate_hz=4000.0, control_rate_hz=8000.0,
+        amplitude_a=0.02))
+    rng = np.random.default_rng(0)
+    z = []
+    for _ in range(8):
+        rec = dataclasses.replace(
+            rec0, internal=rec0.internal + NOISE * rng.standard_normal(rec0.internal.shape),
+            external=rec0.external + NOISE * rng.standard_normal(rec0.external.shape))
+        ident = identify(model, rig, params, [("nominal", rec)])
+        z.append((ident.theta - 1.0) / ident.stderr)
+    z = np.array(z)
+    names = ident.names
+    assert np.all(np.abs(z) < 4.0), z.round(2)
+    bias = z.mean(axis=0)
+    assert np.all(np.abs(bias) <= 1.0), dict(zip(names, bias.round(2), strict=True))
+    rms = np.sqrt(np.mean(z**2, axis=0))
+    assert np.all(rms <= 1.58), dict(zip(names, rms.round(2), strict=True))
 
 
 def test_prbs_edges_between_samples_are_simulated_at_their_time():

@@ -13,7 +13,9 @@ from .common import JSON_OPTION, OUT_OPTION, emit_json, handle_errors, progress_
 @app.command()
 @handle_errors
 def rundown(
-    model: Path = typer.Argument(..., help="model artifact from `rotor build`"),
+    model: Path = typer.Argument(..., help="model artifact from `rotor build` or `rotor "
+                                 "identify`, or a diagnosis (`rotor diagnose`): its "
+                                 "augmented model and effects"),
     output: Path = OUT_OPTION,
     controller: str = typer.Option("none", "--controller", help="controller artifact from "
                                    "`rotor synth`, or none (open loop)"),
@@ -45,7 +47,7 @@ def rundown(
     it coast down; with or without a controller -> run-down artifact and figures."""
     from ..artifacts import Artifact, provenance, sha256_bytes
     from ..errors import InputError
-    from ..fe.model_io import load_model
+    from ..fe.model_io import MODEL_FORMATS, load_model
     from ..rundown import (
         RundownOptions,
         check_controller,
@@ -58,10 +60,16 @@ def rundown(
         write_rundown,
     )
 
-    with Artifact(model, "rotor-model") as art:
+    augmentation = None
+    with Artifact(model, MODEL_FORMATS) as art:
         m = load_model(art)
         text = art.text("config") if "config" in art.f else ""
         at = art.attrs()
+        if "augmentation/truth_yaml" in art.f:
+            import yaml
+
+            augmentation = (yaml.safe_load(art.text("augmentation/truth_yaml")) or {}).get(
+                "truth") or {}
     try:
         smax = float(at.get("speed_max_hz"))
     except (TypeError, ValueError):
@@ -93,7 +101,7 @@ def rundown(
         plan = plan_truth(vr, f_max)
         inputs.append(truth)
     else:
-        plan = plan_model(m, text, f_max)
+        plan = plan_model(m, text, f_max, augmentation)
     with progress_bar("rundown") as prog:
         res = run_rundown(plan, opts, smax, ctrl, kind, progress=prog)
     extra = {"model": str(model), "controller_path": "" if ctrl is None else controller,

@@ -46,13 +46,56 @@ def rotor_force_matrix(model: Model) -> np.ndarray:
     return np.where(model.Bf > 0, model.Bf, 0.0)
 
 
+def actuator_ss(model: Model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """State space (A, B, C, D) per axis set of the model's current actuator, demand ->
+    coil current: first-order lag at ``amplifier_bandwidth_hz`` in series with a first-order
+    Pade approximant of ``loop_delay_s`` (exact phase at low frequency, unit gain); None if
+    the actuator is ideal."""
+    a = len(model.axes)
+    blocks = []
+    if model.amplifier_bandwidth_hz:
+        wc = TWO_PI * model.amplifier_bandwidth_hz
+        blocks.append((np.array([[-wc]]), np.array([[wc]]), np.array([[1.0]]), np.zeros((1, 1))))
+    if model.loop_delay_s > 0:
+        p = 2.0 / model.loop_delay_s  # (1 - s tau/2) / (1 + s tau/2) = -1 + 2 p / (s + p)
+        blocks.append((np.array([[-p]]), np.array([[p]]), np.array([[2.0]]), np.array([[-1.0]])))
+    if not blocks:
+        return None
+    A, B, C, D = blocks[0]
+    for A2, B2, C2, D2 in blocks[1:]:  # series: first block's output drives the second
+        A = np.block([[A, np.zeros((A.shape[0], A2.shape[0]))], [B2 @ C, A2]])
+        B = np.vstack([B, B2 @ D])
+        C = np.hstack([D2 @ C, C2])
+        D = D2 @ D
+    eye = np.eye(a)
+    return np.kron(eye, A), np.kron(eye, B), np.kron(eye, C), np.kron(eye, D)
+
+
+def actuator_frf(model: Model, freqs_hz: np.ndarray) -> np.ndarray:
+    """(f,) exact actuator response demand -> current: lag x e^{-j w tau} (1 if ideal)."""
+    s = 1j * TWO_PI * np.asarray(freqs_hz, float)
+    g = np.exp(-s * model.loop_delay_s)
+    if model.amplifier_bandwidth_hz:
+        g = g / (1.0 + s / (TWO_PI * model.amplifier_bandwidth_hz))
+    return g
+
+
 def full_plant(model: Model, speed_hz: float = 0.0) -> Plant:
-    """The full-order plant (2 n_dof states) at ``speed_hz`` and the nominal bias."""
+    """The full-order plant (2 n_dof states, plus the actuator's if it is not ideal) at
+    ``speed_hz`` and the nominal bias; the input is the current demand."""
     A, B, C, _ = full_state_space(model, speed_hz, inputs="current")
     n = model.n_dof
     Bd = np.vstack([np.zeros((n, len(model.axes))),
                     np.linalg.solve(model.M, rotor_force_matrix(model))])
     a = len(model.axes)
+    act = actuator_ss(model)
+    if act is not None:
+        Aa, Ba, Ca, Da = act
+        N, m = A.shape[0], Aa.shape[0]
+        A = np.block([[A, B @ Ca], [np.zeros((m, N)), Aa]])
+        B = np.vstack([B @ Da, Ba])
+        Bd = np.vstack([Bd, np.zeros((m, a))])
+        C = np.hstack([C, np.zeros((C.shape[0], m))])
     return Plant(A, B, Bd, C[:a], C[a:])
 
 
@@ -87,7 +130,8 @@ class FRF:
 
 def full_frf(model: Model, freqs_hz: np.ndarray, speed_hz: float = 0.0,
              extra_forces: np.ndarray | None = None, chunk: int = 128) -> FRF:
-    """Direct solves of the dynamic stiffness ``K - w^2 M + j w (C - Omega G)`` (eq. 3.20).
+    """Direct solves of the dynamic stiffness ``K - w^2 M + j w (C - Omega G)`` (eq. 3.20);
+    the current inputs go through the model's actuator (:func:`actuator_frf`).
 
     ``extra_forces`` (n, k) complex: further force patterns (e.g. a rotating unbalance).
     """
@@ -108,6 +152,7 @@ def full_frf(model: Model, freqs_hz: np.ndarray, speed_hz: float = 0.0,
         ww = w[s:s + chunk, None, None]
         Z = Kb[None] - ww**2 * M[None] + 1j * ww * Dm[None]
         out[s:s + chunk] = Cy @ np.linalg.solve(Z, np.broadcast_to(Bq, (len(ww),) + Bq.shape))
+    out[:, :, :a] *= actuator_frf(model, freqs_hz)[:, None, None]  # demand -> current
     r = FRF(np.asarray(freqs_hz, float), out[:, :a, :a], out[:, a:, :a], out[:, :a, a:2 * a],
             out[:, a:, a:2 * a])
     if extra_forces is not None:

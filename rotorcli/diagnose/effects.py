@@ -90,6 +90,12 @@ class Effect:
     def evidence(self, ctx: Context, sig: dict[str, Any], p: np.ndarray) -> str:
         return self.signature
 
+    def truth(self, ctx: Context, p: np.ndarray) -> dict[str, Any]:
+        """The effect as a fragment of the virtual rig's ``truth:`` schema
+        (:mod:`rotorcli.sim.truth`), physical parameters ``p``: the augmented model's
+        vocabulary, so that a simulation of the augmented model runs it as the rig would."""
+        raise NotImplementedError
+
 
 # ------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -134,6 +140,10 @@ class SensorScale(Effect):
         return (f"{self.which} channels scale with the prediction (measured/model gain "
                 f"{', '.join(f'{v:.3g}' for v in p)}); the other sensor set agrees")
 
+    def truth(self, ctx: Context, p: np.ndarray) -> dict[str, Any]:
+        scale = {a: float(v) for a, v in zip(self._axes(ctx), p, strict=True)}
+        return {"sensors": {self.which: {"scale": scale}}}
+
 
 @dataclass(frozen=True)
 class AmplifierLag(Effect):
@@ -165,6 +175,9 @@ class AmplifierLag(Effect):
         return (f"residual coherent with the input, phase lag growing with frequency and "
                 f"falling gain: a first-order lag at {p[0]:.4g} Hz")
 
+    def truth(self, ctx: Context, p: np.ndarray) -> dict[str, Any]:
+        return {"amplifier": {"bandwidth_hz": float(p[0])}}
+
 
 @dataclass(frozen=True)
 class LoopDelay(Effect):
@@ -192,6 +205,9 @@ class LoopDelay(Effect):
     def evidence(self, ctx: Context, sig: dict[str, Any], p: np.ndarray) -> str:
         return (f"residual coherent with the input, phase lag growing linearly with "
                 f"frequency at constant gain: a loop delay of {p[0] * 1e6:.4g} us")
+
+    def truth(self, ctx: Context, p: np.ndarray) -> dict[str, Any]:
+        return {"amplifier": {"delay_s": float(p[0])}}
 
 
 @dataclass(frozen=True)
@@ -225,6 +241,41 @@ class Eccentricity(Effect):
             txt += " growing with bias current squared"
         return txt + "; a static bearing force kn(ib) e (kn ~ ib^2)"
 
+    def truth(self, ctx: Context, p: np.ndarray) -> dict[str, Any]:
+        return {"bearings": {"eccentricity": {a: float(v) for a, v in
+                                              zip(ctx.model.axes, p, strict=True)}}}
+
+
+def transplant(ctx: Context, new: Model) -> Model:
+    """``new`` (re-assembled from the rig YAML with an effect) plus what the model under
+    diagnosis has that the YAML's nominal assembly has not (the identified stiffness,
+    damping and bearing values), on the DOFs the two share (an added member's DOFs come
+    last). A nominal model passes through unchanged. Supports moved onto a base plate keep
+    their identified change as a spring at their node (first order)."""
+    from ..config import parse_rig
+
+    if ctx.rig is None:
+        ctx.rig = parse_rig(ctx.rig_text)
+    if "nominal_model" not in ctx.extra:
+        ctx.extra["nominal_model"] = assemble(ctx.rig)
+    base: Model = ctx.extra["nominal_model"]
+    m0 = ctx.model
+    n = base.n_dof
+    if m0.n_dof != n or new.n_dof < n or new.dof_labels[:n] != base.dof_labels:
+        return new
+    upd: dict[str, Any] = {}
+    for k in ("M", "K", "C", "G", "K_active", "C_active", "K_inactive", "C_inactive"):
+        X = getattr(new, k).copy()
+        X[:n, :n] += getattr(m0, k) - getattr(base, k)
+        upd[k] = X
+    for k in ("C_internal", "C_external"):
+        X = getattr(new, k).copy()
+        X[:, :n] += getattr(m0, k) - getattr(base, k)
+        upd[k] = X
+    for k in ("kn", "ki", "bearing_constant"):
+        upd[k] = getattr(m0, k).copy()
+    return dataclasses.replace(new, **upd)
+
 
 def _plate_builder(ctx: Context, model: Model, params: tuple) -> Model:
     from ..config import parse_rig
@@ -239,7 +290,7 @@ def _plate_builder(ctx: Context, model: Model, params: tuple) -> Model:
     ip = m.node_index[PLATE_NODES[0]]
     for r, ax in enumerate(m.external_axes):
         m.C_external[r, ip + (0 if ax[0] == "x" else 1)] -= 1.0
-    return m
+    return transplant(ctx, m)
 
 
 @dataclass(frozen=True)
@@ -286,6 +337,10 @@ class BasePlatePlate(Effect):
                  "mode" if peaks else "residual coherent with the input")
         return (f"{where}; an extra lightly damped support mode at {p[0]:.4g} Hz "
                 f"(damping {p[1]:.3g}, {p[2]:.3g} kg)")
+
+    def truth(self, ctx: Context, p: np.ndarray) -> dict[str, Any]:
+        return {"base_plate": {"frequency_hz": float(p[0]), "damping_ratio": float(p[1]),
+                               "mass": float(p[2])}}
 
 
 # ------------------------------------------------------------------------------------------
@@ -368,6 +423,10 @@ class RotorRunout(Effect):
         return ("a synchronous 1x residual of constant amplitude and phase at every speed, on "
                 f"both sensor sets of an end: rotor run-out ({amps})")
 
+    def truth(self, ctx: Context, p: np.ndarray) -> dict[str, Any]:
+        return {"runout": [{"end": int(e), "amplitude": float(p[2 * k]),
+                            "phase": float(p[2 * k + 1])} for k, e in enumerate(_ends(ctx))]}
+
 
 def _rotor_nodes(ctx: Context) -> list[str]:
     return list(ctx.model.rotor.nodes)
@@ -425,6 +484,10 @@ class AeroLoad(Effect):
         return (f"DC offsets growing with speed squared across the rotating records: a static "
                 f"side load {p[0]:.3g} N/Hz^2 x speed^2 at {p[1]:.3g} deg on node "
                 f"{self._node(ctx)}")
+
+    def truth(self, ctx: Context, p: np.ndarray) -> dict[str, Any]:
+        return {"aero": [{"node": self._node(ctx), "coefficient": float(p[0]),
+                          "angle": float(p[1])}]}
 
 
 # ------------------------------------------------------------------------------------------
@@ -534,6 +597,10 @@ class CrossCouplingStiffness(Effect):
                 f"stiffness cannot give: cross-coupled stiffness kxy {p[0]:.3g}, kyx "
                 f"{p[1]:.3g} N/m at node {self._node(ctx)}")
 
+    def truth(self, ctx: Context, p: np.ndarray) -> dict[str, Any]:
+        return {"cross_coupling": [{"node": self._node(ctx), "kxy": float(p[0]),
+                                    "kyx": float(p[1])}]}
+
 
 def _support_groups(ctx: Context) -> dict[str, list[str]]:
     """{member: [named supports on it]} for the non-rotating members."""
@@ -562,7 +629,7 @@ def _anisotropy_builder(ctx: Context, model: Model, params: tuple) -> Model:
     for k, names in enumerate(groups.values()):
         for n in names:
             scales.append(SupportScale(support=n, x=params[2 * k], y=params[2 * k + 1]))
-    return assemble(scaled_supports_rig(ctx.rig, Truth(supports=scales)))
+    return transplant(ctx, assemble(scaled_supports_rig(ctx.rig, Truth(supports=scales))))
 
 
 @dataclass(frozen=True)
@@ -629,6 +696,13 @@ class SupportAnisotropy(Effect):
                         for k, m in enumerate(g))
         return ("residual coherent with the input around the shaft resonances, shifted "
                 f"differently per axis and end: support stiffness scaled ({txt})")
+
+    def truth(self, ctx: Context, p: np.ndarray) -> dict[str, Any]:
+        out = []
+        for k, names in enumerate(_support_groups(ctx).values()):
+            out += [{"support": n, "x": float(p[2 * k]), "y": float(p[2 * k + 1])}
+                    for n in names]
+        return {"supports": out}
 
 
 def library() -> list[Effect]:

@@ -1,9 +1,12 @@
 """Stage `diagnose`: find what the model lacks, name it, add it, re-fit, report before/after.
 
 Library entry :func:`run` (model + records -> :class:`Diagnosis`), :func:`write_diagnosis`
-(artifact format ``rotor-diagnosis`` v1: the input model artifact's groups copied, plus
-``/augmentation`` with the chosen effects and their parameters, and ``/diagnosis`` with the
-ranking, errors and residual spectra) and :func:`summary` (the `--json` object).
+(artifact format ``rotor-diagnosis`` v1: the augmented model (:mod:`.augment`) in the model
+groups of a ``rotor-model`` artifact, with the input's ``/config`` and ``/identification``,
+so that `rotor synth` and `rotor rundown` take it as their model; ``/augmentation`` with the
+chosen effects, their parameters and the ``truth_yaml`` section that reproduces them on the
+virtual rig; ``/diagnosis`` with the ranking, errors and residual spectra) and
+:func:`summary` (the `--json` object).
 
 Unexplained residual: after the chosen effects, residual peaks more than ``PEAK_FACTOR`` x the
 channel's median PSD (a white residual's Welch bins scatter within about x2.5 of the median
@@ -28,6 +31,7 @@ from ..artifacts import atomic_h5, write_array, write_text
 from ..fe.assembly import Model
 from ..records import Record
 from . import rank
+from .augment import augmentation_truth, augmented_model
 from .effects import Effect, describe, library
 from .residual import Context, check_records, mean_speed, signatures, spectrum
 
@@ -58,6 +62,8 @@ class Diagnosis:
     sig_after: dict[str, Any]
     unexplained: list[dict[str, Any]]
     consistent_with_noise: bool
+    model_augmented: Model | None = None
+    truth_augmented: dict[str, Any] | None = None
 
 
 def errors(ctx: Context, fit: rank.Fit) -> list[dict[str, Any]]:
@@ -167,7 +173,9 @@ def run(model: Model, records: list[Record], rig_text: str = "",
     return Diagnosis(ctx=ctx, before=before, after=current, rounds=rounds, chosen=chosen,
                      reasons=reasons, sig_before=sig0, sig_after=sig_after,
                      unexplained=unexplained,
-                     consistent_with_noise=not chosen and not unexplained)
+                     consistent_with_noise=not chosen and not unexplained,
+                     model_augmented=augmented_model(ctx, current),
+                     truth_augmented=augmentation_truth(ctx, current))
 
 
 def _struct(ctx: Context, fit: rank.Fit) -> tuple:
@@ -210,18 +218,29 @@ def summary(d: Diagnosis) -> dict[str, Any]:
 def write_diagnosis(path: str | Path, d: Diagnosis, model_path: str | Path | None,
                     prov: dict[str, Any]) -> None:
     """Write the ``rotor-diagnosis`` artifact atomically (see module docstring)."""
+    import yaml
+
+    from ..fe.model_io import save_model
+
     s = summary(d)
     with atomic_h5(path, FORMAT, VERSION, prov) as f:
+        save_model(f, d.model_augmented if d.model_augmented is not None else d.ctx.model)
         if model_path is not None:
             with h5py.File(model_path, "r") as src:
-                for k in src:
-                    src.copy(k, f)
+                for k in ("config", "identification"):
+                    if k in src:
+                        src.copy(k, f)
                 for k, v in src.attrs.items():
                     if k not in f.attrs:
                         f.attrs[k] = v
                 f.attrs["model_format"] = str(src.attrs.get("format", ""))
         a = f.create_group("augmentation")
         a.attrs["effects"] = json.dumps([c["name"] for c in d.chosen])
+        write_text(a, "truth_yaml", yaml.safe_dump({"truth": d.truth_augmented or {}},
+                                                   sort_keys=False))
+        a.attrs["note"] = ("the model groups hold the augmented model (structural effects, "
+                           "sensor scale, actuator); truth_yaml holds every chosen effect in "
+                           "the virtual rig's truth schema (rotorcli/sim/truth.py)")
         for c in d.chosen:
             g = a.create_group(c["name"])
             g.attrs["reason"] = c["reason"]

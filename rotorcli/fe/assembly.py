@@ -82,6 +82,10 @@ class Model:
     external_axes: list[str]
     C_external: np.ndarray  # (e, n) absolute rotor displacement at external sensors
     node_index: dict[str, int] = field(default_factory=dict)  # node -> first global DOF
+    # current actuator between demand and coil current (None / 0: ideal); set on a model
+    # that `rotor diagnose` augmented with an amplifier lag or loop delay
+    amplifier_bandwidth_hz: float | None = None  # first-order lag corner, Hz
+    loop_delay_s: float = 0.0  # pure delay, s
 
     @property
     def B_unbalance(self) -> np.ndarray:

@@ -42,6 +42,9 @@ def save_model(f: h5py.Group, model: Model) -> None:
     write_array(b, "axes", np.array(model.axes, dtype=object), "1")
     for name, units in BEARING_UNITS.items():
         write_array(b, name, getattr(model, name), units)
+    b.attrs["amplifier_bandwidth_hz"] = (np.nan if model.amplifier_bandwidth_hz is None
+                                         else float(model.amplifier_bandwidth_hz))
+    b.attrs["loop_delay_s"] = float(model.loop_delay_s)
     write_array(g, "B_unbalance", model.B_unbalance, "1",
                 note="columns: Fx, Fy at each rotor node in order")
     write_array(f.require_group("sensors"), "external_axes",
@@ -82,18 +85,30 @@ def load_model(art: Artifact) -> Model:
     ext_axes = [str(x) for x in art.array("sensors/external_axes")]
     node_index = {nd: m.first_dof + 4 * i for m in members for i, nd in enumerate(m.nodes)}
     name = f.attrs.get("model_name", "")
+    battrs = f["bearings"].attrs if "bearings" in f else {}
+    bw = float(battrs.get("amplifier_bandwidth_hz", np.nan))
+    delay = float(battrs.get("loop_delay_s", 0.0))
+    if not (np.isnan(bw) or bw > 0) or not (np.isfinite(delay) and delay >= 0):
+        raise InputError(f"/bearings attributes amplifier_bandwidth_hz = {bw:g}, loop_delay_s "
+                         f"= {delay:g}: need a bandwidth > 0 (or NaN: ideal) and a delay >= 0",
+                         file=art.path)
     return Model(
         name=name.decode() if isinstance(name, bytes) else str(name), members=members,
         dof_labels=labels, M=M, **mats, axes=axes, Bf=Bf, C_internal=C_int,
         external_axes=ext_axes, C_external=C_ext, node_index=node_index, **bearing,
+        amplifier_bandwidth_hz=None if np.isnan(bw) else bw, loop_delay_s=delay,
     )
 
 
+MODEL_FORMATS = ("rotor-model", "rotor-diagnosis")  # a diagnosis holds the augmented model
+
+
 def read_model_artifact(path) -> tuple[Model, str, float, float]:
-    """(model, its config text, speed_min_hz, speed_max_hz) of a rotor-model artifact file."""
+    """(model, its config text, speed_min_hz, speed_max_hz) of a rotor-model artifact file
+    (or of a rotor-diagnosis artifact: its augmented model)."""
     from ..artifacts import Artifact
 
-    with Artifact(path, "rotor-model") as art:
+    with Artifact(path, MODEL_FORMATS) as art:
         model = load_model(art)
         text = art.text("config") if "config" in art.f else ""
         attrs = art.attrs()
