@@ -93,18 +93,19 @@ $(TR)/balance.h5: $(BAL_RECS) $(TR)/model.h5
 	set -o pipefail; $(ROTOR) balance $(BAL_RECS) --model $(TR)/model.h5 -o $@ --json \
 	  | tail -n 1 > $(TR)/balance.json
 
-# controllers designed on the identified model (Section 7.2)
-$(TR)/pd.h5: $(TR)/identified.h5
+# controllers designed on the diagnosed model (Section 7.2): the identified model with the
+# effects diagnose found (sensor scale, actuator lag/delay, ...) and re-identified with them
+$(TR)/pd.h5: $(TR)/diagnosed.h5
 	set -o pipefail; $(ROTOR) synth pd $< -o $@ --json | tail -n 1 > $(TR)/pd.json
-$(TR)/hinf.h5: $(TR)/identified.h5
+$(TR)/hinf.h5: $(TR)/diagnosed.h5
 	set -o pipefail; $(ROTOR) synth hinf $< -o $@ --json | tail -n 1 > $(TR)/hinf.json
 
 # run-downs (Section 7.3) on the "real" rig: spin up to 150 Hz or touchdown, then coast
 # down; the same unbalance (the truth's, scaled until the uncontrolled rotor touches down)
-$(TR)/rundown_none.h5: $(TR)/identified.h5 $(TRUTH)
+$(TR)/rundown_none.h5: $(TR)/diagnosed.h5 $(TRUTH)
 	set -o pipefail; $(ROTOR) rundown $< --truth $(TRUTH) --controller none -o $@ --json \
 	  | tail -n 1 > $(TR)/rundown_none.json
-$(TR)/rundown_%.h5: $(TR)/identified.h5 $(TR)/%.h5 $(TRUTH)
+$(TR)/rundown_%.h5: $(TR)/diagnosed.h5 $(TR)/%.h5 $(TRUTH)
 	set -o pipefail; $(ROTOR) rundown $< --truth $(TRUTH) --controller $(TR)/$*.h5 -o $@ \
 	  --json | tail -n 1 > $(TR)/rundown_$*.json
 

@@ -93,7 +93,9 @@ class ParamSystem:
 
     M, K0, C0 (n, n) SI with the active couplings and no bearings; Bf (n, a); kn0, ki0 (a,)
     N/m, N/A; Cy (ny, n) output rows [internal; external] m; dK, dC (P, n, n); dkn, dki
-    (P, a) (nominal contribution of each factor: the change per unit change of theta).
+    (P, a) (nominal contribution of each factor: the change per unit change of theta);
+    bandwidth_hz, delay_s: the model's current actuator (demand -> coil current), e.g. found
+    by `rotor diagnose`.
     """
 
     names: list[str]
@@ -110,6 +112,8 @@ class ParamSystem:
     dkn: np.ndarray
     dki: np.ndarray
     output_labels: list[str]
+    bandwidth_hz: float | None = None  # the model's current actuator (None / 0: ideal)
+    delay_s: float = 0.0
 
     def matrices(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                    np.ndarray]:
@@ -155,6 +159,8 @@ def param_system(model: Model, rig: Rig, params: ParamsFile) -> ParamSystem:
                 "mass": 2 * m.damping.mass, "stiffness": 2 * m.damping.stiffness})})
                 if m.name == p.member else m for m in rig.members]
             dCm = assemble(rig.model_copy(update={"members": members})).C - C_base
+            if dCm.shape[0] < n:  # the model has DOFs the YAML does not (an added member)
+                dCm = np.pad(dCm, ((0, n - dCm.shape[0]), (0, n - dCm.shape[0])))
             mask = np.zeros(n, bool)
             for pl in p.planes:
                 mask |= _plane_dofs(n, pl)
@@ -181,7 +187,8 @@ def param_system(model: Model, rig: Rig, params: ParamsFile) -> ParamSystem:
         M=model.M, K0=model.K + model.K_active, C0=model.C + model.C_active, Bf=model.Bf,
         kn0=model.kn.copy(), ki0=model.ki.copy(), Cy=np.vstack([model.C_internal,
                                                                 model.C_external]),
-        dK=dK, dC=dC, dkn=dkn, dki=dki, output_labels=labels)
+        dK=dK, dC=dC, dkn=dkn, dki=dki, output_labels=labels,
+        bandwidth_hz=model.amplifier_bandwidth_hz or None, delay_s=float(model.loop_delay_s))
 
 
 # ------------------------------------------------------------------------------------------
@@ -213,14 +220,26 @@ class ReducedSystem:
         C = self.C0 + np.tensordot(d, self.dC, 1)
         return K, C, self.Bf * ki
 
-    def eigen(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Modal form of the first-order system: (lambda (2r,) rad/s, Cv (ny, 2r), W (2r, a))
-        with x = V z, Cv = [Cy 0] V and W = V^-1 B."""
+    def eigen(self, theta: np.ndarray, actuator: bool = True
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Modal form of the first-order system: (lambda (m,) rad/s, Cv (ny, m), W (m, a))
+        with x = V z, Cv = [Cy 0] V and W = V^-1 B; m = 2r, plus a lag state per axis when
+        the actuator has a bandwidth (and ``actuator``): i' = w_c (i_demand - i)."""
         K, C, B = self.matrices(theta)
         r = self.r
-        A = np.block([[np.zeros((r, r)), np.eye(r)], [-K, -C]])
+        a = B.shape[1]
+        bw = self.ps.bandwidth_hz if actuator else None
+        if bw:
+            wc = TWO_PI * bw
+            A = np.block([[np.zeros((r, r)), np.eye(r), np.zeros((r, a))],
+                          [-K, -C, B],
+                          [np.zeros((a, 2 * r)), -wc * np.eye(a)]])
+            Bin = np.vstack([np.zeros((2 * r, a)), wc * np.eye(a)])
+        else:
+            A = np.block([[np.zeros((r, r)), np.eye(r)], [-K, -C]])
+            Bin = np.vstack([np.zeros_like(B), B])
         lam, V = sla.eig(A)
-        W = np.linalg.solve(V, np.vstack([np.zeros_like(B), B]))
+        W = np.linalg.solve(V, Bin)
         return lam, self.Cy @ V[:r], W
 
 
@@ -228,6 +247,7 @@ def reduced_system(ps: ParamSystem, theta: np.ndarray, max_hz: float) -> Reduced
     """Basis: undamped modes of the model at ``theta`` up to ``max_hz`` plus the static
     deflections K^-1 Bf, orthonormalised and diagonalised (Rayleigh-Ritz)."""
     Kt = ps.stiffness(theta)
+    Kt = 0.5 * (Kt + Kt.T)  # the basis of a non-symmetric K (cross-coupling): its sym part
     w2, V = sla.eigh(Kt, ps.M)
     keep = w2 <= (TWO_PI * max_hz) ** 2
     if not np.any(keep):
@@ -256,9 +276,10 @@ def basis_error(rs: ReducedSystem, theta: np.ndarray, band_hz: float) -> float:
     """Largest relative error of the reduced undamped natural frequencies below ``band_hz``
     against the full model's, at ``theta``."""
     Kt = rs.ps.stiffness(theta)
+    Kt = 0.5 * (Kt + Kt.T)
     wf = np.sqrt(np.abs(sla.eigh(Kt, rs.ps.M, eigvals_only=True)))
     K, _, _ = rs.matrices(theta)
-    wr = np.sqrt(np.abs(np.linalg.eigvalsh(K)))
+    wr = np.sqrt(np.abs(np.linalg.eigvalsh(0.5 * (K + K.T))))
     f = wf[wf <= TWO_PI * band_hz]
     if len(f) == 0:
         return 0.0
@@ -312,6 +333,11 @@ def prepare(records: list[tuple[str, Record]], model: Model) -> list[RecordData]
             raise InputError("identification uses standstill records (speed 0)", file=name)
         if rec.n < 64:
             raise InputError(f"only {rec.n} samples; at least 64 are needed", file=name)
+        ib = float(np.max(model.bias_current)) if len(model.bias_current) else 0.0
+        if abs(rec.bias_current_a - ib) > 0.01 * max(ib, 1e-9):
+            raise InputError(f"bias_current_a = {rec.bias_current_a:g} A, the model's bearings "
+                             f"are linearised at {ib:g} A (kn ~ ib^2, ki ~ ib): identify from "
+                             "records at the model's bias", file=name, field="bias_current_a")
         rates.add(rec.sample_rate_hz)
         y = np.hstack([rec.internal, ext])
         u = rec.current.astype(float)
@@ -360,18 +386,50 @@ def check_sample_rates(data: list[RecordData], basis_max_hz: float, f_max_hz: fl
                              f"fitted band's upper limit {f_max_hz:g} Hz", file=d.name)
 
 
-def simulate(rs: ReducedSystem, theta: np.ndarray, d: RecordData) -> np.ndarray:
+def delayed_input(u: np.ndarray, edge: np.ndarray | None, h: float, delay_s: float
+                  ) -> tuple[np.ndarray, np.ndarray | None]:
+    """The held current ``u`` (N, a) (switching inside interval k at ``edge[k]`` x h, or at
+    its end) delayed by ``delay_s``: (u', edge') in the same form, u'(t) = u(t - delay).
+    Needs at most one switch per interval, as a PRBS or a sample-held signal has."""
+    if delay_s <= 0:
+        return u, edge
+    n = len(u)
+    f = np.ones(n - 1) if edge is None else edge
+    j = np.nonzero(np.any(np.diff(u, axis=0) != 0, axis=1))[0]
+    t_new = (j + f[j]) * h + delay_s  # switch times, delayed
+    k = np.ceil(t_new / h - 1e-9).astype(int) - 1  # interval that now holds each switch
+    ok = k < n - 1
+    j, t_new, k = j[ok], t_new[ok], k[ok]
+    if len(np.unique(k)) < len(k):
+        raise InputError("the current switches twice within a sample interval after the "
+                         "delay: cannot be simulated exactly", field="loop_delay_s")
+    # u'_m = u after every switch with t_new <= t_m, else the initial value
+    idx = np.searchsorted(t_new, np.arange(n) * h + 1e-12 * h, side="right")
+    values = np.vstack([u[:1], u[j + 1]])
+    u2 = values[idx]
+    e2 = np.ones(n - 1)
+    e2[k] = np.round((t_new - k * h) / h, 9)
+    return u2, (None if np.all(e2 == 1.0) else e2)
+
+
+def simulate(rs: ReducedSystem, theta: np.ndarray, d: RecordData,
+             actuator: bool = True) -> np.ndarray:
     """Outputs (N, ny) m of the reduced test system from rest to the record's currents.
 
     ZOH at the record's rate h = 1/fs, mode by mode (x = V z):
     z_{k+1} = e^{lambda h} z_k + (e^{lambda h} - 1)/lambda W u_k, y_k = Re(Cv z_k); a
     complex pair is run once and doubled, real modes once. Where the current switched
     inside the interval, at t_k + delta (``d.edge``, :func:`prbs_edges`), the exact
-    increment adds (e^{lambda (h - delta)} - 1)/lambda W (u_{k+1} - u_k).
+    increment adds (e^{lambda (h - delta)} - 1)/lambda W (u_{k+1} - u_k). The model's
+    actuator (``actuator``): its lag as a state per axis, its delay by moving every switch
+    of the current (:func:`delayed_input`).
     """
-    lam, Cv, W = rs.eigen(theta)
-    n = d.u.shape[0]
+    lam, Cv, W = rs.eigen(theta, actuator)
     h = 1.0 / d.fs
+    if actuator and rs.ps.delay_s > 0:
+        u2, e2 = delayed_input(d.u, d.edge, h, rs.ps.delay_s)
+        d = replace(d, u=u2, edge=e2)
+    n = d.u.shape[0]
     e1 = np.exp(lam * h)
     small = np.abs(lam) < 1e-9
     g = np.where(small, h, (e1 - 1.0) / np.where(small, 1.0, lam))
@@ -765,7 +823,7 @@ def nonlinearity_shift(rs: ReducedSystem, theta: np.ndarray, data: list[RecordDa
     on = (model.bias_current > 0) & (np.abs(ki) > 0) & (model.gap > 0)
     if not np.any(on):
         return np.zeros(J.shape[1])
-    gap_sys = replace(rs, Cy=rs.Bf.T)
+    gap_sys = replace(rs, Cy=rs.Bf.T)  # the gap displacements (through the actuator)
     parts = []
     for d in data:
         x = simulate(gap_sys, theta, d)
@@ -773,7 +831,7 @@ def nonlinearity_shift(rs: ReducedSystem, theta: np.ndarray, data: list[RecordDa
         v = d.u / np.where(on, model.bias_current, 1.0)
         f3 = kn * model.gap * (2 * u**3 + u * v**2 + 3 * u**2 * v)
         eq = np.where(on, f3 / np.where(on, ki, 1.0), 0.0)
-        y3 = simulate(rs, theta, replace(d, u=eq, edge=None))
+        y3 = simulate(rs, theta, replace(d, u=eq, edge=None), actuator=False)
         parts.append((offset_free(y3) / d.scale).ravel() / np.sqrt(len(d.y)))
     r3 = np.concatenate(parts)
     f = np.nonzero(free)[0]
@@ -909,7 +967,8 @@ def build_identified(rig: Rig, config_text: str, model_id: Model):
 
 
 def write_identified(path: str, result, ident: Identification, ps: ParamSystem,
-                     model: Model, prov: dict, freqs: dict[str, dict[str, float]]) -> None:
+                     model: Model, prov: dict, freqs: dict[str, dict[str, float]],
+                     params_text: str = "") -> None:
     """Write the identified model as a `rotor-model` artifact plus an /identification group
     (factors, nominal values, standard errors, correlation, stages, fit), atomically."""
     import os
@@ -918,7 +977,7 @@ def write_identified(path: str, result, ident: Identification, ps: ParamSystem,
 
     import h5py
 
-    from .artifacts import write_array
+    from .artifacts import write_array, write_text
     from .build import write_model
 
     p = Path(path)
@@ -935,6 +994,8 @@ def write_identified(path: str, result, ident: Identification, ps: ParamSystem,
                                "cov = s^2 (J^T J)^-1 of the final time-domain stage plus, "
                                "in quadrature, the shift's uncertainty")
             g.attrs["not_identifiable"] = ",".join(ident.frozen)
+            if params_text:  # for `rotor diagnose` to re-identify with an effect in place
+                write_text(g, "params_yaml", params_text)
             write_array(g, "identifiable", np.array([n not in ident.frozen
                                                      for n in ident.names]), "1")
             write_array(g, "names", np.array(ident.names, dtype=object), "1")

@@ -119,9 +119,12 @@ def diagnosis_metrics(f: h5py.File) -> Metrics:
 
     g = f["diagnosis"]
     s = _json.loads(g["summary_json"][()])
+    ri = s.get("reidentification") or {}
     return {"chosen": ",".join(s.get("chosen", [])) or "none",
             "error_before": float(g.attrs["error_before"]),
             "error_after": float(g.attrs["error_after"]),
+            "error_after_effects": float(s.get("error_after_effects", g.attrs["error_after"])),
+            "reidentified": str(bool(ri.get("accepted", False))),
             "unexplained": len(s.get("unexplained", []))}
 
 

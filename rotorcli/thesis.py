@@ -221,6 +221,25 @@ def rundown_rows(folder) -> list[Row]:
     return rows
 
 
+def _reid_paragraph(summary: dict) -> str:
+    """One paragraph on the re-identification with the effects in place (issue 6, step 3)."""
+    import html
+
+    ri = summary.get("reidentification")
+    if not ri:
+        return ""
+    if not ri.get("accepted"):
+        return f"<p>structure not re-identified: {html.escape(str(ri.get('reason', '')))}</p>"
+    moved = sorted(((n, p["factor"]) for n, p in ri.get("parameters", {}).items()
+                    if abs(p["factor"] - 1.0) > 0.01), key=lambda t: -abs(t[1] - 1.0))[:6]
+    txt = ", ".join(f"{html.escape(n)} x {f:.3f}" for n, f in moved) or "no factor moved > 1 %"
+    return (f"<p>structure re-identified with the effects in place on "
+            f"{len(ri.get('records', []))} record(s): NRMSE after the effects "
+            f"{summary.get('error_after_effects', float('nan')):.3g} &rarr; "
+            f"{summary.get('error_after', float('nan')):.3g}; largest moves: {txt}"
+            + (f" ({html.escape(ri['reason'])})" if ri.get("reason") else "") + "</p>")
+
+
 def diagnosis_table(folder) -> str:
     """HTML table of the diagnosis: error before and after per record and channel, the
     effects added and the ranking (empty string if the folder has no diagnosis)."""
@@ -248,6 +267,7 @@ def diagnosis_table(folder) -> str:
            f"overall NRMSE {summary.get('error_before', float('nan')):.3g} &rarr; "
            f"{summary.get('error_after', float('nan')):.3g}; "
            f"{len(summary.get('unexplained', []))} unexplained residual signature(s)</p>",
+           _reid_paragraph(summary),
            "<table><tr><th>record</th><th>channel</th><th>NRMSE before</th><th>after</th>"
            "<th>peak error before (um)</th><th>after (um)</th></tr>"]
     for rec, c, nb, na, pb, pa in rows:

@@ -144,3 +144,57 @@ def test_transplant_keeps_the_identified_changes():
     scaled = _anisotropy_builder(ctx2, nom, (2.0, 1.0, 1.0, 1.0))
     scaled_id = _anisotropy_builder(ctx, ident, (2.0, 1.0, 1.0, 1.0))
     np.testing.assert_allclose(scaled_id.K - scaled.K, ident.K - nom.K, atol=1e-6)
+
+
+def test_reidentification_with_the_effects_in_place(tmp_path):
+    """Identify (15 factors, truth up to 15 % off) on a rig that also has an undeclared
+    loop delay (0.25 ms) and external sensor scale errors: the factors compensate (up to
+    29 % off). Diagnose names the sensor/actuator effects and re-identifies the structure
+    with them in place: the error falls at least 2x below the effects-only fit, the
+    structural factors come back (mean error at least 2x smaller), and what the records can
+    determine, ki x sensor gain per channel, is within 3 % of the truth.
+
+    Measured: NRMSE 0.126 (identified) -> 0.057 (effects) -> 0.020 (re-identified); mean
+    factor error 11 % -> 3.6 %; the delay is read as an amplifier lag (680 Hz: the same
+    phase below 400 Hz), and internal scale with ki held (the ki / sensor-scale
+    degeneracy)."""
+    from test_identify import PARAMS_15, RIG, TRUE_15, truth_text
+
+    from rotorcli.config import parse_rig
+    from rotorcli.measure import MeasureOptions, measure
+    from rotorcli.records import write_record
+    from rotorcli.sim.truth import parse_truth
+
+    ext = {"x1": 1.3, "y1": 1.2, "x2": 0.8, "y2": 1.1}
+    run(["build", str(RIG), "-o", str(tmp_path / "model.h5"), "--json"])
+    (tmp_path / "p15.yaml").write_text(PARAMS_15)
+    y = yaml.safe_load(truth_text(True))
+    y["truth"]["amplifier"] = {"delay_s": 2.5e-4}
+    y["truth"]["sensors"]["external"]["scale"] = ext
+    trig = parse_rig(yaml.safe_dump(y, sort_keys=False))
+    rec = measure(trig, parse_truth(trig), MeasureOptions(
+        test="prbs", seed=1, duration_s=2.0, sample_rate_hz=4000.0, control_rate_hz=8000.0,
+        amplitude_a=0.02))
+    write_record(tmp_path / "rec.h5", rec, {})
+    s = run(["identify", str(tmp_path / "model.h5"), str(tmp_path / "rec.h5"), "--params",
+             str(tmp_path / "p15.yaml"), "-o", str(tmp_path / "ident.h5"), "--json"])
+    d = run(["diagnose", str(tmp_path / "ident.h5"), str(tmp_path / "rec.h5"), "-o",
+             str(tmp_path / "diag.h5"), "--json", "--no-figures"])
+    assert "external_sensor_scale" in d["chosen"]
+    ri = d["reidentification"]
+    assert ri["accepted"], ri
+    assert d["error_after"] <= 0.5 * d["error_after_effects"] < d["error_before"]
+    ident = {n: p["factor"] for n, p in s["parameters"].items()}
+    final = {n: ident[n] * p["factor"] if n.startswith(("kn_", "ki_"))
+             else ident[n] + p["factor"] - 1.0 for n, p in ri["parameters"].items()}
+    structural = [n for n in TRUE_15 if not n.startswith("ki_")]
+    err_id = np.mean([abs(ident[n] / TRUE_15[n] - 1) for n in structural])
+    err_re = np.mean([abs(final[n] / TRUE_15[n] - 1) for n in structural])
+    assert err_re <= 0.5 * err_id, (err_id, err_re)
+    eff = {e["name"]: e["params"] for e in d["effects"]}
+    for ax in ("x1", "y1", "x2", "y2"):  # ki x gain: what the records determine
+        g_int = eff.get("internal_sensor_scale", {}).get(f"scale_{ax}", {"value": 1.0})
+        g_ext = eff["external_sensor_scale"][f"scale_{ax}"]["value"]
+        ki = final[f"ki_{ax}"] / TRUE_15[f"ki_{ax}"]
+        assert ki * g_int["value"] == pytest.approx(1.0, abs=0.03), ax
+        assert ki * g_ext == pytest.approx(ext[ax], rel=0.03), ax

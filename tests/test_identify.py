@@ -302,3 +302,44 @@ def test_bias_study_table_6_3(work):
     r = runner.invoke(app, ["bias-study", str(work / "model.h5"), "--currents", "a,b",
                             "-o", str(out)])
     assert r.exit_code == 2
+
+
+@pytest.mark.parametrize("with_actuator", [True, False])
+def test_identify_with_the_models_actuator(work, with_actuator):
+    """A rig with an amplifier lag (2 kHz) and a loop delay (0.25 ms, two control periods):
+    a model that carries them (as `rotor diagnose` writes it) identifies the 15 factors
+    within 5 % at the noise floor (NRMSE < 1.3 x the deviated rig's ideal-actuator floor,
+    0.021); the bare model cannot (measured: 0.060 NRMSE, 17 % off)."""
+    rig, _ = load_rig(RIG)
+    model = assemble(rig)
+    d = yaml.safe_load(truth_text(True))
+    d["truth"]["amplifier"] = {"bandwidth_hz": 2000.0, "delay_s": 2.5e-4}
+    trig = parse_rig(yaml.safe_dump(d, sort_keys=False))
+    rec = measure(trig, parse_truth(trig), MeasureOptions(
+        test="prbs", seed=1, duration_s=2.0, sample_rate_hz=4000.0, control_rate_hz=8000.0,
+        amplitude_a=0.02))
+    if with_actuator:
+        model.amplifier_bandwidth_hz, model.loop_delay_s = 2000.0, 2.5e-4
+    ident = identify(model, rig, parse_params(PARAMS_15), [("actuator", rec)])
+    err = max(abs(t / TRUE_15[n] - 1) for n, t in zip(ident.names, ident.theta, strict=True))
+    ok = err <= 0.05 and ident.fit_after["overall"] < 1.3 * 0.021
+    assert ok == with_actuator, (err, ident.fit_after["overall"])
+
+
+def test_delayed_input_moves_every_switch_by_the_delay():
+    """u'(t) = u(t - tau) for a held current with sub-sample edges: each switch moves by
+    exactly tau (here 1.3 samples), the values between switches are kept."""
+    from rotorcli.identify import delayed_input
+
+    h = 1.0 / 1000
+    u = np.zeros((12, 1))
+    u[3:] = 1.0  # switches in interval 2 at 0.5 h (edge), i.e. at t = 2.5 h
+    u[7:] = -1.0  # at the end of interval 6: t = 7 h
+    edge = np.ones(11)
+    edge[2] = 0.5
+    u2, e2 = delayed_input(u, edge, h, 1.3 * h)
+    # new switch times 3.8 h (interval 3, fraction 0.8) and 8.3 h (interval 8, 0.3)
+    assert e2 is not None
+    assert e2[3] == pytest.approx(0.8) and e2[8] == pytest.approx(0.3)
+    assert np.all(np.delete(e2, [3, 8]) == 1.0)
+    np.testing.assert_array_equal(u2[:, 0], [0, 0, 0, 0, 1, 1, 1, 1, 1, -1, -1, -1])

@@ -18,6 +18,12 @@ def diagnose(
     output: Path = OUT_OPTION,
     figures: bool = typer.Option(True, "--figures/--no-figures", help="write the residual "
                                  "spectra PNG beside the artifact"),
+    params: Path = typer.Option(None, "--params", help="parameters file for the "
+                                "re-identification (default: the one the model was "
+                                "identified with, /identification/params_yaml)"),
+    reidentify: bool = typer.Option(True, "--reidentify/--no-reidentify", help="re-identify "
+                                    "the structural parameters with the chosen effects in "
+                                    "place"),
     json_out: bool = JSON_OPTION,
 ) -> None:
     """Simulate each record through the model, analyse the residual, fit and rank the effect
@@ -25,15 +31,25 @@ def diagnose(
     from ..artifacts import Artifact, provenance
     from ..diagnose.stage import run, summary, write_diagnosis
     from ..fe.model_io import load_model
+    from ..identify_params import load_params, parse_params
     from ..records import read_record
 
+    inputs = [model, *records]
     with Artifact(model, "rotor-model") as art:
         m = load_model(art)
         text = art.text("config") if "config" in art.f else ""
+        stored = (art.text("identification/params_yaml")
+                  if "identification/params_yaml" in art.f else "")
+    prm = None
+    if reidentify and params is not None:
+        prm, _ = load_params(params)
+        inputs.append(params)
+    elif reidentify and stored:
+        prm = parse_params(stored, f"{model}:/identification/params_yaml")
     recs = [read_record(p) for p in records]
     with progress_bar("diagnose") as update:
-        d = run(m, recs, rig_text=text, progress=update)
-    write_diagnosis(output, d, model, provenance(text, [model, *records]))
+        d = run(m, recs, rig_text=text, progress=update, params=prm)
+    write_diagnosis(output, d, model, provenance(text, inputs))
     if figures:
         from ..diagnose.report import write_figures
 
@@ -45,6 +61,15 @@ def diagnose(
         ps = ", ".join(f"{k} = {v['value']:.4g} +/- {v['sd'] or float('nan'):.2g} {v['units']}"
                        for k, v in c["params"].items())
         typer.echo(f"  {c['name']}: {ps}")
+    ri = d.reidentification
+    if ri is not None:
+        if ri.get("accepted"):
+            typer.echo(f"  re-identified with the effects in place on {len(ri['records'])} "
+                       f"record(s): NRMSE {ri['fit_before']:.4g} -> {ri['fit_after']:.4g}; "
+                       f"error after the effects {s['error_after_effects']:.4g} -> "
+                       f"{s['error_after']:.4g}")
+        else:
+            typer.echo(f"  not re-identified: {ri.get('reason', '')}")
     for u in d.unexplained:
         typer.echo(f"  unexplained: {u['signature']}")
     if json_out:

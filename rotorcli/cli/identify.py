@@ -64,7 +64,7 @@ def identify(
     freqs = natural_frequencies(m_id)
     prov = provenance(config_text + "\n---\n" + params_text,
                       inputs=[model, *records, params])
-    write_identified(str(output), result, ident, ps, m, prov, freqs)
+    write_identified(str(output), result, ident, ps, m, prov, freqs, params_text)
     stem = output.with_suffix("")
     red_path = Path(f"{stem}.reduced.h5")
     write_reduced(str(red_path), red, None, prov, config_text)

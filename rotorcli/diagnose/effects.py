@@ -224,8 +224,10 @@ class Eccentricity(Effect):
         return [np.zeros(len(ctx.model.axes))]
 
     def bounds(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
-        n = len(ctx.model.axes)
-        return np.full(n, -300.0), np.full(n, 300.0)
+        # a quarter of the nominal gap (um): beyond it the offset is a gross assembly error
+        # and the linearised law (eq. 5.12) no longer holds
+        g = 0.25e6 * np.where(ctx.model.gap > 0, ctx.model.gap, 1.2e-3)
+        return -g, g
 
     def to_phys(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(x, float) * 1e-6

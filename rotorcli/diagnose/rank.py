@@ -15,6 +15,10 @@ residual energy of the bare model (the same yardstick in every round, so that a 
 must matter as much as a first): below that the change is within the accuracy of the linear
 reduced model itself (the bearings' nonlinearity at a 0.05 A test amplitude leaves ~1%).
 
+A candidate whose fitted parameter ends on a bound of its physical range (a sensor scale of
+5, an eccentricity of a quarter of the gap) is not accepted: it is absorbing model error, not
+explaining it; the best significant candidate within its range wins.
+
 Greedy: the winner is added, its parameters kept as the start of a joint re-fit, and the
 ranking rerun with it included, up to ``MAX_EFFECTS`` effects.
 """
@@ -146,7 +150,13 @@ def fit(ctx: Context, effects: list[Effect], starts: list[list[np.ndarray]],
     dp = np.array([(np.concatenate(phys(x + dx[j] * np.eye(k)[j])) - p0)[j] / dx[j]
                    for j in range(k)])
     sd = np.abs(dp) * np.sqrt(np.abs(np.diag(cov_x)))
-    res, preds = evaluate(ctx, effects, phys(x))
+    try:
+        res, preds = evaluate(ctx, effects, phys(x))
+    except (InputError, np.linalg.LinAlgError, ValueError):
+        # the best point is a structure the reduction refuses: this candidate failed
+        res = [ctx.measured(i) * np.nan for i in range(len(ctx.records))]
+        return Fit(effects=list(effects), params=phys(x), sd=list(np.split(sd, split)),
+                   rss=math.inf, residuals=res, preds=res, nfev=nfev, k=k)
     return Fit(effects=list(effects), params=phys(x), sd=list(np.split(sd, split)), rss=rss,
                residuals=res, preds=preds, nfev=nfev, k=k)
 
@@ -201,14 +211,31 @@ def rank_round(ctx: Context, current: Fit, library: list[Effect],
         b1 = bic(f.rss, N, n_eff, f.k)
         ref = reference_rss if reference_rss is not None else current.rss
         explained = (current.rss - f.rss) / ref if ref > 0 else 0.0
+        at = at_bound(ctx, eff, f.params[-1])
         cands.append({"name": eff.name, "score": b0 - b1, "delta_bic": b0 - b1,
                       "explained": explained, "rss_after": f.rss,
                       "added_params": len(eff.param_names(ctx)),
-                      "error_after": math.sqrt(f.rss / N),
-                      "significant": bool(b0 - b1 > DELTA_BIC and explained >= MIN_EXPLAINED)})
+                      "error_after": math.sqrt(f.rss / N) if math.isfinite(f.rss) else math.inf,
+                      "at_bound": at,
+                      "significant": bool(b0 - b1 > DELTA_BIC and explained >= MIN_EXPLAINED
+                                          and not at)})
     cands.sort(key=lambda c: -c["score"])
-    acc = cands[0]["name"] if cands and cands[0]["significant"] else None
+    # the best-scoring significant candidate; one whose parameter ended on a bound of its
+    # physical range is no explanation (it absorbs model error) and is passed over
+    acc = next((c["name"] for c in cands if c["significant"]), None)
+    if cands and acc is not None and cands[0]["name"] != acc:
+        cands.insert(0, cands.pop([c["name"] for c in cands].index(acc)))
     return Round(current.rss, n_eff, cands, fits, acc)
+
+
+def at_bound(ctx: Context, eff: Effect, p: np.ndarray, tol: float = 1e-3) -> list[str]:
+    """Names of the parameters of ``eff`` (physical values ``p``) within ``tol`` of the
+    width of their range from a bound."""
+    lo, hi = eff.bounds(ctx)
+    x = _internal(ctx, eff, np.asarray(p, float))
+    w = np.maximum(hi - lo, 1e-300)
+    near = (x - lo < tol * w) | (hi - x < tol * w)
+    return [n for n, b in zip(eff.param_names(ctx), near, strict=True) if b]
 
 
 def _internal(ctx: Context, eff: Effect, p: np.ndarray) -> np.ndarray:

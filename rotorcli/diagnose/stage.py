@@ -29,10 +29,13 @@ import numpy as np
 
 from ..artifacts import atomic_h5, write_array, write_text
 from ..fe.assembly import Model
+from ..identify_params import ParamsFile
 from ..records import Record
 from . import rank
 from .augment import augmentation_truth, augmented_model
 from .effects import Effect, describe, library
+from .reidentify import reidentify
+from .reidentify import summary as reid_summary
 from .residual import Context, check_records, mean_speed, signatures, spectrum
 
 FORMAT = "rotor-diagnosis"
@@ -64,6 +67,8 @@ class Diagnosis:
     consistent_with_noise: bool
     model_augmented: Model | None = None
     truth_augmented: dict[str, Any] | None = None
+    effects_only: rank.Fit | None = None  # the chosen effects before the re-identification
+    reidentification: dict[str, Any] | None = None  # reidentify.summary, or why not
 
 
 def errors(ctx: Context, fit: rank.Fit) -> list[dict[str, Any]]:
@@ -137,8 +142,11 @@ def _unexplained(ctx: Context, sig: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def run(model: Model, records: list[Record], rig_text: str = "",
-        effects: list[Effect] | None = None, progress: Progress = _noop) -> Diagnosis:
-    """Diagnose ``model`` against ``records`` (see module and :mod:`.rank` docstrings)."""
+        effects: list[Effect] | None = None, progress: Progress = _noop,
+        params: ParamsFile | None = None) -> Diagnosis:
+    """Diagnose ``model`` against ``records`` (see module and :mod:`.rank` docstrings);
+    with ``params`` (the file the model was identified with), re-identify its structural
+    factors with the chosen effects in place (:mod:`.reidentify`)."""
     check_records(model, records)
     ctx = Context(model=model, records=records, rig_text=rig_text)
     lib = effects if effects is not None else library()
@@ -164,6 +172,22 @@ def run(model: Model, records: list[Record], rig_text: str = "",
                                   f"{rd.candidates[1]['delta_bic']:.4g}")
         sig = signatures(ctx, current.residuals, current.preds, _struct(ctx, current))
     progress("ranking effects", rank.MAX_EFFECTS, rank.MAX_EFFECTS)
+    effects_only, reid = None, None
+    if params is not None and current.effects:
+        progress("re-identifying", 0, 1)
+        ri = reidentify(ctx, current, params)
+        progress("re-identifying", 1, 1)
+        if ri is None:
+            reid = {"accepted": False, "reason": "no record at rest at the model's bias with "
+                    "an input current and external sensors"}
+        else:
+            reid = reid_summary(ri)
+            if ri.accepted:
+                effects_only, ctx, current = current, ri.ctx, ri.fit
+                sig = signatures(ctx, current.residuals, current.preds, _struct(ctx, current))
+    elif current.effects:
+        reid = {"accepted": False, "reason": "no parameters file (the model artifact has no "
+                "/identification/params_yaml and no --params was given)"}
     sig_after = sig if current is not before else sig0
     unexplained = _unexplained(ctx, sig_after)
     chosen = [describe(ctx, e, p, s) for e, p, s in zip(current.effects, current.params,
@@ -175,7 +199,8 @@ def run(model: Model, records: list[Record], rig_text: str = "",
                      unexplained=unexplained,
                      consistent_with_noise=not chosen and not unexplained,
                      model_augmented=augmented_model(ctx, current),
-                     truth_augmented=augmentation_truth(ctx, current))
+                     truth_augmented=augmentation_truth(ctx, current),
+                     effects_only=effects_only, reidentification=reid)
 
 
 def _struct(ctx: Context, fit: rank.Fit) -> tuple:
@@ -204,12 +229,16 @@ def summary(d: Diagnosis) -> dict[str, Any]:
         "effects": d.chosen,
         "error_before": total_error(d.ctx, d.before),
         "error_after": total_error(d.ctx, d.after),
+        "error_after_effects": total_error(d.ctx, d.effects_only or d.after),
+        "reidentification": d.reidentification,
         "errors_before": errors(d.ctx, d.before),
         "errors_after": errors(d.ctx, d.after),
         "unexplained": d.unexplained,
         "consistent_with_noise": d.consistent_with_noise,
         "verdict": ("residual consistent with noise: nothing added" if d.consistent_with_noise
                     else f"added {', '.join(c['name'] for c in d.chosen) or 'nothing'}"
+                    + ("; structure re-identified with them in place"
+                       if (d.reidentification or {}).get("accepted") else "")
                     + (f"; {len(d.unexplained)} unexplained residual(s)" if d.unexplained
                        else "")),
     }
