@@ -71,27 +71,12 @@ def augmented_model(ctx: Context, fit: Fit) -> Model:
 def engine_effects(model: Model, truth: dict[str, Any]) -> dict[str, Any]:
     """Engine settings of the effects the linear model does not hold, from a ``truth``
     mapping: {'offset_m': (a,) bearing-centre offsets, 'runout_internal' (a, 2),
-    'runout_external' (e, 2) (amplitude m, phase rad), 'speed2_load': (n,) N/Hz^2 or None}."""
-    import math
+    'runout_external' (e, 2) (amplitude m, phase rad), 'speed2_load': (n,) N/Hz^2 or None},
+    as :func:`rotorcli.sim.truth.virtual_rig` sets them."""
+    from ..sim.truth import Truth, runout_rows, speed2_load
 
-    ecc = truth.get("bearings", {}).get("eccentricity", {})
-    off = np.array([float(ecc.get(ax, 0.0)) for ax in model.axes])
-
-    def runout_rows(axes: list[str]) -> np.ndarray:
-        out = np.zeros((len(axes), 2))
-        for ro in truth.get("runout", []):
-            for j, ax in enumerate(axes):
-                if ax[1:] == str(ro["end"]):
-                    ph = math.radians(ro["phase"]) - (0.0 if ax[0] == "x" else math.pi / 2)
-                    out[j] = (ro["amplitude"], ph)
-        return out
-
-    f2 = None
-    for ae in truth.get("aero", []):
-        if f2 is None:
-            f2 = np.zeros(model.n_dof)
-        i = model.node_index[ae["node"]]
-        f2[i] += ae["coefficient"] * math.cos(math.radians(ae["angle"]))
-        f2[i + 1] += ae["coefficient"] * math.sin(math.radians(ae["angle"]))
-    return {"offset_m": off, "runout_internal": runout_rows(list(model.axes)),
-            "runout_external": runout_rows(list(model.external_axes)), "speed2_load": f2}
+    t = Truth.model_validate(truth)
+    off = np.array([float(t.bearings.eccentricity.get(ax, 0.0)) for ax in model.axes])
+    return {"offset_m": off, "runout_internal": runout_rows(t.runout, list(model.axes)),
+            "runout_external": runout_rows(t.runout, list(model.external_axes)),
+            "speed2_load": speed2_load(model, t.aero)}

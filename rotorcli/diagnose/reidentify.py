@@ -110,7 +110,6 @@ def reidentify(ctx: Context, fit: rank.Fit, params: ParamsFile) -> Reidentificat
         note = ("ki held: with both sensor scales, a common factor on ki and the sensors is "
                 "not in the data")
     rig = ctx.rig if ctx.rig is not None else parse_rig(ctx.rig_text)
-    base_model = ctx.model
     cur_ctx, cur_fit, out = ctx, fit, None
     cum: np.ndarray | None = None
     for _ in range(MAX_PASSES):
@@ -134,7 +133,7 @@ def reidentify(ctx: Context, fit: rank.Fit, params: ParamsFile) -> Reidentificat
         if gain < MIN_GAIN:
             break
     if out is None:
-        return Reidentification(ident, base_model, ctx, fit, [r.path for r in recs], skipped,
+        return Reidentification(ident, ctx.model, ctx, fit, [r.path for r in recs], skipped,
                                 accepted=False,
                                 reason="the re-identified model with the effects re-fitted "
                                        "leaves more residual than before: not taken")

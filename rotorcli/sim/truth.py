@@ -339,30 +339,40 @@ def virtual_rig(rig: Rig, truth: Truth) -> VirtualRig:
     gi = np.array([st.internal.scale.get(ax, 1.0) for ax in int_axes])
     ge = np.array([st.external.scale.get(ax, 1.0) for ax in model.external_axes])
 
-    def runout_rows(ax_list: list[str]) -> np.ndarray:
-        out = np.zeros((len(ax_list), 2))
-        for ro in truth.runout:
-            for j, ax in enumerate(ax_list):
-                if ax[1:] == str(ro.end):
-                    ph = math.radians(ro.phase) - (0.0 if ax[0] == "x" else math.pi / 2)
-                    out[j] = (ro.amplitude, ph)
-        return out
-
     sensors = Sensors(internal_gain=gi, external_gain=ge, internal_noise_m=st.internal.noise,
                       external_noise_m=st.external.noise, adc_lsb_m=st.adc_lsb,
-                      runout_internal=runout_rows(int_axes),
-                      runout_external=runout_rows(model.external_axes))
+                      runout_internal=runout_rows(truth.runout, int_axes),
+                      runout_external=runout_rows(truth.runout, model.external_axes))
     t = truth.touchdown
     touchdown = Touchdown(enabled=t.enabled and bool(contact_pairs(axes)), stiffness=t.stiffness,
                           damping=t.damping, friction=t.friction, radius=t.radius,
                           slip_velocity=t.slip_velocity)
     ub_src = truth.unbalance if truth.unbalance is not None else rig.unbalance
     unbalance = [(u.node, u.mass * u.radius, u.phase) for u in ub_src]
-    f2 = None
-    if truth.aero:
-        f2 = np.zeros(model.n_dof)
-        for ae in truth.aero:
-            i = model.node_index[ae.node]
-            f2[i] += ae.coefficient * math.cos(math.radians(ae.angle))
-            f2[i + 1] += ae.coefficient * math.sin(math.radians(ae.angle))
-    return VirtualRig(rig, truth, model, K, bearings, amp, sensors, touchdown, unbalance, f2)
+    return VirtualRig(rig, truth, model, K, bearings, amp, sensors, touchdown, unbalance,
+                      speed2_load(model, truth.aero))
+
+
+def runout_rows(runout: list[Runout], axes: list[str]) -> np.ndarray:
+    """(len(axes), 2) [amplitude m, phase rad] of each sensor axis's run-out r cos(theta + p),
+    y 90 degrees behind x."""
+    out = np.zeros((len(axes), 2))
+    for ro in runout:
+        for j, ax in enumerate(axes):
+            if ax[1:] == str(ro.end):
+                ph = math.radians(ro.phase) - (0.0 if ax[0] == "x" else math.pi / 2)
+                out[j] = (ro.amplitude, ph)
+    return out
+
+
+def speed2_load(model: Model, aero: list[AeroLoad]) -> np.ndarray | None:
+    """(n,) N/Hz^2: the static side loads coefficient x speed^2 at their rotor nodes, or
+    None without any."""
+    if not aero:
+        return None
+    f2 = np.zeros(model.n_dof)
+    for ae in aero:
+        i = model.node_index[ae.node]
+        f2[i] += ae.coefficient * math.cos(math.radians(ae.angle))
+        f2[i + 1] += ae.coefficient * math.sin(math.radians(ae.angle))
+    return f2
