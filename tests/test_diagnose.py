@@ -82,6 +82,12 @@ CASES = {
     "support_anisotropy": ({"supports": CLAMPS},
                            {"scale_shaft_1_x": 0.6, "scale_shaft_1_y": 1.0,
                             "scale_shaft_2_x": 1.0, "scale_shaft_2_y": 1.5}),
+    # the run-out of a rotor stopped at angle 0: r cos(p) on x, r cos(p - 90 deg) on y, the
+    # same on both sensor sets and at both bias currents
+    "sensor_offset": ({"runout": RUNOUT}, {
+        f"offset_{s}_{pl}{r['end']}": r["amplitude"] * np.cos(np.radians(
+            r["phase"] - (0.0 if pl == "x" else 90.0)))
+        for r in RUNOUT for pl in ("x", "y") for s in ("int", "ext")}),
 }
 ROTATING = {
     "rotor_runout": ({"runout": RUNOUT},

@@ -213,9 +213,9 @@ def test_measure_balance_cli_records_trial(tmp_path):
 
 
 @pytest.mark.parametrize("edit,needle", [
-    ("    - {support: clamp_1a, x: 0.2906, y: 37.67}",
+    ("    - {support: clamp_1a, x: 0.6, y: 1.6}",
      "truth.supports[0].support: unknown support 'clamp_9'"),
-    ("    - {support: clamp_1a, x: 0.2906, y: 37.67}", "truth.supports[0].x"),
+    ("    - {support: clamp_1a, x: 0.6, y: 1.6}", "truth.supports[0].x"),
     ("  amplifier: {bandwidth_hz: 2000, delay_s: 1.0e-4}", "truth.amplifier.bandwith_hz"),
     ("    - {end: 1, amplitude: 1.2e-5, phase: 35}", "truth.runout[0].end: unknown end 3"),
 ])
@@ -224,8 +224,8 @@ def test_measure_bad_truth_exits_2(tmp_path, edit, needle):
     assert edit in text
     repl = {
         "truth.supports[0].support: unknown support 'clamp_9'":
-            "    - {support: clamp_9, x: 0.2906, y: 37.67}",
-        "truth.supports[0].x": "    - {support: clamp_1a, x: -1, y: 37.67}",
+            "    - {support: clamp_9, x: 0.6, y: 1.6}",
+        "truth.supports[0].x": "    - {support: clamp_1a, x: -1, y: 1.6}",
         "truth.amplifier.bandwith_hz": "  amplifier: {bandwith_hz: 2000, delay_s: 1.0e-4}",
         "truth.runout[0].end: unknown end 3": "    - {end: 3, amplitude: 1.2e-5, phase: 35}",
     }[needle]

@@ -299,17 +299,36 @@ def test_amplifier_lag_and_loop_delay(nominal, bw, delay):
 
 
 def test_truth_effects_on_the_model(virtual):
-    """Support scale factors give Table 6.2's shaft frequencies (103 / 114 / 129 Hz); the
-    bearing eccentricity gives a static offset growing faster than ib^2."""
+    """The truth's support scale factors are the clamps of a rig YAML edited by hand (lateral
+    and rotational stiffness x 0.6 / 0.8 in x, x 1.6 in y): the same shaft modes (the x/y and
+    end-to-end split of Table 6.2, 111-120 Hz); the bearing eccentricity gives a static
+    offset growing faster than ib^2."""
+    from rotorcli.fe.assembly import assemble
     from rotorcli.fe.modal import member_modes
     from rotorcli.sim.truth import virtual_rig
 
     rig, truth = virtual
     vr = virtual_rig(rig, truth)
-    for shaft, fx, fy in (("shaft_1", 103.0, 129.0), ("shaft_2", 114.0, 129.0)):
+    scale = {s.support: (s.x, s.y) for s in truth.supports}
+    edited = []
+    for sp in rig.supports:
+        if sp.name in scale:
+            fx, fy = scale[sp.name]
+            (kxx, _), (_, kyy) = sp.lateral()[0]
+            krx, kry = sp.rotational()
+            sp = sp.model_copy(update={"k": None, "kxx": kxx * fx, "kyy": kyy * fy,
+                                       "kr": None, "krx": krx * fx, "kry": kry * fy})
+        edited.append(sp)
+    by_hand = assemble(rig.model_copy(update={"supports": edited}))
+    nominal = assemble(rig)
+    for shaft in ("shaft_1", "shaft_2"):
+        f_t = member_modes(vr.model, shaft, 4).frequency_hz
+        np.testing.assert_allclose(f_t, member_modes(by_hand, shaft, 4).frequency_hz, rtol=1e-9)
         md = member_modes(vr.model, shaft, 4)
+        md0 = member_modes(nominal, shaft, 4)
         by = {p: f for f, p in zip(md.frequency_hz[::-1], md.plane[::-1], strict=True)}
-        assert by["x"] == pytest.approx(fx, abs=0.2) and by["y"] == pytest.approx(fy, abs=0.2)
+        by0 = {p: f for f, p in zip(md0.frequency_hz[::-1], md0.plane[::-1], strict=True)}
+        assert by["x"] < by0["x"] < by["y"]  # softer in x, stiffer in y
     off = []
     for ib in (0.0, 2.0, 4.0):  # at rest the run-out is a constant offset: take it out (0 A)
         rec = measure(rig, truth, MeasureOptions(test="impulse", amplitude_a=0.0, duration_s=1.5,

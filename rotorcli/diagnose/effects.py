@@ -16,6 +16,8 @@ Library:
   constant gain.
 - ``bearing_eccentricity``: bearing-centre offset per axis, m: static force kn(ib) e (kn ~ ib^2),
   so a DC offset that grows with bias squared.
+- ``sensor_offset`` (records at rest): a constant reading per channel from the first sample,
+  the same at every bias: a sensor zero error or the stopped rotor's run-out.
 - ``base_plate``: the supports stand on a flexible plate (Section 7.3.2): one lightly damped
   lateral mode (frequency Hz, damping ratio, mass kg) under every named support, external
   sensors measuring relative to the plate; residual peak where the model has no mode.
@@ -246,6 +248,52 @@ class Eccentricity(Effect):
     def truth(self, ctx: Context, p: np.ndarray) -> dict[str, Any]:
         return {"bearings": {"eccentricity": {a: float(v) for a, v in
                                               zip(ctx.model.axes, p, strict=True)}}}
+
+
+@dataclass(frozen=True)
+class SensorOffset(Effect):
+    """A constant reading per channel, the same in every record at rest and present from the
+    first sample: a sensor zero error, or the rotor's run-out at a standstill (r cos(p) at
+    the angle where it stopped, Section 6.5.2); internal x in um. A bearing eccentricity
+    differs: its static force grows from the start of the record (the bias switched on) and
+    with the bias squared."""
+
+    def _at_rest(self, ctx: Context) -> list[int]:
+        return [i for i, r in enumerate(ctx.records) if mean_speed(r) <= 0.5]
+
+    def param_names(self, ctx: Context) -> list[str]:
+        return [f"offset_{c.replace('internal_', 'int_').replace('external_', 'ext_')}"
+                for c in ctx.channels(0)]
+
+    def units(self, ctx: Context) -> list[str]:
+        return ["m"] * len(ctx.channels(0))
+
+    def available(self, ctx: Context) -> bool:
+        rest = self._at_rest(ctx)
+        return bool(rest) and len({len(ctx.channels(i)) for i in rest}) == 1
+
+    def initial(self, ctx: Context, sig: dict[str, Any]) -> list[np.ndarray]:
+        rest = self._at_rest(ctx)
+        first = np.mean([_bare_residual(ctx, i)[:8].mean(axis=0) for i in rest], axis=0)
+        return [first * 1e6, np.zeros(len(first))]
+
+    def bounds(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
+        n = len(ctx.channels(0))
+        return np.full(n, -2000.0), np.full(n, 2000.0)
+
+    def to_phys(self, x: np.ndarray) -> np.ndarray:
+        return np.asarray(x, float) * 1e-6
+
+    def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
+        spec.extra = {**spec.extra, "offset": np.asarray(p, float)}
+
+    def evidence(self, ctx: Context, sig: dict[str, Any], p: np.ndarray) -> str:
+        return (f"constant readings from the first sample, the same at every bias "
+                f"({', '.join(f'{v * 1e6:.3g}' for v in p)} um): a sensor zero or the "
+                "stopped rotor's run-out, not a force")
+
+    def truth(self, ctx: Context, p: np.ndarray) -> dict[str, Any]:
+        return {}  # a constant reading: no part of the dynamics or of the virtual rig
 
 
 def transplant(ctx: Context, new: Model) -> Model:
@@ -717,6 +765,7 @@ def library() -> list[Effect]:
         AmplifierLag("amplifier_lag", "gain falling and phase lag growing with frequency"),
         LoopDelay("loop_delay", "phase lag growing linearly with frequency at constant gain"),
         Eccentricity("bearing_eccentricity", "DC offset growing with bias current squared"),
+        SensorOffset("sensor_offset", "constant reading from the first sample at every bias"),
         BasePlatePlate("base_plate", "residual peak at a frequency with no model mode"),
         CrossCouplingStiffness("cross_coupling", "x/y cross-talk in the response to the input"),
         SupportAnisotropy("support_anisotropy", "shaft resonances shifted per axis and end"),

@@ -11,9 +11,11 @@ fewer independent samples than it has samples; using N would make any tiny syste
 improvement "significant". An effect is accepted when ``Delta BIC = BIC_before - BIC_after >
 DELTA_BIC`` (10: "very strong" evidence, Kass & Raftery 1995; a likelihood ratio of e^5 ~ 150
 after the parameter penalty) *and* it explains at least ``MIN_EXPLAINED`` (5%) of the
-residual energy of the bare model (the same yardstick in every round, so that a second effect
-must matter as much as a first): below that the change is within the accuracy of the linear
-reduced model itself (the bearings' nonlinearity at a 0.05 A test amplitude leaves ~1%).
+dynamic residual energy of the bare model (its residual less each channel's mean: the same
+yardstick in every round, so that a second effect must matter as much as a first, and one
+that a large constant reading explained first does not dwarf): below that the change is
+within the accuracy of the linear reduced model itself (the bearings' nonlinearity at a
+0.05 A test amplitude leaves ~1%).
 
 A candidate whose fitted parameter ends on a bound of its physical range (a sensor scale of
 5, an eccentricity of a quarter of the gap) is not accepted: it is absorbing model error, not
@@ -159,6 +161,14 @@ def fit(ctx: Context, effects: list[Effect], starts: list[list[np.ndarray]],
                    rss=math.inf, residuals=res, preds=res, nfev=nfev, k=k)
     return Fit(effects=list(effects), params=phys(x), sd=list(np.split(sd, split)), rss=rss,
                residuals=res, preds=preds, nfev=nfev, k=k)
+
+
+def dynamic_rss(ctx: Context, fit_: Fit) -> float:
+    """The weighted RSS of ``fit_``'s residual with each record's per-channel mean removed:
+    the yardstick of ``explained`` (a large constant reading, once explained, would otherwise
+    make every dynamic effect after it look negligible)."""
+    w = weights(ctx)
+    return float(np.sum(_stack([r - r.mean(axis=0) for r in fit_.residuals], w) ** 2))
 
 
 def baseline(ctx: Context) -> Fit:

@@ -41,7 +41,7 @@ class Spec:
     bandwidth_hz: first-order amplifier corner, Hz (None: ideal); delay_s: loop delay, s;
     force_offset_m: (a,) m bearing-centre offsets (static force kn(ib) e); gain: (ny,) output
     gain per channel; extra: anything an effect needs to carry ('runout': {end: (amplitude m,
-    phase rad)}; 'aero': (node, Fx, Fy) N/Hz^2).
+    phase rad)}; 'aero': (node, Fx, Fy) N/Hz^2; 'offset': (ny,) m constant readings at rest).
     """
 
     struct: tuple = ()
@@ -302,6 +302,9 @@ def predict(ctx: Context, i: int, spec: Spec) -> np.ndarray:
                 y[:, c] += amp * np.cos(th + ph - (0.0 if plane == "x" else np.pi / 2))
     if spec.gain is not None:
         y *= spec.gain[: y.shape[1]][None, :]
+    off = spec.extra.get("offset")
+    if off is not None and mean_speed(rec) <= 0.5:
+        y += off[: y.shape[1]][None, :]
     return y
 
 

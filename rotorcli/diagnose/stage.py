@@ -153,11 +153,12 @@ def run(model: Model, records: list[Record], rig_text: str = "",
     before = rank.baseline(ctx)
     sig0 = signatures(ctx, before.residuals, before.preds)
     current, sig = before, sig0
+    ref_rss = rank.dynamic_rss(ctx, before)
     rounds: list[rank.Round] = []
     reasons: dict[str, str] = {}
     for k in range(rank.MAX_EFFECTS):
         progress("ranking effects", k, rank.MAX_EFFECTS)
-        rd = rank.rank_round(ctx, current, lib, sig, reference_rss=before.rss)
+        rd = rank.rank_round(ctx, current, lib, sig, reference_rss=ref_rss)
         rounds.append(rd)
         if rd.accepted is None:
             break
@@ -166,7 +167,8 @@ def run(model: Model, records: list[Record], rig_text: str = "",
         c = rd.candidates[0]
         reasons[eff.name] = (f"{eff.evidence(ctx, sig, current.params[-1])}; Delta BIC "
                              f"{c['delta_bic']:.4g} (threshold {rank.DELTA_BIC:g}), explains "
-                             f"{100 * c['explained']:.3g}% of the bare model's residual energy")
+                             f"{100 * c['explained']:.3g}% of the bare model's dynamic "
+                             "residual energy")
         if len(rd.candidates) > 1:
             reasons[eff.name] += (f"; runner-up {rd.candidates[1]['name']} Delta BIC "
                                   f"{rd.candidates[1]['delta_bic']:.4g}")
