@@ -155,7 +155,7 @@ def test_reidentification_with_the_effects_in_place(tmp_path):
     determine, ki x sensor gain per channel, is within 3 % of the truth.
 
     Measured: NRMSE 0.126 (identified) -> 0.057 (effects) -> 0.020 (re-identified); mean
-    factor error 11 % -> 3.6 %; the delay is read as an amplifier lag (680 Hz: the same
+    structural factor error 12 % -> 3.8 %; the delay is read as an amplifier lag (680 Hz: the same
     phase below 400 Hz), and internal scale with ki held (the ki / sensor-scale
     degeneracy)."""
     from test_identify import PARAMS_15, RIG, TRUE_15, truth_text

@@ -40,6 +40,8 @@ def diagnose(
         text = art.text("config") if "config" in art.f else ""
         stored = (art.text("identification/params_yaml")
                   if "identification/params_yaml" in art.f else "")
+        hold = ({n for n in str(art.f["identification"].attrs.get("not_identifiable", ""))
+                 .split(",") if n} if "identification" in art.f else set())
     prm = None
     if reidentify and params is not None:
         prm, _ = load_params(params)
@@ -48,7 +50,7 @@ def diagnose(
         prm = parse_params(stored, f"{model}:/identification/params_yaml")
     recs = [read_record(p) for p in records]
     with progress_bar("diagnose") as update:
-        d = run(m, recs, rig_text=text, progress=update, params=prm)
+        d = run(m, recs, rig_text=text, progress=update, params=prm, hold=hold)
     write_diagnosis(output, d, model, provenance(text, inputs))
     if figures:
         from ..diagnose.report import write_figures

@@ -93,9 +93,18 @@ def without_ki(params: ParamsFile) -> ParamsFile:
     return params.model_copy(update={"stages": stages})
 
 
-def reidentify(ctx: Context, fit: rank.Fit, params: ParamsFile) -> Reidentification | None:
+def without(params: ParamsFile, names: set[str]) -> ParamsFile:
+    """``params`` less the parameters ``names`` (held at the model's values)."""
+    return params.model_copy(update={"parameters": [p for p in params.parameters
+                                                    if p.name not in names]})
+
+
+def reidentify(ctx: Context, fit: rank.Fit, params: ParamsFile,
+               hold: set[str] | None = None) -> Reidentification | None:
     """Steps 1-3 of the module docstring; None if no record is usable or nothing was added.
-    Raises CheckFailed (from identify) if the staged fit does not converge."""
+    ``hold``: parameters kept at the model's values (those the first identification found
+    not identifiable). Raises CheckFailed (from identify) if the staged fit does not
+    converge."""
     from ..config import parse_rig
 
     if not fit.effects:
@@ -105,6 +114,8 @@ def reidentify(ctx: Context, fit: rank.Fit, params: ParamsFile) -> Reidentificat
         return None
     names = {e.name for e in fit.effects}
     note = ""
+    if hold:
+        params = without(params, hold)
     if {"internal_sensor_scale", "external_sensor_scale"} <= names:
         params = without_ki(params)
         note = ("ki held: with both sensor scales, a common factor on ki and the sensors is "

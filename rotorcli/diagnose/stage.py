@@ -143,10 +143,11 @@ def _unexplained(ctx: Context, sig: dict[str, Any]) -> list[dict[str, Any]]:
 
 def run(model: Model, records: list[Record], rig_text: str = "",
         effects: list[Effect] | None = None, progress: Progress = _noop,
-        params: ParamsFile | None = None) -> Diagnosis:
+        params: ParamsFile | None = None, hold: set[str] | None = None) -> Diagnosis:
     """Diagnose ``model`` against ``records`` (see module and :mod:`.rank` docstrings);
     with ``params`` (the file the model was identified with), re-identify its structural
-    factors with the chosen effects in place (:mod:`.reidentify`)."""
+    factors with the chosen effects in place (:mod:`.reidentify`), ``hold`` (the factors
+    the identification found not identifiable) kept at the model's values."""
     check_records(model, records)
     ctx = Context(model=model, records=records, rig_text=rig_text)
     lib = effects if effects is not None else library()
@@ -177,7 +178,7 @@ def run(model: Model, records: list[Record], rig_text: str = "",
     effects_only, reid = None, None
     if params is not None and current.effects:
         progress("re-identifying", 0, 1)
-        ri = reidentify(ctx, current, params)
+        ri = reidentify(ctx, current, params, hold)
         progress("re-identifying", 1, 1)
         if ri is None:
             reid = {"accepted": False, "reason": "no record at rest at the model's bias with "
