@@ -217,3 +217,36 @@ def test_cli_writes_artifact_and_json(nominal, tmp_path):
                                  "--json"])
     assert r.exit_code == 2
     assert json.loads(r.output.strip().splitlines()[-1])["exit_code"] == 2
+
+
+@pytest.mark.parametrize("delay", [0.0, 3.0e-4])
+def test_bearing_nonlinearity_at_the_thesis_amplitude(nominal, delay):
+    """At the thesis's 0.2 A PRBS the linearised model (eq. 5.12) misses the bearings' own
+    nonlinearity by 23 % NRMSE, which used to be read as a loop delay. The prediction now
+    carries eq. 5.9's cubic part (residual.nonlinear_response): on the nominal rig nothing is
+    added (what is left, 1.6 %, is below the 1 % floor an effect must clear), and a real
+    0.3 ms delay is still found, within 10 %, with the error down by half."""
+    from rotorcli.diagnose.residual import Context, nonlinear_response
+
+    rig, text, model = nominal
+    t = {"sensors": dict(NOISE)}
+    if delay:
+        t["amplifier"] = {"delay_s": delay}
+    r = rig.model_copy(update={"truth": t})
+    tr = parse_truth(r)
+    recs = [measure(r, tr, MeasureOptions(test="prbs", duration_s=1.5, sample_rate_hz=2000.0,
+                                          seed=s, bias_current_a=b, amplitude_a=0.2))
+            for s, b in ((1, 3.0), (2, 2.0))]
+    d = run(model, recs, rig_text=text)
+    s = summary(d)
+    if not delay:
+        assert s["chosen"] == [] and s["error_before"] < 0.03
+        # the cubic term is what took the error from ~0.23 down: without it, far larger
+        ctx = Context(model=model, records=recs, rig_text=text)
+        y3 = nonlinear_response(ctx, 0, ())
+        assert np.sqrt(np.mean(y3**2)) > 5 * s["error_before"] * np.sqrt(
+            np.mean(ctx.measured(0) ** 2))
+    else:
+        assert s["chosen"][0] == "loop_delay"
+        assert params(d, "loop_delay")["delay_s"] == pytest.approx(delay, rel=0.10)
+        assert s["error_after"] <= 0.5 * s["error_before"]

@@ -17,6 +17,11 @@ that a large constant reading explained first does not dwarf): below that the ch
 within the accuracy of the linear reduced model itself (the bearings' nonlinearity at a
 0.05 A test amplitude leaves ~1%).
 
+It must also account for at least ``MIN_ABSOLUTE`` (1 %) of the measured signal, RMS (the
+weighted RSS falls by at least 1e-4 x the number of samples): below that lie the bearing
+law's higher-order terms (eq. 5.9 beyond the cubic part that the prediction carries) and the
+reduction's own error, which a 1 % sensor scale would otherwise "explain".
+
 A candidate whose fitted parameter ends on a bound of its physical range (a sensor scale of
 5, an eccentricity of a quarter of the gap) is not accepted: it is absorbing model error, not
 explaining it; the best significant candidate within its range wins.
@@ -41,6 +46,7 @@ from .residual import Context, Spec, effective_samples, predict
 
 DELTA_BIC = 10.0
 MIN_EXPLAINED = 0.05
+MIN_ABSOLUTE = 0.01  # an effect must account for >= 1 % of the measured signal (RMS)
 MAX_EFFECTS = 3
 
 
@@ -222,13 +228,14 @@ def rank_round(ctx: Context, current: Fit, library: list[Effect],
         ref = reference_rss if reference_rss is not None else current.rss
         explained = (current.rss - f.rss) / ref if ref > 0 else 0.0
         at = at_bound(ctx, eff, f.params[-1])
+        material = (current.rss - f.rss) >= MIN_ABSOLUTE**2 * N
         cands.append({"name": eff.name, "score": b0 - b1, "delta_bic": b0 - b1,
                       "explained": explained, "rss_after": f.rss,
                       "added_params": len(eff.param_names(ctx)),
                       "error_after": math.sqrt(f.rss / N) if math.isfinite(f.rss) else math.inf,
-                      "at_bound": at,
+                      "at_bound": at, "material": bool(material),
                       "significant": bool(b0 - b1 > DELTA_BIC and explained >= MIN_EXPLAINED
-                                          and not at)})
+                                          and material and not at)})
     cands.sort(key=lambda c: -c["score"])
     # the best-scoring significant candidate; one whose parameter ended on a bound of its
     # physical range is no explanation (it absorbs model error) and is passed over
