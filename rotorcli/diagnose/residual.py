@@ -292,9 +292,13 @@ def nonlinear_response(ctx: Context, i: int, struct: tuple) -> np.ndarray:
     rig it takes a PRBS record's linear-model residual from 1.4 % to 0.1 % NRMSE at 0.05 A
     and from 23 % to 3.8 % at 0.2 A (the least-squares scale of the term is 1.007 and 1.023):
     without it a 0.2 A record's residual was read as a loop delay. Zero for a first-order
-    reduced model (no gap rows) or a record without current or bias.
+    reduced model (no gap rows) or a record without current or bias. Computed once per record
+    on the model under diagnosis (``struct`` is not used: what a structural effect changes in
+    this small term is of second order, and recomputing it for every trial structure of a
+    fit doubled the diagnosis time).
     """
-    key = (i, struct)
+    struct = ()
+    key = (i,)
     if key not in ctx._nl:
         rec = ctx.records[i]
         red = ctx.reduced(struct)
