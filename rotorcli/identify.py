@@ -73,6 +73,7 @@ from .fe.assembly import PHI, THETA, Model, X, Y, assemble
 from .fe.modal import member_modes
 from .identify_params import ParamsFile, check_against
 from .records import Record, check_axes
+from .sim.bearing import cubic_force
 
 TWO_PI = 2.0 * np.pi
 CORRELATED = 0.9  # |r| above which a pair of parameters is flagged
@@ -827,9 +828,8 @@ def nonlinearity_shift(rs: ReducedSystem, theta: np.ndarray, data: list[RecordDa
     parts = []
     for d in data:
         x = simulate(gap_sys, theta, d)
-        u = (x - x.mean(axis=0)) / np.where(on, model.gap, 1.0)
-        v = d.u / np.where(on, model.bias_current, 1.0)
-        f3 = kn * model.gap * (2 * u**3 + u * v**2 + 3 * u**2 * v)
+        f3 = cubic_force(x - x.mean(axis=0), d.u, kn, np.where(on, model.bias_current, 1.0),
+                         np.where(on, model.gap, 1.0))
         eq = np.where(on, f3 / np.where(on, ki, 1.0), 0.0)
         y3 = simulate(rs, theta, replace(d, u=eq, edge=None), actuator=False)
         parts.append((offset_free(y3) / d.scale).ravel() / np.sqrt(len(d.y)))

@@ -257,18 +257,15 @@ def plan_model(model: Model, config_text: str, f_max_hz: float,
     if not pattern:
         rn = rotor_nodes(model)
         pattern = [(rn[len(rn) // 2], 1e-4, 0.0)]
-    amp = Amplifier(model.amplifier_bandwidth_hz, model.loop_delay_s)
-    if not augmentation:
-        return Plan(make_plant(model, f_max_hz=f_max_hz), Bearings(law="nonlinear"), amp,
-                    Touchdown(), Sensors(), pattern)
     from .diagnose.augment import engine_effects
 
-    eng = engine_effects(model, augmentation)
+    eng = engine_effects(model, augmentation or {})  # {}: no offset, run-out or side load
     sensors = Sensors(runout_internal=eng["runout_internal"],
                       runout_external=eng["runout_external"])
     return Plan(make_plant(model, f_max_hz=f_max_hz),
-                Bearings(law="nonlinear", offset_m=eng["offset_m"]), amp, Touchdown(), sensors,
-                pattern, eng["speed2_load"])
+                Bearings(law="nonlinear", offset_m=eng["offset_m"]),
+                Amplifier(model.amplifier_bandwidth_hz, model.loop_delay_s), Touchdown(),
+                sensors, pattern, eng["speed2_load"])
 
 
 def plan_truth(vr, f_max_hz: float) -> Plan:

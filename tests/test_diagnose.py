@@ -243,7 +243,7 @@ def test_bearing_nonlinearity_at_the_thesis_amplitude(nominal, delay):
         assert s["chosen"] == [] and s["error_before"] < 0.03
         # the cubic term is what took the error from ~0.23 down: without it, far larger
         ctx = Context(model=model, records=recs, rig_text=text)
-        y3 = nonlinear_response(ctx, 0, ())
+        y3 = nonlinear_response(ctx, 0)
         assert np.sqrt(np.mean(y3**2)) > 5 * s["error_before"] * np.sqrt(
             np.mean(ctx.measured(0) ** 2))
     else:

@@ -77,6 +77,23 @@ def test_force_law_reproduces_ky_and_ki(nominal):
     assert bearing.force(0.0, 3.0, 4.0, k0, g0, 6.0) == pytest.approx(k0 / 4 * 36 / g0**2)
 
 
+def test_cubic_part_of_the_force_law(nominal):
+    """eq. 5.9 less its linearisation (eq. 5.12) is bearing.cubic_force to third order: the
+    remainder is fifth order, below 1e-3 of the cubic part at u = 2 v = 0.01 and 4x that at
+    0.02 (the cubic term of identify's small-signal correction and diagnose's prediction)."""
+    m = nominal
+    k0, g0, ib = m.bearing_constant[0], m.gap[0], m.bias_current[0]
+    kn, ki = bearing.linear_gains(ib, k0, g0)
+    rel = []
+    for s in (0.01, 0.02):
+        d, ic = s * g0, 0.5 * s * ib  # u = s, v = s / 2: every cubic term contributes
+        cubic = bearing.cubic_force(d, ic, kn, ib, g0)
+        rest = bearing.force(d, ib, ic, k0, g0) - kn * d - ki * ic - cubic
+        rel.append(abs(rest / cubic))
+    assert rel[0] < 1e-3
+    assert rel[1] / rel[0] == pytest.approx(4.0, rel=0.1)
+
+
 def test_engine_force_law_static_equilibrium(nominal):
     """The kernel's law: a small steady current gives the linear static deflection
     (K - Bf kn Bf^T) q = Bf ki i, with the nonlinear and the linear law alike."""

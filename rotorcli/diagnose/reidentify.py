@@ -33,7 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from ..identify import Identification, identified_model, identify, param_system
+from ..errors import InputError
+from ..identify import Identification, identified_model, identify, param_system, prepare
 from ..identify_params import ParamsFile
 from ..records import Record
 from . import rank
@@ -44,13 +45,12 @@ from .residual import Context
 @dataclass
 class Reidentification:
     """ident: the staged fit on the augmented model (theta: the factors relative to the
-    model under diagnosis, accumulated over the passes; stderr of the last pass); base: the
-    re-identified model under diagnosis (no effect); ctx / fit: the context on that base and
-    the effects re-fitted there; records: the records used; skipped: {path: why} of those
-    not used."""
+    model under diagnosis, accumulated over the passes; stderr of the last pass); ctx / fit:
+    the context on the re-identified model under diagnosis (ctx.model, no effect) and the
+    effects re-fitted there; records: the records used; skipped: {path: why} of those not
+    used."""
 
     ident: Identification
-    base: Any
     ctx: Context
     fit: rank.Fit
     records: list[str]
@@ -60,18 +60,17 @@ class Reidentification:
 
 
 def usable(ctx: Context) -> tuple[list[Record], dict[str, str]]:
-    """Records identify can fit: at rest, with external sensors, at the model's bias, with an
-    input current."""
-    ib = float(np.max(ctx.model.bias_current)) if len(ctx.model.bias_current) else 0.0
+    """Records identify can fit (:func:`rotorcli.identify.prepare`'s checks: at rest, with
+    external sensors, at the model's bias) and that carry an input current; the others with
+    the reason."""
     ok, skipped = [], {}
     for r in ctx.records:
-        if r.speed is not None and np.any(r.speed > 0):
-            skipped[r.path] = "rotating"
-        elif r.external is None:
-            skipped[r.path] = "no external sensors"
-        elif abs(r.bias_current_a - ib) > 0.01 * max(ib, 1e-9):
-            skipped[r.path] = f"bias {r.bias_current_a:g} A, the model's is {ib:g} A"
-        elif not np.any(np.std(r.current, axis=0) > 0):
+        try:
+            prepare([(r.path, r)], ctx.model)
+        except InputError as exc:
+            skipped[r.path] = str(exc)
+            continue
+        if not np.any(np.std(r.current, axis=0) > 0):
             skipped[r.path] = "no input current"
         else:
             ok.append(r)
@@ -138,13 +137,13 @@ def reidentify(ctx: Context, fit: rank.Fit, params: ParamsFile,
             break
         gain = 1.0 - fit2.rss / cur_fit.rss
         cum = accumulate(np.ones(len(ident.theta)) if cum is None else cum, ident)
-        out = Reidentification(dataclasses.replace(ident, theta=cum), base, ctx2, fit2,
+        out = Reidentification(dataclasses.replace(ident, theta=cum), ctx2, fit2,
                                [r.path for r in recs], skipped, reason=note)
         cur_ctx, cur_fit = ctx2, fit2
         if gain < MIN_GAIN:
             break
     if out is None:
-        return Reidentification(ident, ctx.model, ctx, fit, [r.path for r in recs], skipped,
+        return Reidentification(ident, ctx, fit, [r.path for r in recs], skipped,
                                 accepted=False,
                                 reason="the re-identified model with the effects re-fitted "
                                        "leaves more residual than before: not taken")

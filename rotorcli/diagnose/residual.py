@@ -27,6 +27,7 @@ from ..errors import InputError
 from ..fe.assembly import Model
 from ..records import Record, check_axes
 from ..reduce import Reduced, bearing_gains, reduce, reduced_state_space
+from ..sim.bearing import cubic_force
 
 TWO_PI = 2.0 * np.pi
 ORDERS = (1.0, 2.0, 0.5, 1.0 / 3.0)  # speed-locked components looked for: 1x, 2x, 1/2x, 1/3x
@@ -282,22 +283,23 @@ def static_compliance(ctx: Context, i: int, struct: tuple, node: str) -> np.ndar
     return ctx._static[key]
 
 
-def nonlinear_response(ctx: Context, i: int, struct: tuple) -> np.ndarray:
+def nonlinear_response(ctx: Context, i: int) -> np.ndarray:
     """(N, ny) m: the first-order response to the cubic part of the bearing law (eq. 5.9).
 
     The model is linearised (eq. 5.12); the rig's bearings are not. With u = d / g0 (d the
     gap displacement the linear model predicts under the record's current) and v = i / ib,
     eq. 5.9 is F = kn g0 (u + v + 2 u^3 + u v^2 + 3 u^2 v + ...); the cubic part, applied
     as a bearing force, gives this response (a Born approximation). On the nominal thesis
-    rig it takes a PRBS record's linear-model residual from 1.4 % to 0.1 % NRMSE at 0.05 A
-    and from 23 % to 3.8 % at 0.2 A (the least-squares scale of the term is 1.007 and 1.023):
+    rig it takes a noise-free PRBS record's linear-model residual from 1.4 % to 0.1 % NRMSE at
+    0.05 A and from 23 % to 3.8 % at 0.2 A (the least-squares scale of the term is 1.007 and
+    1.023; two noisy 0.2 A records at 3 A and 2 A are left with 1.6 %):
     without it a 0.2 A record's residual was read as a loop delay. Zero for a first-order
     reduced model (no gap rows) or a record without current or bias. Computed once per record
-    on the model under diagnosis (``struct`` is not used: what a structural effect changes in
-    this small term is of second order, and recomputing it for every trial structure of a
-    fit doubled the diagnosis time).
+    on the model under diagnosis, without structural effects: what they change in this
+    small term is of second order, and recomputing it for every trial structure of a fit
+    doubled the diagnosis time.
     """
-    struct = ()
+    struct: tuple = ()
     key = (i,)
     if key not in ctx._nl:
         rec = ctx.records[i]
@@ -311,9 +313,8 @@ def nonlinear_response(ctx: Context, i: int, struct: tuple) -> np.ndarray:
             Phi, Ga, Gb, m = _zoh_delay(A, B, h, 0.0)
             r = red.Bf.shape[0]
             d = _dsim(Phi, Ga, Gb, m, cur)[:, :r] @ red.Bf
-            gap = np.where(red.gap > 0, red.gap, 1.0)
-            u, v = d / gap, cur / rec.bias_current_a
-            f3 = bearing_kn(ctx, i, struct) * gap * (2 * u**3 + u * v**2 + 3 * u**2 * v)
+            f3 = cubic_force(d, cur, bearing_kn(ctx, i, struct), rec.bias_current_a,
+                             np.where(red.gap > 0, red.gap, 1.0))
             A2, B2, C2, D2 = _plant(ctx, i, struct, None, "force")
             Phi2, Ga2, Gb2, m2 = _zoh_delay(A2, B2, h, 0.0)
             out = _dsim(Phi2, Ga2, Gb2, m2, f3) @ C2.T + f3 @ D2.T
@@ -325,7 +326,7 @@ def nonlinear_response(ctx: Context, i: int, struct: tuple) -> np.ndarray:
 def predict(ctx: Context, i: int, spec: Spec) -> np.ndarray:
     """(N, ny) m: the model (with the effects in ``spec``) predicting record i, including the
     bearings' own first-order nonlinearity (:func:`nonlinear_response`)."""
-    y = current_response(ctx, i, spec) + nonlinear_response(ctx, i, spec.struct)
+    y = current_response(ctx, i, spec) + nonlinear_response(ctx, i)
     if spec.force_offset_m is not None and np.any(spec.force_offset_m != 0):
         f = bearing_kn(ctx, i, spec.struct) * spec.force_offset_m
         y += np.einsum("j,jnc->nc", f, force_steps(ctx, i, spec.struct))

@@ -42,3 +42,14 @@ def linear_gains(ib: np.ndarray | float, k0: np.ndarray | float,
     """(kn = -Ky N/m, ki N/A) of eq. 5.12 at bias ``ib`` A."""
     ib = np.asarray(ib, dtype=float)
     return np.asarray(k0) * ib**2 / np.asarray(g0) ** 3, np.asarray(k0) * ib / np.asarray(g0) ** 2
+
+
+def cubic_force(d: np.ndarray | float, ic: np.ndarray | float, kn: np.ndarray | float,
+                ib: np.ndarray | float, g0: np.ndarray | float) -> np.ndarray:
+    """The third-order part of eq. 5.9 about d = 0, ic = 0, N: with u = d / g0 and
+    v = ic / ib, F = kn g0 (u + v + 2 u^3 + u v^2 + 3 u^2 v + ...) (kn = k0 ib^2 / g0^3);
+    this returns kn g0 (2 u^3 + u v^2 + 3 u^2 v), what a linearised model (eq. 5.12)
+    leaves out to first order. Arguments broadcast; ib and g0 > 0."""
+    u = np.asarray(d, dtype=float) / g0
+    v = np.asarray(ic, dtype=float) / ib
+    return np.asarray(kn) * g0 * (2 * u**3 + u * v**2 + 3 * u**2 * v)
