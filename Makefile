@@ -10,19 +10,29 @@ RESULTS ?= results
 export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: all install reproduce test bench lint clean help check-golden ci screenshot
+.PHONY: all install reproduce test test-fast test-latest lock golden bench lint clean help \
+        check-golden ci screenshot
 all: reproduce
 
 help:
 	@echo "make reproduce  - install, then run the whole chain on the bundled rigs"
-	@echo "make test       - install, then run the tests"
+	@echo "make test       - install, then run the tests (in parallel, all of them)"
+	@echo "make test-fast  - the tests without the slow end-to-end ones (the edit loop)"
+	@echo "make check-golden - reproduce, then diff the key metrics with results/golden/"
+	@echo "make golden     - reproduce, then make this run's metrics the golden copy"
+	@echo "make lock       - re-resolve requirements.lock from the ranges in pyproject.toml"
+	@echo "make test-latest - the tests in a separate venv with the newest allowed versions"
 	@echo "make bench      - install, then run the benchmarks"
 	@echo "make lint       - ruff"
 
-$(STAMP): pyproject.toml
+# The environment comes from the lock file (exact versions and hashes); `make lock` refreshes it
+# from the ranges in pyproject.toml, `make test-latest` tries the newest versions they allow.
+LOCK := requirements.lock
+$(STAMP): pyproject.toml $(LOCK)
+	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/pip install --quiet --upgrade pip
-	$(VENV)/bin/pip install --quiet -e '.[dev]'
+	$(VENV)/bin/pip install --quiet --no-cache-dir --require-hashes -r $(LOCK)
+	$(VENV)/bin/pip install --quiet --no-cache-dir --no-deps --no-build-isolation -e .
 	touch $@
 
 install: $(STAMP)
@@ -33,8 +43,32 @@ include pipelines/thesis_rig.mk
 reproduce: $(STAMP) case_study thesis_rig $(RESULTS)/report.html
 	@echo "reproduction complete: see $(RESULTS)/"
 
+# tests run on every core (pytest-xdist); `-m "not slow"` leaves out the end-to-end ones
+PYTEST_WORKERS ?= auto
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest -n $(PYTEST_WORKERS)
+
+test-fast: $(STAMP)
+	$(PY) -m pytest -n $(PYTEST_WORKERS) -m "not slow"
+
+# the lock: exact versions with hashes, for Python 3.11+ on any platform (uv's resolver),
+# plus the build backend so the editable install needs nothing unlocked
+lock:
+	$(PYTHON) -m venv $(VENV)-lock
+	$(VENV)-lock/bin/pip install --quiet uv
+	printf 'setuptools>=68\nwheel\n' | $(VENV)-lock/bin/uv pip compile pyproject.toml - \
+	  --extra dev --universal --python-version 3.11 --generate-hashes -o $(LOCK)
+	rm -rf $(VENV)-lock
+
+# the newest versions the ranges in pyproject.toml allow, in their own venv (not in CI)
+LATEST := $(VENV)-latest
+test-latest:
+	rm -rf $(LATEST)
+	$(PYTHON) -m venv $(LATEST)
+	$(LATEST)/bin/pip install --quiet --no-cache-dir --upgrade -e '.[dev]'
+	$(LATEST)/bin/pip freeze --exclude-editable > $(LATEST)/versions.txt
+	@echo "testing with:"; cat $(LATEST)/versions.txt
+	$(LATEST)/bin/python -m pytest -n $(PYTEST_WORKERS)
 
 # compare this run's metrics with the committed golden copies
 check-golden: reproduce
@@ -45,6 +79,11 @@ check-golden: reproduce
 	  $(ROTOR) inspect $$f | sed -n 1p || exit 1; done | awk '{print $$2}' | sort | uniq -c
 
 ci: test check-golden
+
+# regenerate the golden metrics on purpose (review `git diff results/golden` before committing)
+golden: reproduce
+	cp $(RESULTS)/case_study/metrics.json $(RESULTS)/golden/case_study/metrics.json
+	cp $(RESULTS)/thesis_rig/metrics.json $(RESULTS)/golden/thesis_rig/metrics.json
 
 bench: $(STAMP)
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done

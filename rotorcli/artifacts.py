@@ -3,8 +3,13 @@
 Every artifact is one HDF5 file whose root attributes say what it is (``format``,
 ``format_version``) and how it was made (tool version, git commit, command line, UTC time,
 SHA-256 of the config text and of every input artifact). Datasets carry a ``units`` attribute.
-A file is written to a temporary name beside the target and renamed only when complete, so a
-failed run never leaves a half-written file nor replaces a good one.
+
+Every file the tool writes (artifacts, PNGs, JSON, HTML) goes through :func:`atomic_path`: a
+temporary name beside the target, renamed only when complete and given the mode a new file
+gets (0o666 & ~umask: 0644 under umask 022), so a crash never leaves a half-written file nor
+replaces a good one. A result that failed its check goes to :func:`failed_path`
+(``good.h5`` -> ``good.failed.h5``), never over the good one (:func:`checked_path`), with a
+root attribute ``check_failed`` saying why (:func:`checked_provenance`).
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ import shlex
 import subprocess
 import sys
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -79,26 +84,76 @@ def provenance(config_text: str | None = None, inputs: list[str | Path] = ()) ->
     }
 
 
+def new_file_mode() -> int:
+    """The permission bits ``open()`` gives a new file: 0o666 & ~umask (0o644 under 022)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 @contextlib.contextmanager
-def atomic_h5(path: str | Path, fmt: str, version: int,
-              prov: dict[str, Any]) -> Iterator[h5py.File]:
-    """Open a temporary HDF5 file that becomes ``path`` only if the block completes."""
-    target = Path(path)
+def atomic_path(target: str | Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``target`` (same folder, hidden name ``.NAME.XXXX.tmp``,
+    so no glob for ``*.h5`` or ``*.png`` takes it for an output) that becomes ``target`` when
+    the block completes: the file gets :func:`new_file_mode` and is renamed over ``target``.
+    If the block raises, the temporary file is removed and ``target`` is left as it was.
+    Writers name the file format explicitly (the temporary name has no telling suffix)."""
+    target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     os.close(fd)
     try:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["format"] = fmt
-            f.attrs["format_version"] = version
-            for k, v in prov.items():
-                f.attrs[k] = v
-            yield f
+        yield Path(tmp)
+        os.chmod(tmp, new_file_mode())
         os.replace(tmp, target)
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+@contextlib.contextmanager
+def atomic_paths(targets: Sequence[str | Path]) -> Iterator[list[Path]]:
+    """:func:`atomic_path` for the several outputs of one stage: yields their temporary
+    paths; all are renamed into place when the block completes, none if it raises."""
+    with contextlib.ExitStack() as stack:
+        yield [stack.enter_context(atomic_path(t)) for t in targets]
+
+
+def failed_path(path: str | Path) -> Path:
+    """Where a result that failed its check is written: ``<stem>.failed<suffix>`` beside
+    ``path`` (``good.h5`` -> ``good.failed.h5``, ``fit.png`` -> ``fit.failed.png``)."""
+    p = Path(path)
+    return p.with_name(f"{p.stem}.failed{p.suffix}")
+
+
+def is_failed(path: str | Path) -> bool:
+    """True for a failed run's output written by :func:`failed_path` (``x.failed.h5``)."""
+    return Path(path).stem.endswith(".failed")
+
+
+def checked_path(path: str | Path, passed: bool) -> Path:
+    """The path to write a stage's result to: ``path`` if the result passed its check,
+    else :func:`failed_path` (so a failed run never replaces a good ``path``)."""
+    return Path(path) if passed else failed_path(path)
+
+
+def checked_provenance(prov: dict[str, Any], failure: str) -> dict[str, Any]:
+    """``prov`` plus, for a result that failed its check, the root attribute
+    ``check_failed`` saying why (``rotor inspect`` shows it)."""
+    return {**prov, "check_failed": failure} if failure else prov
+
+
+@contextlib.contextmanager
+def atomic_h5(path: str | Path, fmt: str, version: int,
+              prov: dict[str, Any]) -> Iterator[h5py.File]:
+    """Open a temporary HDF5 file that becomes ``path`` only if the block completes."""
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs["format"] = fmt
+        f.attrs["format_version"] = version
+        for k, v in prov.items():
+            f.attrs[k] = v
+        yield f
 
 
 def write_array(group: h5py.Group, name: str, data: Any, units: str, **attrs: Any) -> h5py.Dataset:

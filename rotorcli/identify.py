@@ -72,6 +72,7 @@ from .errors import CheckFailed, InputError
 from .fe.assembly import PHI, THETA, Model, X, Y, assemble
 from .fe.modal import member_modes
 from .identify_params import ParamsFile, check_against
+from .normalise import RECORD_FLOOR, channel_scale
 from .records import Record, check_axes
 from .sim.bearing import cubic_force
 
@@ -298,7 +299,9 @@ class RecordData:
     u: np.ndarray
     y: np.ndarray
     fs: float
-    scale: np.ndarray  # (ny,) RMS of each measured channel (mean removed), m
+    # (ny,) RMS of each measured channel (mean removed), m, floored at RECORD_FLOOR x the
+    # largest channel's (normalise.channel_scale): the fit's per-channel weights are 1 / scale
+    scale: np.ndarray
     frf: FRF | None = None
     time: np.ndarray | None = None
     edge: np.ndarray | None = None  # (N - 1,) switch time of u between samples, / h (0, 1]
@@ -343,7 +346,7 @@ def prepare(records: list[tuple[str, Record]], model: Model) -> list[RecordData]
         y = np.hstack([rec.internal, ext])
         u = rec.current.astype(float)
         out.append(RecordData(name, u, y, float(rec.sample_rate_hz),
-                              np.maximum(np.std(y, axis=0), 1e-15), time=rec.time,
+                              channel_scale(np.std(y, axis=0), RECORD_FLOOR), time=rec.time,
                               edge=prbs_edges(rec, u)))
     return out
 
@@ -525,6 +528,7 @@ class Identification:
     frozen: dict[str, str] = field(default_factory=dict)  # not identifiable: name -> why
     # (P,) factor shift by the bearing nonlinearity removed from theta (zeros: not removed)
     nonlinearity_shift: np.ndarray | None = None
+    failure: str = ""  # why the fit failed its check ('' = converged); see identify()
 
     def correlated_pairs(self, threshold: float = CORRELATED) -> list[tuple[str, str, float]]:
         out = []
@@ -548,18 +552,25 @@ def offset_free(e: np.ndarray) -> np.ndarray:
 
 
 def nrmse(y_sim: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Per channel ||y_sim - y|| / ||y - mean(y)||, (ny,)."""
+    """Per channel ||y_sim - y|| / scale, (ny,), of records y_sim, y (N, ny) m; scale =
+    max(||y - mean(y)||, RECORD_FLOOR x the largest channel's) (a dead channel is measured
+    against the floor, :func:`rotorcli.normalise.channel_scale`)."""
     den = np.sqrt(np.sum((y - y.mean(axis=0)) ** 2, axis=0))
-    return np.sqrt(np.sum((y_sim - y) ** 2, axis=0)) / np.maximum(den, 1e-300)
+    return np.sqrt(np.sum((y_sim - y) ** 2, axis=0)) / channel_scale(den, RECORD_FLOOR)
 
 
 def fit_table(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData]
               ) -> tuple[dict[str, float], list[np.ndarray]]:
-    """NRMSE per channel over all records (and 'overall' = RMS over channels), with sims."""
+    """NRMSE per channel over all records (and 'overall' = RMS over channels), with sims.
+
+    Per channel sqrt(sum of squared offset-free errors / sum of squared mean-removed
+    measurements), the denominator floored at RECORD_FLOOR x the largest channel's
+    (:func:`rotorcli.normalise.channel_scale`), so that a dead channel does not read its own
+    round-off as an error."""
     sims = [simulate(rs, theta, d) for d in data]
     num = sum(np.sum(offset_free(s - d.y) ** 2, axis=0) for s, d in zip(sims, data, strict=True))
     den = sum(np.sum((d.y - d.y.mean(axis=0)) ** 2, axis=0) for d in data)
-    e = np.sqrt(num / np.maximum(den, 1e-300))
+    e = np.sqrt(num) / channel_scale(np.sqrt(den), RECORD_FLOOR)
     out = {lab: float(v) for lab, v in zip(rs.ps.output_labels, e, strict=True)}
     out["overall"] = float(np.sqrt(np.mean(e**2)))
     return out, sims
@@ -650,10 +661,12 @@ def unidentifiable(J: np.ndarray, r0: np.ndarray, names: list[str], se_max: floa
 
 
 def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str, Record]],
-             progress: Progress = _noop) -> Identification:
+             progress: Progress = _noop, require_convergence: bool = True) -> Identification:
     """Fit the factors of ``params`` to ``records`` in stages (module docstring).
 
-    Raises InputError for bad inputs and CheckFailed if the final fit does not converge.
+    Raises InputError for bad inputs and CheckFailed if the final fit does not converge;
+    with ``require_convergence`` False the unconverged fit is returned instead, with the
+    reason in ``failure`` (for `rotor identify` to write it under the .failed names).
     """
     t0 = time.perf_counter()
     ps = param_system(model, rig, params)
@@ -766,8 +779,9 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
         k += 1
 
     assert res is not None
-    if res.status <= 0:
-        raise CheckFailed(f"the final stage did not converge: {res.message}")
+    failure = "" if res.status > 0 else f"the final stage did not converge: {res.message}"
+    if failure and require_convergence:
+        raise CheckFailed(failure)
     # standard errors from the final (time-domain) Jacobian on all parameters
     rs_fin = reduced_system(ps, theta, params.basis_max_hz)
 
@@ -799,7 +813,7 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
         seconds=time.perf_counter() - t0,
         basis_error=basis_error(rs_fin, theta, min(fo.f_max_hz * 2, params.basis_max_hz)),
         frozen={ps.names[i]: why for i, why in sorted(frozen.items())},
-        nonlinearity_shift=shift if params.small_signal else np.zeros(P))
+        nonlinearity_shift=shift if params.small_signal else np.zeros(P), failure=failure)
 
 
 def nonlinearity_shift(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData],
@@ -971,21 +985,13 @@ def write_identified(path: str, result, ident: Identification, ps: ParamSystem,
                      params_text: str = "") -> None:
     """Write the identified model as a `rotor-model` artifact plus an /identification group
     (factors, nominal values, standard errors, correlation, stages, fit), atomically."""
-    import os
-    import tempfile
-    from pathlib import Path
-
     import h5py
 
-    from .artifacts import write_array, write_text
+    from .artifacts import atomic_path, write_array, write_text
     from .build import write_model
 
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".h5", dir=p.parent)
-    os.close(fd)
-    try:
-        write_model(result, tmp, prov)
+    with atomic_path(path) as tmp:
+        write_model(result, str(tmp), prov)
         with h5py.File(tmp, "a") as f:
             f.attrs["identified"] = True
             g = f.create_group("identification")
@@ -1034,7 +1040,3 @@ def write_identified(path: str, result, ident: Identification, ps: ParamSystem,
                 gm = nf.create_group(member)
                 for k, v in row.items():
                     gm.attrs[k] = v
-        os.replace(tmp, p)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)

@@ -45,13 +45,17 @@ Units: SI; frequencies and speeds in Hz (Omega = 2 pi speed_hz rad/s); currents 
 outputs in m. Outputs are ``[internal (relative) sensors; external (absolute rotor) sensors]``.
 
 Error metric (``channel_errors``): for each input/output channel (i, j) the largest error over
-the band normalised by that channel's peak in the band,
-``e_ij = max_f |H_r,ij(f) - H_f,ij(f)| / max_f |H_f,ij(f)|``. A pointwise relative error
-``|H_r - H_f| / |H_f|`` is also reported, over the frequencies where ``|H_f|`` is at least 1%
-of the channel's peak (it is infinite or meaningless at the anti-resonances and at the
-cross-plane channels, which are exactly 0 at DC), and, with nothing excluded, for the direct
-channels (sensor on the excited axis). Channels identically 0 in the full model are
-normalised by the largest peak of all channels.
+the band normalised by that channel's peak in the band, or by ``TRANSFER_FLOOR`` (1e-3) x the
+largest peak of all channels if that is larger (:func:`rotorcli.normalise.channel_scale`),
+``e_ij = max_f |H_r,ij(f) - H_f,ij(f)| / max(max_f |H_f,ij(f)|, 1e-3 max_kl,f |H_f,kl(f)|)``:
+the cross-plane channels at standstill are structurally zero (their computed size is
+round-off, 1e-11 .. 1e-9 of the direct peak depending on the BLAS) and must not be divided by
+it, while a genuinely wrong small channel still reads at least its error relative to the
+largest peak. A pointwise relative error ``|H_r - H_f| / |H_f|`` is also reported, over the
+frequencies where ``|H_f|`` is at least 1% of the channel's peak (it is infinite or
+meaningless at the anti-resonances), and, with no frequency excluded, for the direct channels
+(sensor on the excited axis); both only on the channels above the floor (on the others it
+divides round-off by round-off). DC gain errors use the same denominators.
 """
 
 from __future__ import annotations
@@ -67,6 +71,7 @@ from .artifacts import Artifact, atomic_h5, write_array, write_text
 from .errors import CheckFailed, InputError
 from .fe.assembly import PHI, THETA, Model, X, Y
 from .fe.modal import TWO_PI, state_matrix
+from .normalise import TRANSFER_FLOOR, channel_scale, significant
 
 FORMAT = "rotor-reduced"
 VERSION = 1
@@ -632,34 +637,36 @@ def channel_errors(H_full: np.ndarray, H_red: np.ndarray, direct: np.ndarray | N
                    ) -> dict[str, np.ndarray]:
     """Error of H_red against H_full, both (f, ny, nu), per channel (ny, nu); see module doc.
 
-    'peak': max_f |dH| / max_f |H_full| (channels identically 0: / the largest peak);
-    'pointwise': max_f |dH| / |H_full| over the f where |H_full| >= 1% of the channel peak;
-    'pointwise_direct': max_f |dH| / |H_full| with nothing excluded, on the ``direct`` mask
-    (ny, nu) of channels (others 0).
+    'peak': max_f |dH| / scale, scale = max(channel peak, TRANSFER_FLOOR x the largest peak)
+    (:func:`rotorcli.normalise.channel_scale`);
+    'pointwise': max_f |dH| / |H_full| over the f where |H_full| >= 1% of the channel peak, on
+    the channels of at least TRANSFER_FLOOR x the largest peak (others 0);
+    'pointwise_direct': max_f |dH| / |H_full| with no frequency excluded, on the ``direct``
+    mask (ny, nu) of channels (others 0), again only where the channel is not negligible;
+    'negligible': (ny, nu) bool, the channels below TRANSFER_FLOOR x the largest peak
+    (structurally zero, e.g. x -> y at standstill), whose 'peak' error is relative to the floor.
     """
     E = np.abs(H_red - H_full)
     Af = np.abs(H_full)
     peak = Af.max(axis=0)
-    floor = max(float(peak.max()), np.finfo(float).tiny)
-    denom = np.where(peak > 1e-9 * floor, peak, floor)
-    out = {"peak": E.max(axis=0) / denom}
-    mask = Af >= 0.01 * peak[None]
-    mask &= peak[None] > 1e-9 * floor
+    own = significant(peak, TRANSFER_FLOOR)
+    out = {"peak": E.max(axis=0) / channel_scale(peak, TRANSFER_FLOOR), "negligible": ~own}
+    mask = (Af >= 0.01 * peak[None]) & own[None]
     pw = np.where(mask, E / np.where(mask, Af, 1.0), 0.0)
     out["pointwise"] = pw.max(axis=0)
     if direct is not None:
+        sel = np.asarray(direct, bool) & own
         with np.errstate(divide="ignore", invalid="ignore"):
-            d = np.where(direct[None], E / Af, 0.0)
+            d = np.where(sel[None], E / Af, 0.0)
         out["pointwise_direct"] = np.nan_to_num(d, nan=np.inf).max(axis=0)
     return out
 
 
 def dc_gain_error(H0_full: np.ndarray, H0_red: np.ndarray) -> float:
-    """max over channels of |dH(0)| / |H_full(0)| (channels 0 at DC: / the largest |H(0)|)."""
-    a = np.abs(H0_full)
-    floor = max(float(a.max()), np.finfo(float).tiny)
-    denom = np.where(a > 1e-9 * floor, a, floor)
-    return float((np.abs(H0_red - H0_full) / denom).max())
+    """max over channels of |dH(0)| / scale, H0 (ny, nu), scale = max(|H_full(0)|,
+    TRANSFER_FLOOR x the largest |H_full(0)|) (:func:`rotorcli.normalise.channel_scale`)."""
+    scale = channel_scale(np.abs(H0_full), TRANSFER_FLOOR)
+    return float((np.abs(H0_red - H0_full) / scale).max())
 
 
 def step_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, t: np.ndarray,
@@ -690,7 +697,7 @@ class Validation:
 
     speeds_hz: np.ndarray  # (s,)
     band_hz: float
-    err_band: np.ndarray  # (s, ny, nu) peak-normalised, 0..band_hz
+    err_band: np.ndarray  # (s, ny, nu) peak-normalised (floored), 0..band_hz
     err_cutoff: np.ndarray  # (s, ny, nu) peak-normalised, 0..cutoff
     pw_band: np.ndarray  # (s, ny, nu) pointwise where |H| >= 1% of peak, 0..band_hz
     pw_direct_band: np.ndarray  # (s, ny, nu) pointwise, direct channels, nothing excluded
@@ -708,6 +715,8 @@ class Validation:
     eig_match: float | None = None  # modal: max relative eigenvalue mismatch
     stable: bool = True
     reference_check: float = 0.0  # full FRF by eigenvectors vs direct solves, rel. to peak
+    # (s, ny, nu) channels below TRANSFER_FLOOR x the largest peak over 0..band_hz
+    negligible: np.ndarray | None = None
 
 
 def _direct(red: Reduced) -> np.ndarray:
@@ -738,6 +747,7 @@ def validate(model: Model, red: Reduced, speeds_hz: np.ndarray, band_hz: float =
     s_n = len(speeds_hz)
     ny, nu = direct.shape
     err_b, err_c, pw_b, pw_d = (np.zeros((s_n, ny, nu)) for _ in range(4))
+    negl = np.zeros((s_n, ny, nu), dtype=bool)
     dc = np.zeros(s_n)
     svf, svr = np.zeros((s_n, n_sv)), np.zeros((s_n, n_sv))
     ref_check = 0.0
@@ -751,6 +761,7 @@ def validate(model: Model, red: Reduced, speeds_hz: np.ndarray, band_hz: float =
         Hf, Hr = Hf_all[:nb], Hr_all[:nb]
         e = channel_errors(Hf, Hr, direct)
         err_b[i], pw_b[i], pw_d[i] = e["peak"], e["pointwise"], e["pointwise_direct"]
+        negl[i] = e["negligible"]
         # DC: the exact static gains (direct solve), not the f = 0 sample of the grid
         H0f = full_frequency_response(model, np.zeros(1), sp)[0]
         dc[i] = dc_gain_error(H0f, ss_frequency_response(*ss, np.zeros(1))[0])
@@ -785,7 +796,7 @@ def validate(model: Model, red: Reduced, speeds_hz: np.ndarray, band_hz: float =
     val = Validation(speeds_hz, band_hz, err_b, err_c, pw_b, pw_d, dc, fsv, svf, svr, t, yf, yr,
                      step_axis=ax, step_force_n=1.0, stable=stable,
                      step_labels=["rotor absolute", "shaft absolute", "relative"],
-                     reference_check=ref_check)
+                     reference_check=ref_check, negligible=negl)
     if red.method == "modal" and red.kept_eigenvalues is not None:
         Ared = reduced_state_space(red, red.speed_ref_hz)[0]
         val.full_eigenvalues = red.kept_eigenvalues
@@ -868,14 +879,21 @@ def _write_validation(v: h5py.Group, val: Validation) -> None:
     v.attrs["band_hz"] = val.band_hz
     v.attrs["stable"] = val.stable
     v.attrs["reference_check"] = val.reference_check
-    v.attrs["metric"] = ("per channel max_f |H_r - H_f| / max_f |H_f| (peak-normalised); "
-                         "pointwise: |H_r - H_f| / |H_f| where |H_f| >= 1% of the channel peak")
+    v.attrs["metric"] = ("per channel max_f |H_r - H_f| / max(max_f |H_f|, "
+                         f"{TRANSFER_FLOOR:g} x the largest channel peak); pointwise: "
+                         "|H_r - H_f| / |H_f| where |H_f| >= 1% of the channel peak, on the "
+                         f"channels above {TRANSFER_FLOOR:g} x the largest peak")
+    v.attrs["floor_fraction"] = TRANSFER_FLOOR
     write_array(v, "speeds_hz", val.speeds_hz, "Hz")
     write_array(v, "max_rel_error_band", val.err_band, "1")
     write_array(v, "max_rel_error_cutoff", val.err_cutoff, "1")
     write_array(v, "max_pointwise_rel_error_band", val.pw_band, "1")
     write_array(v, "max_pointwise_rel_error_direct_band", val.pw_direct_band, "1")
     write_array(v, "dc_gain_rel_error", val.dc_error, "1")
+    if val.negligible is not None:
+        write_array(v, "negligible_channels", val.negligible.astype(np.int8), "1",
+                    note=f"1: channel peak below {TRANSFER_FLOOR:g} x the largest over the "
+                    "band (structurally zero); its error is relative to that floor")
     s = v.create_group("singular_values")
     write_array(s, "frequency_hz", val.sv_freqs_hz, "Hz")
     write_array(s, "full", val.sv_full, "m/A")
@@ -940,6 +958,9 @@ def summary(red: Reduced, val: Validation | None) -> dict:
         out["max_pointwise_rel_error_direct_0_200hz"] = [float(e.max())
                                                          for e in val.pw_direct_band]
         out["dc_gain_rel_error"] = float(np.nanmax(val.dc_error))
+        out["floor_fraction"] = TRANSFER_FLOOR
+        if val.negligible is not None:
+            out["negligible_channels"] = [int(n.sum()) for n in val.negligible]
         out["band_hz"] = val.band_hz
         out["open_loop_stable"] = val.stable
         if val.eig_match is not None:

@@ -10,12 +10,11 @@ from __future__ import annotations
 import base64
 import html
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import h5py
 
+from .artifacts import atomic_path, is_failed
 from .config import parse_rig
 from .errors import InputError
 from .fe.assembly import assemble
@@ -72,8 +71,8 @@ def rig_section(folder: Path) -> str:
             parts.append(_rows_table(rows))
     parts.append(diagnosis_table(folder))
     parts.append("<h3>Figures</h3>")
-    parts += [_figure(p) for p in sorted(folder.glob("*.png"))]
-    arts = sorted(folder.glob("*.h5"))
+    parts += [_figure(p) for p in sorted(folder.glob("*.png")) if not is_failed(p)]
+    arts = [p for p in sorted(folder.glob("*.h5")) if not is_failed(p)]
     if arts:
         parts.append("<h3>Provenance</h3><table><tr><th>artifact</th><th>format</th>"
                      "<th>tool</th><th>commit</th><th>UTC</th><th>config sha256</th>"
@@ -98,10 +97,6 @@ def write_report(results_dir: str | Path, output: str | Path) -> Path:
     page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>rotor report</title>"
             f"<style>{CSS}</style></head><body>{''.join(body)}</body></html>")
     out = Path(output)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(page)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, out)
+    with atomic_path(out) as tmp:
+        tmp.write_text(page, encoding="utf-8")
     return out

@@ -164,9 +164,32 @@ class RundownResult:
 
     @property
     def max_rotor_amplitude_m(self) -> float:
+        return self._rotor_amplitude(len(self.time))
+
+    @property
+    def first_contact_index(self) -> int:
+        """Index of the first sample at or after the first contact (len(time) if none)."""
+        t = self.contacts["time_s"]
+        return int(np.searchsorted(self.time, np.min(t))) if len(t) else len(self.time)
+
+    @property
+    def max_current_before_contact_a(self) -> float:
+        """Largest |demand| before the first contact, A (the whole run if none)."""
+        cur = self.current[:self.first_contact_index]
+        return float(np.max(np.abs(cur))) if cur.size else 0.0
+
+    @property
+    def max_rotor_amplitude_before_contact_m(self) -> float:
+        """Largest radial rotor displacement before the first contact, m (after it the orbit
+        of a rotor bouncing in its clearance is chaotic)."""
+        return self._rotor_amplitude(self.first_contact_index)
+
+    def _rotor_amplitude(self, n: int) -> float:
         src = self.rotor_external if self.rotor_external.shape[1] else self.gap
         pairs = contact_pairs(self.external_axes if self.rotor_external.shape[1] else self.axes)
-        return max((float(np.max(np.hypot(src[:, x], src[:, y]))) for x, y, _ in pairs),
+        if n == 0:
+            return 0.0
+        return max((float(np.max(np.hypot(src[:n, x], src[:n, y]))) for x, y, _ in pairs),
                    default=0.0)
 
 
@@ -571,6 +594,8 @@ def write_rundown(path, res: RundownResult, prov: dict, extra_attrs: dict | None
         at["max_speed_reached_hz"] = res.max_speed_reached_hz
         at["max_current_a"] = res.max_current_a
         at["max_rotor_amplitude_m"] = res.max_rotor_amplitude_m
+        at["max_current_before_contact_a"] = res.max_current_before_contact_a
+        at["max_rotor_amplitude_before_contact_m"] = res.max_rotor_amplitude_before_contact_m
         at["contacts_dropped"] = res.contacts_dropped
         at["unbalance_source"] = res.unbalance_source
         at["summary"] = res.summary_text

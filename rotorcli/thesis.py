@@ -123,6 +123,16 @@ def _attrs(path) -> dict:
     return a
 
 
+def _floor_note(validation) -> str:
+    """How a reduced model's validation normalised structurally-zero channels (old artifacts:
+    nothing said)."""
+    floor = validation.attrs.get("floor_fraction")
+    if floor is None:
+        return ""
+    return (f" (or {100 * float(floor):g}% of the largest channel peak if larger: the "
+            "structurally-zero channels, e.g. x -> y at standstill)")
+
+
 def artifact_rows(folder) -> list[Row]:
     """Rows from the later stages' artifacts in a rig folder (reduce, synth, ...)."""
     from pathlib import Path
@@ -146,7 +156,7 @@ def artifact_rows(folder) -> list[Row]:
                                     f"{100 * float(e.max()):.2f}% @ {s:g} Hz"
                                     for s, e in zip(sp, err, strict=True)), unit="",
                                 note="per channel: largest |H_r - H_f| over the band / the "
-                                "channel's peak; DC error "
+                                f"channel's peak{_floor_note(f['validation'])}; DC error "
                                 f"{float(f['validation/dc_gain_rel_error'][()].max()):.1e}"))
     if (d / "identified.h5").exists():
         import h5py

@@ -47,6 +47,7 @@ def diagnosed(tmp_path_factory):
     return d, js
 
 
+@pytest.mark.slow
 def test_augmented_model_carries_the_effects(diagnosed):
     """The diagnosis artifact is a model: the delay as its actuator, the external scale in its
     external sensor rows, the whole augmentation as a truth section the virtual rig parses."""
@@ -74,6 +75,7 @@ def test_augmented_model_carries_the_effects(diagnosed):
     assert t.sensors.external.scale["x1"] == pytest.approx(EXT["x1"], rel=0.05)
 
 
+@pytest.mark.slow
 def test_synth_on_the_diagnosis_sees_the_delay(diagnosed):
     """PD designed on the diagnosis: its verification includes the diagnosed delay, so the
     phase margin is lower than on the bare model (0.3 ms is 11 deg at 100 Hz)."""
@@ -90,6 +92,7 @@ def test_synth_on_the_diagnosis_sees_the_delay(diagnosed):
     assert pm_a < pm_b - 1.0, (pm_a, pm_b)
 
 
+@pytest.mark.slow
 def test_rundown_plan_of_the_diagnosis_runs_the_actuator(diagnosed):
     """Without --truth, a run-down of the diagnosis simulates the augmented model: the
     engine's amplifier gets the diagnosed delay, the bearings the diagnosed eccentricity."""
@@ -146,6 +149,7 @@ def test_transplant_keeps_the_identified_changes():
     np.testing.assert_allclose(scaled_id.K - scaled.K, ident.K - nom.K, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_reidentification_with_the_effects_in_place(tmp_path):
     """Identify (15 factors, truth up to 15 % off) on a rig that also has an undeclared
     loop delay (0.25 ms) and external sensor scale errors: the factors compensate (up to

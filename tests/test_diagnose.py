@@ -99,6 +99,7 @@ ROTATING = {
 
 
 @pytest.mark.parametrize("name", list(CASES) + list(ROTATING))
+@pytest.mark.slow
 def test_one_undeclared_effect_found(nominal, name):
     rig, text, model = nominal
     if name in ROTATING:
@@ -128,6 +129,7 @@ PAIRS = {
 
 
 @pytest.mark.parametrize("pair", list(PAIRS))
+@pytest.mark.slow
 def test_two_undeclared_effects_found(nominal, pair):
     """Two undeclared effects at once: both chosen, each one's parameters within 10%."""
     rig, text, model = nominal
@@ -155,6 +157,43 @@ def test_noise_only_adds_nothing(nominal, kind):
     assert not any(c["significant"] for c in s["candidates"])
 
 
+def test_dead_and_roundoff_channels_in_a_record(nominal):
+    """PRBS on the x axes only of the noise-free rig: the y channels are structurally zero
+    (exact zeros measured, ~1e-18 m predicted); one is then given round-off (1e-12 m plus a
+    1e-12 m constant). Their NRMSE, fit weight, scale evidence and DC offset must not come
+    from dividing round-off by round-off: NRMSE <= 2e-4 (was ~1e282 / ~1), weights at most 1e3
+    x the live channels' (was 1e7 x), gain 1 (was 0), no DC offset reported (was one)."""
+    from rotorcli.diagnose import rank, stage
+    from rotorcli.diagnose.residual import Context, signatures
+
+    rig, text, model = nominal
+    r = rig.model_copy(update={"truth": {}})
+    rec = measure(r, parse_truth(r), MeasureOptions(
+        test="prbs", duration_s=1.0, sample_rate_hz=2000.0, seed=1, bias_current_a=3.0,
+        amplitude_a=0.05, axes=["x1", "x2"]))
+    rng = np.random.default_rng(0)
+    rec.internal[:, 1] = 1e-12 * (1.0 + rng.standard_normal(rec.n))  # round-off, with a mean
+    ctx = Context(model=model, records=[rec], rig_text=text)
+    y = ctx.measured(0)
+    rms = np.sqrt(np.mean(y**2, 0))
+    dead = rms < 1e-9
+    assert dead.tolist() == [False, True] * 4 and rms[1] > 0
+    base = rank.baseline(ctx)
+    err = np.array(stage.errors(ctx, base)[0]["nrmse"])
+    assert err[~dead].max() < 0.01 and err[dead].max() < 1e-3
+    # the live channels' NRMSE is their own, unchanged
+    own = np.sqrt(np.mean(base.residuals[0] ** 2, 0)) / np.where(dead, 1.0, rms)
+    assert np.allclose(err[~dead], own[~dead], rtol=1e-12)
+    w = rank.weights(ctx)[0]
+    assert np.all(np.isfinite(w)) and w.max() <= 1e3 / rms.max() * (1 + 1e-12)
+    sig = signatures(ctx, base.residuals, base.preds)
+    rs = sig["records"][0]
+    assert np.allclose(rs["nrmse"], err)
+    gain = np.array(rs["gain_measured_over_model"])
+    assert np.all(gain[dead] == 1.0) and np.allclose(gain[~dead], 1.0, atol=0.01)
+    assert not [u for u in stage._unexplained(ctx, sig) if u["kind"] == "DC offset"]
+
+
 def test_effect_outside_library_is_unexplained(nominal):
     """A narrowband disturbance at 233 Hz (no model mode, not coherent with the input) on
     one external sensor, e.g. a loose sensor mount ringing: reported, not misattributed."""
@@ -173,6 +212,7 @@ def test_effect_outside_library_is_unexplained(nominal):
     assert "not speed-locked" in hits[0]["signature"]
 
 
+@pytest.mark.slow
 def test_cli_writes_artifact_and_json(nominal, tmp_path):
     from typer.testing import CliRunner
 
@@ -220,6 +260,7 @@ def test_cli_writes_artifact_and_json(nominal, tmp_path):
 
 
 @pytest.mark.parametrize("delay", [0.0, 3.0e-4])
+@pytest.mark.slow
 def test_bearing_nonlinearity_at_the_thesis_amplitude(nominal, delay):
     """At the thesis's 0.2 A PRBS the linearised model (eq. 5.12) misses the bearings' own
     nonlinearity by 23 % NRMSE, which used to be read as a loop delay. The prediction now

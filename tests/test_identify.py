@@ -104,6 +104,7 @@ def run(args: list[str]):
     return r, (json.loads(r.stdout.strip().splitlines()[-1]) if r.stdout.strip() else None)
 
 
+@pytest.mark.slow
 def test_identify_15_parameters_from_deviated_rig(work):
     """15 factors, truth up to 15 % off per axis and end, sensor noise: natural frequencies
     in the PRBS band within 1 %, identifiable factors within 5 %, NRMSE down >= 5x."""
@@ -134,6 +135,7 @@ def test_identify_15_parameters_from_deviated_rig(work):
     assert r2.exit_code == 0, r2.output
 
 
+@pytest.mark.slow
 def test_nominal_truth_moves_no_parameter_beyond_its_stderr():
     """Truth = nominal: no factor moves by more than its standard error, read statistically.
 
@@ -216,6 +218,53 @@ def test_prbs_edges_between_samples_are_simulated_at_their_time():
     assert floor[5000.0] == pytest.approx(floor[4000.0], rel=0.1), floor
 
 
+def test_nrmse_of_dead_and_roundoff_channels():
+    """PRBS on the x axes only of the noise-free nominal rig: the y channels are structurally
+    zero (exact zeros measured, ~1e-19 m simulated). Divided by their own size their NRMSE was
+    ~1e132 (and the fit weighted them 1e15 x); against 1e-3 of the largest channel's RMS it is
+    ~1e-10 while the x channels keep their own, unchanged. A dead sensor where the model
+    predicts motion still reads as large as it is (>= its error / the largest channel's RMS)."""
+    from rotorcli.identify import fit_table, nrmse, param_system, prepare, reduced_system
+    from rotorcli.identify_params import load_params
+
+    rig, _ = load_rig(RIG)
+    model = assemble(rig)
+    params, _ = load_params(ROOT / "configs" / "thesis_rig_params.yaml")
+    ps = param_system(model, rig, params)
+    theta = np.ones(len(ps.names))
+    rs = reduced_system(ps, theta, params.basis_max_hz)
+    d = yaml.safe_load(RIG.read_text())
+    d["truth"] = {}
+    trig = parse_rig(yaml.safe_dump(d, sort_keys=False))
+    rec = measure(trig, parse_truth(trig), MeasureOptions(
+        test="prbs", seed=1, duration_s=0.5, sample_rate_hz=4000.0, control_rate_hz=8000.0,
+        amplitude_a=0.02, axes=["x1", "x2"]))
+    data = prepare([("r", rec)], model)
+    y = data[0].y
+    live = np.std(y, axis=0) > 0
+    assert live.tolist() == [True, False] * 4  # the y channels are dead
+    assert np.all(data[0].scale >= 1e-3 * np.std(y, axis=0).max())  # bounded fit weights
+    tab, sims = fit_table(rs, theta, data)
+    e = np.array([tab[k] for k in rs.ps.output_labels])
+    assert np.all(e[~live] < 1e-6)
+    sim = sims[0]
+    own = np.linalg.norm((sim - y) - (sim - y).mean(axis=0), axis=0) / np.linalg.norm(
+        y - y.mean(axis=0), axis=0).clip(1e-300)
+    assert np.allclose(e[live], own[live], rtol=1e-12) and e[live].max() < 0.01
+    # the single-record NRMSE: a round-off channel (1e-12 m) reads round-off, not 100 %
+    rng = np.random.default_rng(0)
+    y2 = y.copy()
+    y2[:, 1] = 1e-12 * rng.standard_normal(len(y))
+    n2 = nrmse(sim, y2)
+    assert n2[1] < 1e-3 and np.allclose(n2[live], nrmse(sim, y)[live])
+    # a disconnected sensor (x1 reads 0) where the model predicts 2.4 um RMS
+    y3 = y.copy()
+    y3[:, 0] = 0.0
+    n3 = nrmse(sim, y3)
+    largest = np.linalg.norm(y3 - y3.mean(axis=0), axis=0).max()
+    assert np.isfinite(n3[0]) and n3[0] >= np.linalg.norm(sim[:, 0]) / largest > 0.5
+
+
 def test_unidentifiable_factors_are_found_and_named():
     from rotorcli.identify import unidentifiable
 
@@ -268,7 +317,7 @@ def test_bad_records_exit_2(work, tmp_path):
     assert not (tmp_path / "x.h5").exists()
 
 
-def test_no_convergence_exits_1_and_writes_nothing(work):
+def test_no_convergence_exits_1_and_writes_only_failed_outputs(work):
     p = _params_file(work, "max_nfev: 1\nstages: [{domain: time}]\nparameters:\n"
                      "  - {name: a, kind: bearing_kn, axes: [x1]}\n"
                      "  - {name: b, kind: member_damping, member: rotor}\n")
@@ -277,6 +326,7 @@ def test_no_convergence_exits_1_and_writes_nothing(work):
                             "--params", str(p), "-o", str(out)])
     assert r.exit_code == 1 and "did not converge" in r.output, r.output
     assert not out.exists() and not (work / "nc.reduced.h5").exists()
+    assert (work / "nc.failed.h5").exists() and (work / "nc.reduced.failed.h5").exists()
 
 
 def test_bundled_params_parse_against_the_thesis_rig():
@@ -305,6 +355,7 @@ def test_bias_study_table_6_3(work):
 
 
 @pytest.mark.parametrize("with_actuator", [True, False])
+@pytest.mark.slow
 def test_identify_with_the_models_actuator(work, with_actuator):
     """A rig with an amplifier lag (2 kHz) and a loop delay (0.25 ms, two control periods):
     a model that carries them (as `rotor diagnose` writes it) identifies the 15 factors

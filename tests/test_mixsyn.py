@@ -86,7 +86,8 @@ def test_mixsyn_controller_is_written_and_verified_on_the_full_model(model, tmp_
     if data["iso14839_zone"] in ("A", "B", "C"):
         assert res.exit_code == 0 and data["verified"] is True
     else:
-        assert res.exit_code == 1 and data["verified"] is False and out.exists()
+        assert res.exit_code == 1 and data["verified"] is False and not out.exists()
+        out = tmp_path / "mixsyn.failed.h5"  # a failed result never takes the output's name
         from rotorcli.errors import InputError
         from rotorcli.synth import load_controller
 

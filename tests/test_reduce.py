@@ -117,7 +117,10 @@ def test_second_order_is_affine_in_speed_and_a_projection(toy, reduced):
 
 def test_second_order_matches_full_over_band_at_all_speeds(toy, reduced):
     """Direct channels within 2% of their peak over 0-200 Hz at 0, 50, 100 Hz speed; the small
-    gyroscopic cross-plane channels need the gyroscopic correction vectors to get there."""
+    gyroscopic cross-plane channels (1e-5 of the matrix's peak: below the metric's floor, so
+    judged here on their own peaks) need the gyroscopic correction vectors to get there."""
+    from rotorcli.normalise import channel_scale
+
     red = reduced["second-order"]
     gyro = R.reduce(toy, "second-order", CUT, gyro_correction=True)
     f = np.linspace(0, 200, 801)
@@ -125,6 +128,11 @@ def test_second_order_matches_full_over_band_at_all_speeds(toy, reduced):
         Hf = R.full_frequency_response(toy, f, speed)
         assert _direct_peak_error(Hf, _H(red, f, speed), red) < 0.02
         assert R.channel_errors(Hf, _H(gyro, f, speed))["peak"].max() < 0.02
+        if speed > 0:
+            own = channel_scale(np.abs(Hf).max(axis=0), 0.0)
+            e_gyro = np.abs(_H(gyro, f, speed) - Hf).max(axis=0) / own
+            e_plain = np.abs(_H(red, f, speed) - Hf).max(axis=0) / own
+            assert e_gyro.max() < 0.02 < e_plain.max()
     assert gyro.states == red.states + 8
 
 
@@ -282,6 +290,83 @@ def test_validation_step_and_errors(toy, reduced):
     band = val.sv_freqs_hz <= 200
     assert np.all(np.abs(val.sv_red[:, band] / val.sv_full[:, band] - 1) < 0.02)
     assert val.reference_check < 1e-6
+
+
+def _with_roundoff(full_frf, level: float, seed: int = 0):
+    """A stand-in for R._full_frf_modal whose structurally-zero channels (computed size below
+    1e-9 of the largest peak) carry complex noise of up to ``level`` x the largest peak
+    (uniform magnitude and phase), as another BLAS's round-off would."""
+    rng = np.random.default_rng(seed)
+
+    def frf(model, freqs_hz, speed_hz, *args, **kwargs):
+        H, chk = full_frf(model, freqs_hz, speed_hz, *args, **kwargs)
+        peak = np.abs(H).max(axis=0)
+        zero = peak < 1e-9 * peak.max()
+        noise = rng.uniform(0, 1, H.shape) * np.exp(2j * np.pi * rng.uniform(0, 1, H.shape))
+        return H + np.where(zero[None], level * peak.max() * noise, 0.0), chk
+
+    return frf
+
+
+@pytest.mark.parametrize("level", [1e-9, 1e-8, 1e-7])
+def test_roundoff_cross_channels_do_not_read_as_errors(toy, reduced, monkeypatch, level):
+    """Issue 14: at standstill the x -> y channels are structurally zero; computed, they are
+    round-off (1e-9 of the direct peak on some machines). Divided by their own size they read
+    ~100 %; measured against 1e-3 of the matrix's peak they read the true error, and the
+    reported figure is that of the real channels (0.23 %, the reduction's own error)."""
+    red = reduced["second-order"]
+    clean = R.validate(toy, red, [0.0], **FAST)
+    monkeypatch.setattr(R, "_full_frf_modal", _with_roundoff(R._full_frf_modal, level))
+    val = R.validate(toy, red, [0.0], **FAST)
+    zero = val.negligible[0]
+    assert zero.sum() == 16  # x -> y and y -> x of the 8 x 4 matrix
+    assert np.all(zero == clean.negligible[0])
+    # the round-off channels read at most level / 1e-3; the real ones are untouched
+    assert val.err_band[0][zero].max() <= level / 1e-3 * (1 + 1e-6)
+    assert np.array_equal(val.err_band[0][~zero], clean.err_band[0][~zero])
+    assert val.err_band.max() == clean.err_band.max() < 0.01
+    assert val.pw_band.max() == clean.pw_band.max() < 0.02  # not on the round-off channels
+    s = R.summary(red, val)
+    assert s["max_rel_error_0_200hz"] == [float(clean.err_band.max())]
+    assert s["negligible_channels"] == [16]
+    # the naive figure, each channel / its own peak, is what the issue saw: ~100 %
+    f = np.linspace(0.0, 200.0, FAST["n_freq"])
+    H_noisy, _ = R._full_frf_modal(toy, f, 0.0)  # the patched one: with round-off
+    Hr = _H(red, f)
+    naive = np.abs(Hr - H_noisy).max(axis=0) / np.abs(H_noisy).max(axis=0)
+    assert naive[zero].max() > 0.5
+
+
+def test_wrong_cross_channel_is_still_caught(toy, reduced):
+    """The floor never hides a real error: a cross channel wrong by 10 % of the matrix's peak
+    reads >= 10 % (here 100x: against 1e-3 of the peak), a small real channel (0.65 % of the
+    peak) wrong by 10 % of its own peak reads 10 %; the same at DC."""
+    red = reduced["second-order"]
+    f = np.linspace(0.0, 200.0, 401)
+    Hf = R.full_frequency_response(toy, f)
+    Hr = _H(red, f)
+    P = np.abs(Hf).max()
+    base = R.channel_errors(Hf, Hr)
+    assert base["peak"].max() < 0.01 and base["negligible"][0, 1] and not base["negligible"][0, 2]
+    shape = Hf[:, 0, 0] / np.abs(Hf[:, 0, 0]).max()  # a resonance-shaped error, peak 1
+    bad = Hr.copy()
+    bad[:, 0, 1] += 0.1 * P * shape  # x1 -> y1: structurally zero in the full model
+    e = R.channel_errors(Hf, bad)["peak"]
+    assert e[0, 1] >= 0.1 and e[0, 1] == pytest.approx(0.1 / 1e-3, rel=1e-6)
+    small = np.abs(Hf[:, 0, 2]).max()
+    bad = Hr.copy()
+    bad[:, 0, 2] += 0.1 * small * shape  # x2 -> x1: small but real
+    e = R.channel_errors(Hf, bad)["peak"]
+    assert e[0, 2] == pytest.approx(0.1, abs=0.01)
+    H0 = R.full_frequency_response(toy, [0.0])[0]
+    rng = np.random.default_rng(1)
+    noisy = H0 + np.where(np.abs(H0) < 1e-9 * np.abs(H0).max(),
+                          1e-7 * np.abs(H0).max() * rng.standard_normal(H0.shape), 0.0)
+    H0r = _H(red, [0.0])[0]
+    assert R.dc_gain_error(noisy, H0r) < 1e-3  # round-off in the reference: <= 1e-4
+    wrong = H0r.copy()
+    wrong[1, 0] += 0.1 * np.abs(H0).max()
+    assert R.dc_gain_error(H0, wrong) >= 0.1
 
 
 def test_figures_return_figures(toy, reduced):

@@ -6,6 +6,7 @@ import base64
 import re
 from pathlib import Path
 
+import pytest
 from typer.testing import CliRunner
 
 from rotorcli.cli import app
@@ -14,6 +15,7 @@ runner = CliRunner()
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
+@pytest.mark.slow
 def test_report_embeds_figures_tables_and_provenance(tmp_path: Path):
     rig = tmp_path / "results" / "case_study"
     assert runner.invoke(app, ["build", str(CONFIGS / "case_study.yaml"), "-o",

@@ -70,6 +70,7 @@ def test_profiles():
             P.spinup_time(P.parse_spinup(bad), drag, 150.0)
 
 
+@pytest.mark.slow
 def test_uncontrolled_touches_down_near_critical_and_stops_spinup(built, uncontrolled):
     out, s = uncontrolled
     for k in ("controller", "touchdown_speed_hz", "max_speed_reached_hz", "max_current_a",
@@ -100,6 +101,7 @@ def test_uncontrolled_touches_down_near_critical_and_stops_spinup(built, uncontr
         assert (out.parent / f"none_{name}.png").stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_hinf_same_unbalance_passes_without_touchdown(built, uncontrolled):
     d, model, _, hinf = built
     _, s0 = uncontrolled

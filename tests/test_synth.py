@@ -133,10 +133,11 @@ def test_failed_verification_written_and_refused(model_path, tmp_path):
     from rotorcli.errors import InputError
     from rotorcli.synth import load_controller
 
-    out = tmp_path / "bad.h5"
-    r = runner.invoke(app, ["synth", "pd", str(model_path), "-o", str(out), "--kd", "-20",
-                            "--json"])
+    r = runner.invoke(app, ["synth", "pd", str(model_path), "-o", str(tmp_path / "bad.h5"),
+                            "--kd", "-20", "--json"])
     assert r.exit_code == 1, r.output
+    out = tmp_path / "bad.failed.h5"  # a failed result never takes the output's name
+    assert not (tmp_path / "bad.h5").exists()
     s = _json(r)
     assert s["stable_all_speeds"] is False and s["verified"] is False
     with h5py.File(out, "r") as f:

@@ -5,9 +5,10 @@ from __future__ import annotations
 import functools
 import json
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import Any, TypeVar
+from pathlib import Path
+from typing import Any, NoReturn, TypeVar
 
 import typer
 
@@ -32,21 +33,54 @@ def _json_default(o: Any) -> Any:
 
 
 def handle_errors(fn: F) -> F:
-    """Turn RotorError into a one-line message and its exit code (2 input, 1 check failed)."""
+    """Turn RotorError into a one-line message and its exit code (2 input, 1 check failed).
+
+    A CheckFailed that reaches here stopped the computation before it had a result (a
+    stage checks before it writes): the message adds that nothing was written and the
+    stage's ``output`` was left as it was."""
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        from ..errors import RotorError
+        from ..errors import CheckFailed, RotorError
 
         try:
             return fn(*args, **kwargs)
         except RotorError as exc:
-            typer.echo(f"error: {exc}", err=True)
+            msg = str(exc)
+            if isinstance(exc, CheckFailed) and kwargs.get("output") is not None:
+                msg = failed_message(msg, Path(kwargs["output"]))
+            typer.echo(f"error: {msg}", err=True)
             if kwargs.get("json_out"):
-                emit_json({"error": str(exc), "exit_code": exc.exit_code})
+                emit_json({"error": msg, "exit_code": exc.exit_code})
             raise typer.Exit(exc.exit_code) from None
 
     return wrapper  # type: ignore[return-value]
+
+
+def failed_message(failure: str, output: Path, written: Sequence[Path] = ()) -> str:
+    """``failure`` and where the result went: the .failed files ``written`` instead of
+    ``output`` (rotorcli.artifacts.checked_path) or, with none, that there was no result;
+    either way ``output`` itself was not touched."""
+    kept = f"{output} left unchanged" if output.exists() else f"nothing written to {output}"
+    failure = failure.rstrip(". ")
+    if written:
+        return (f"{failure}; the result was written to {', '.join(map(str, written))} "
+                f"instead, {kept}")
+    return f"{failure}; no result to write, {kept}"
+
+
+def exit_failed_check(failure: str, output: Path, written: Sequence[Path],
+                      summary: dict | None = None, json_out: bool = False) -> NoReturn:
+    """End a stage whose result failed its check and was written to the .failed paths
+    ``written``: the error (where the result went) on stderr, ``summary`` with ``error``
+    and ``exit_code`` as the one --json line, exit code 1."""
+    from ..errors import CheckFailed
+
+    msg = failed_message(failure, output, written)
+    if json_out:
+        emit_json({**(summary or {}), "error": msg, "exit_code": CheckFailed.exit_code})
+    typer.echo(f"error: {msg}", err=True)
+    raise typer.Exit(CheckFailed.exit_code)
 
 
 @contextmanager

@@ -7,7 +7,14 @@ from pathlib import Path
 import typer
 
 from . import app
-from .common import JSON_OPTION, OUT_OPTION, emit_json, handle_errors, progress_bar
+from .common import (
+    JSON_OPTION,
+    OUT_OPTION,
+    emit_json,
+    exit_failed_check,
+    handle_errors,
+    progress_bar,
+)
 
 PARAMS_DEFAULT = Path(__file__).resolve().parents[2] / "configs" / "thesis_rig_params.yaml"
 
@@ -25,12 +32,20 @@ def identify(
     json_out: bool = JSON_OPTION,
 ) -> None:
     """Identify physical parameters from PRBS records; write the identified model (full,
-    rotor-model layout, plus <stem>.reduced.h5 and <stem>.fit.png).
+    rotor-model layout, plus <stem>.reduced.h5 and <stem>.fit.png). A fit that does not
+    converge is written to <stem>.failed.h5, <stem>.reduced.failed.h5 and
+    <stem>.fit.failed.png instead (exit 1); the outputs are written all or none.
 
     --json keys: parameters {name: {value, nominal, stderr, at_bound, ...}}, fit_before,
     fit_after {channel: NRMSE}, natural_frequencies_hz {member: {1x, 1y, 2x, 2y}}.
     """
-    from ..artifacts import Artifact, provenance
+    from ..artifacts import (
+        Artifact,
+        atomic_paths,
+        checked_path,
+        checked_provenance,
+        provenance,
+    )
     from ..config import parse_rig
     from ..fe.model_io import load_model
     from ..identify import (
@@ -56,7 +71,7 @@ def identify(
     prm, params_text = load_params(params)
     recs = [(str(r), read_record(r)) for r in records]
     with progress_bar("identify") as prog:
-        ident = identify(m, rig, prm, recs, progress=prog)
+        ident = identify(m, rig, prm, recs, progress=prog, require_convergence=False)
         ps = param_system(m, rig, prm)
         m_id = identified_model(m, ps, ident.theta)
         result = build_identified(rig, config_text, m_id)
@@ -64,15 +79,17 @@ def identify(
     freqs = natural_frequencies(m_id)
     prov = provenance(config_text + "\n---\n" + params_text,
                       inputs=[model, *records, params])
-    write_identified(str(output), result, ident, ps, m, prov, freqs, params_text)
+    prov = checked_provenance(prov, ident.failure)
     stem = output.with_suffix("")
-    red_path = Path(f"{stem}.reduced.h5")
-    write_reduced(str(red_path), red, None, prov, config_text)
-    fig_path = Path(f"{stem}.fit.png")
+    out, red_path, fig_path = (checked_path(p, not ident.failure) for p in
+                               (output, Path(f"{stem}.reduced.h5"), Path(f"{stem}.fit.png")))
     rec0 = recs[0][1]
-    save_png(fit_figure(rec0.time, rec0.current, ident_data_y(rec0, m), ident.sim_before[0],
-                        ident.sim_after[0], ident.output_labels, ident.fit_before,
-                        ident.fit_after), fig_path)
+    with atomic_paths([out, red_path, fig_path]) as (tmp_out, tmp_red, tmp_fig):
+        write_identified(str(tmp_out), result, ident, ps, m, prov, freqs, params_text)
+        write_reduced(str(tmp_red), red, None, prov, config_text)
+        save_png(fit_figure(rec0.time, rec0.current, ident_data_y(rec0, m),
+                            ident.sim_before[0], ident.sim_after[0], ident.output_labels,
+                            ident.fit_before, ident.fit_after), tmp_fig)
     s = summary(ident, m, ps, freqs)
     typer.echo(f"{m.name}: {len(ident.names)} parameters from {len(recs)} record(s) in "
                f"{ident.seconds:.1f} s; overall NRMSE {ident.fit_before['overall']:.4f} -> "
@@ -85,11 +102,13 @@ def identify(
     typer.echo("  natural frequencies (Table 6.2), Hz:")
     for member, row in freqs.items():
         typer.echo(f"    {member:10s} " + "  ".join(f"{k} {v:.1f}" for k, v in row.items()))
-    typer.echo(f"  written {output}, {red_path}, {fig_path}")
+    typer.echo(f"  written {out}, {red_path}, {fig_path}")
+    s["output"] = str(out)
+    s["reduced"] = str(red_path)
+    s["figures"] = [str(fig_path)]
+    if ident.failure:
+        exit_failed_check(ident.failure, output, [out, red_path, fig_path], s, json_out)
     if json_out:
-        s["output"] = str(output)
-        s["reduced"] = str(red_path)
-        s["figures"] = [str(fig_path)]
         emit_json(s)
 
 

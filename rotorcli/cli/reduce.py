@@ -61,10 +61,14 @@ def reduce(
                              ", ".join(f"{f:.1f}" for f in red.kept_hz) + " Hz"))
     for note in red.notes:
         typer.echo(f"  note: {note}")
-    for sp, e, p in zip(s["speeds_hz"], s["max_rel_error_0_200hz"],
-                        s["max_pointwise_rel_error_0_200hz"], strict=True):
+    floor = 100 * s["floor_fraction"]
+    for sp, e, p, k in zip(s["speeds_hz"], s["max_rel_error_0_200hz"],
+                           s["max_pointwise_rel_error_0_200hz"], s["negligible_channels"],
+                           strict=True):
+        zero = (f"; {k} structurally-zero channels, < {floor:g}% of the largest peak, "
+                f"measured against {floor:g}% of it") if k else ""
         typer.echo(f"  speed {sp:7.2f} Hz: max rel. error 0-{val.band_hz:g} Hz {100 * e:.3f}% "
-                   f"of channel peak ({100 * p:.3f}% pointwise where |H| >= 1% of peak)")
+                   f"of channel peak ({100 * p:.3f}% pointwise where |H| >= 1% of peak{zero})")
     typer.echo(f"  DC gain rel. error {s['dc_gain_rel_error']:.2e}")
     if "eigenvalue_rel_mismatch" in s:
         typer.echo(f"  kept eigenvalues reproduced to {s['eigenvalue_rel_mismatch']:.1e} rel.")

@@ -7,7 +7,14 @@ from pathlib import Path
 import typer
 
 from . import app
-from .common import JSON_OPTION, OUT_OPTION, emit_json, handle_errors, progress_bar
+from .common import (
+    JSON_OPTION,
+    OUT_OPTION,
+    emit_json,
+    exit_failed_check,
+    handle_errors,
+    progress_bar,
+)
 
 synth_app = typer.Typer(help="Controller synthesis (Section 7.2): pd (Table 7.1), hinf "
                         "(controller 2, Figure 7.6), mixsyn (controller 1).",
@@ -36,15 +43,27 @@ def _zone(z: str) -> str:
     return z
 
 
-def _report(ctrl, output: Path, json_out: bool) -> None:
-    from ..errors import CheckFailed
+def _write(output: Path, ctrl, prov: dict) -> Path:
+    """Write ``ctrl`` to ``output`` if it passed verification, else to the .failed path
+    beside it (``output`` is left as it was); returns the path written."""
+    from ..artifacts import checked_path, checked_provenance
+    from ..synth import write_controller
+
+    dest = checked_path(output, ctrl.verified)
+    write_controller(dest, ctrl, checked_provenance(prov, "; ".join(ctrl.reasons)))
+    return dest
+
+
+def _report(ctrl, output: Path, written: Path, json_out: bool) -> None:
+    """Print the controller's verification; exit 1 (through exit_failed_check) if it failed.
+    ``output``: the path asked for; ``written``: the path the controller went to."""
     from ..synth import summary
 
     s = summary(ctrl)
     v = ctrl.verification
     gam = "" if s["gamma"] is None else f", gamma {s['gamma']:.4g}"
     typer.echo(f"{ctrl.kind} controller: order {ctrl.order} (before fast-mode removal "
-               f"{ctrl.order_before}){gam}, {1 / ctrl.dt:g} Hz, written {output}")
+               f"{ctrl.order_before}){gam}, {1 / ctrl.dt:g} Hz, written {written}")
     for n in ctrl.notes:
         typer.echo(f"  note: {n}")
     if v is not None:
@@ -59,16 +78,12 @@ def _report(ctrl, output: Path, json_out: bool) -> None:
         typer.echo(f"  ISO 14839-3 zone {v.zone}; unbalance response peak "
                    f"{1e6 * v.unb_open.max():.1f} um open loop -> "
                    f"{1e6 * v.unb_closed.max():.1f} um closed")
-    msg = ""
-    if not ctrl.verified:
-        msg = "controller written but FAILED verification: " + "; ".join(ctrl.reasons)
-        s["error"], s["exit_code"] = msg, CheckFailed.exit_code
+    s["output"] = str(written)
+    if not ctrl.verified:  # one JSON line only: not through handle_errors
+        exit_failed_check("the controller FAILED verification: " + "; ".join(ctrl.reasons),
+                          output, [written], s, json_out)
     if json_out:
-        s["output"] = str(output)
         emit_json(s)
-    if msg:  # one JSON line only: not through handle_errors
-        typer.echo(f"error: {msg}", err=True)
-        raise typer.Exit(CheckFailed.exit_code)
 
 
 @synth_app.command("pd")
@@ -92,7 +107,7 @@ def pd_cmd(
     from ..artifacts import provenance
     from ..control.pd import PDGains
     from ..fe.model_io import read_model_artifact
-    from ..synth import synth_pd, verification_speeds, write_controller
+    from ..synth import synth_pd, verification_speeds
 
     m, text, smin, smax = read_model_artifact(model)
     with progress_bar("synth pd") as prog:
@@ -100,8 +115,7 @@ def pd_cmd(
                         verification_speeds(smin, smax, speed_step), sample_rate,
                         discretisation, _zone(max_zone), model_path=model,
                         unbalance_node=unbalance_node, progress=prog)
-    write_controller(output, ctrl, provenance(text, inputs=[model]))
-    _report(ctrl, output, json_out)
+    _report(ctrl, output, _write(output, ctrl, provenance(text, inputs=[model])), json_out)
 
 
 @synth_app.command("hinf")
@@ -128,7 +142,7 @@ def hinf_cmd(
     from ..artifacts import provenance
     from ..control.weights import load_weights
     from ..fe.model_io import read_model_artifact
-    from ..synth import synth_hinf, verification_speeds, write_controller
+    from ..synth import synth_hinf, verification_speeds
 
     m, text, smin, smax = read_model_artifact(model)
     w = load_weights(weights)
@@ -138,8 +152,7 @@ def hinf_cmd(
                           gamma_rtol, timeout, _zone(max_zone), model_path=model,
                           unbalance_node=unbalance_node, progress=prog)
     inputs = [model] + ([weights] if weights is not None else [])
-    write_controller(output, ctrl, provenance(text, inputs=inputs))
-    _report(ctrl, output, json_out)
+    _report(ctrl, output, _write(output, ctrl, provenance(text, inputs=inputs)), json_out)
 
 
 @synth_app.command("mixsyn")
@@ -167,7 +180,7 @@ def mixsyn_cmd(
     from ..artifacts import provenance
     from ..errors import InputError
     from ..fe.model_io import read_model_artifact
-    from ..synth import synth_mixsyn, verification_speeds, write_controller
+    from ..synth import synth_mixsyn, verification_speeds
 
     m, text, smin, smax = read_model_artifact(model)
     spec = None
@@ -192,5 +205,4 @@ def mixsyn_cmd(
                 raise InputError(str(exc), file=str(weights)) from None
             raise
     inputs = [model] + ([weights] if weights is not None else [])
-    write_controller(output, ctrl, provenance(text, inputs=inputs))
-    _report(ctrl, output, json_out)
+    _report(ctrl, output, _write(output, ctrl, provenance(text, inputs=inputs)), json_out)

@@ -502,7 +502,7 @@ class AeroLoad(Effect):
 
     def initial(self, ctx: Context, sig: dict[str, Any]) -> list[np.ndarray]:
         rot = _rotating(ctx)
-        w = [1.0 / np.maximum(np.sqrt(np.mean(ctx.measured(i) ** 2, 0)), 1e-12) for i in rot]
+        w = [1.0 / ctx.channel_scale(i) for i in rot]
         dc = [(_bare_residual(ctx, i)).mean(0) for i in rot]
         best = None
         for node in _rotor_nodes(ctx):
@@ -608,7 +608,7 @@ class CrossCouplingStiffness(Effect):
         self._register(ctx)
         node = self._node(ctx)
         recs = [i for i, r in enumerate(ctx.records) if np.std(r.current) > 0]
-        w = [1.0 / np.maximum(np.sqrt(np.mean(ctx.measured(i) ** 2, 0)), 1e-12) for i in recs]
+        w = [1.0 / ctx.channel_scale(i) for i in recs]
         base = [predict(ctx, i, Spec()) for i in recs]
         b = np.concatenate([(wi * (ctx.measured(i) - y0)).ravel()
                             for i, wi, y0 in zip(recs, w, base, strict=True)])
@@ -706,7 +706,7 @@ class SupportAnisotropy(Effect):
         ctx.builders.setdefault(self.name, _anisotropy_builder)
         n = 2 * len(_support_groups(ctx))
         recs = [i for i, r in enumerate(ctx.records) if np.std(r.current) > 0]
-        w = [1.0 / np.maximum(np.sqrt(np.mean(ctx.measured(i) ** 2, 0)), 1e-12) for i in recs]
+        w = [1.0 / ctx.channel_scale(i) for i in recs]
 
         def rss(p: np.ndarray) -> float:
             spec = Spec(struct=((self.name, tuple(float(f"{v:.6g}") for v in p)),))

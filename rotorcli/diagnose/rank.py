@@ -1,7 +1,9 @@
 """Fit each candidate effect to the residual, score it, rank, and add effects greedily.
 
 Residual vector: every record and channel, each channel divided by the RMS of its measured
-signal (a fixed weight, so that internal and external sensors count alike), concatenated.
+signal (a fixed weight, so that internal and external sensors count alike; floored at
+``RECORD_FLOOR`` x the record's largest channel RMS, :mod:`rotorcli.normalise`, so that a dead
+channel does not outweigh the others), concatenated.
 
 Score: the Bayesian information criterion ``BIC = n ln(RSS / N) + k ln n`` with ``k`` the
 fitted parameters and ``n`` the *effective* number of independent residual samples (Bartlett's
@@ -70,12 +72,8 @@ class Fit:
 
 
 def weights(ctx: Context) -> list[np.ndarray]:
-    """(ny,) 1/m per record: 1 / RMS of each measured channel."""
-    out = []
-    for i in range(len(ctx.records)):
-        y = ctx.measured(i)
-        out.append(1.0 / np.maximum(np.sqrt(np.mean(y**2, 0)), 1e-12))
-    return out
+    """(ny,) 1/m per record: 1 / RMS of each measured channel (floored: Context.channel_scale)."""
+    return [1.0 / ctx.channel_scale(i) for i in range(len(ctx.records))]
 
 
 def build_spec(ctx: Context, effects: list[Effect], params: list[np.ndarray]) -> Spec:

@@ -25,6 +25,7 @@ from scipy import signal
 
 from ..errors import InputError
 from ..fe.assembly import Model
+from ..normalise import RECORD_FLOOR, channel_scale, rms, significant
 from ..records import Record, check_axes
 from ..reduce import Reduced, bearing_gains, reduce, reduced_state_space
 from ..sim.bearing import cubic_force
@@ -89,6 +90,13 @@ class Context:
         if rec.external is None:
             return np.asarray(rec.internal)
         return np.hstack([rec.internal, rec.external])
+
+    def channel_scale(self, i: int) -> np.ndarray:
+        """(ny,) m: the RMS of record i's measured channels, floored at RECORD_FLOOR x the
+        largest (:func:`rotorcli.normalise.channel_scale`): the denominator of its per-channel
+        NRMSE, and 1 / the fit's weight of each channel (a dead channel neither divides by
+        zero nor outweighs the live ones by 1e12)."""
+        return channel_scale(rms(self.measured(i)), RECORD_FLOOR)
 
     def model_for(self, struct: tuple) -> Model:
         """The model with the structural effects of ``struct`` that re-assemble it."""
@@ -448,6 +456,17 @@ def _peaks(f: np.ndarray, P: np.ndarray, modes_hz: np.ndarray, factor: float = 8
     return out[:5]
 
 
+def regression_gains(ym: np.ndarray, yp: np.ndarray) -> np.ndarray:
+    """(ny,) least-squares gain of measured ``ym`` on predicted ``yp`` (N, ny) per channel,
+    ``<ym, yp> / <yp, yp>``; 1 (no evidence of a scale) on a channel the model predicts
+    below RECORD_FLOOR x its largest channel's RMS (structurally zero: the ratio would divide
+    by round-off)."""
+    live = significant(rms(yp), RECORD_FLOOR)
+    num = np.einsum("nc,nc->c", ym, yp)
+    den = np.einsum("nc,nc->c", yp, yp)
+    return np.where(live, num / np.where(live, den, 1.0), 1.0)
+
+
 def signatures(ctx: Context, residuals: list[np.ndarray], preds: list[np.ndarray],
                struct: tuple = ()) -> dict[str, Any]:
     """The residual's evidence, per record and channel, and across records.
@@ -465,13 +484,10 @@ def signatures(ctx: Context, residuals: list[np.ndarray], preds: list[np.ndarray
         ym = ctx.measured(i)
         fs = rec.sample_rate_hz
         chans = ctx.channels(i)
-        rms_m = np.sqrt(np.mean(ym**2, 0))
         f, P = spectrum(r, fs)
         modes = model_modes_hz(ctx, i, struct)
         dc = r.mean(0)
-        gains = np.array([float(np.dot(ym[:, c], yp[:, c]) / max(np.dot(yp[:, c], yp[:, c]),
-                                                                 1e-300))
-                          for c in range(r.shape[1])])
+        gains = regression_gains(ym, yp)
         sp = mean_speed(rec)
         locked = {}
         if sp > 0.5:
@@ -497,7 +513,7 @@ def signatures(ctx: Context, residuals: list[np.ndarray], preds: list[np.ndarray
             "bias_current_a": rec.bias_current_a, "channels": chans,
             "rms_m": np.sqrt(np.mean(r**2, 0)).tolist(),
             "peak_m": np.abs(r).max(0).tolist(),
-            "nrmse": (np.sqrt(np.mean(r**2, 0)) / np.maximum(rms_m, 1e-300)).tolist(),
+            "nrmse": (rms(r) / ctx.channel_scale(i)).tolist(),
             "dc_offset_m": dc.tolist(),
             "coherence_with_input": _coherence(np.asarray(rec.current), r, fs).tolist()
             if np.std(rec.current) > 0 else [0.0] * r.shape[1],

@@ -11,7 +11,8 @@ virtual rig; ``/diagnosis`` with the ranking, errors and residual spectra) and
 Unexplained residual: after the chosen effects, residual peaks more than ``PEAK_FACTOR`` x the
 channel's median PSD (a white residual's Welch bins scatter within about x2.5 of the median
 at 99.9%; the peak must also be a local maximum) at a frequency where the model has no mode,
-or DC offsets above ``DC_FRACTION`` of the channel's RMS, are reported with their signature
+or DC offsets above ``DC_FRACTION`` of the channel's RMS (floored at ``RECORD_FLOOR`` x the
+record's largest channel RMS, :mod:`rotorcli.normalise`), are reported with their signature
 (frequency, channel, speed dependence, coherence with the input) instead of being forced on an
 effect. Nothing left and nothing accepted: "consistent with noise".
 """
@@ -30,6 +31,7 @@ import numpy as np
 from ..artifacts import atomic_h5, write_array, write_text
 from ..fe.assembly import Model
 from ..identify_params import ParamsFile
+from ..normalise import rms
 from ..records import Record
 from . import rank
 from .augment import augmentation_truth, augmented_model
@@ -76,9 +78,8 @@ def errors(ctx: Context, fit: rank.Fit) -> list[dict[str, Any]]:
     out = []
     for i, r in enumerate(fit.residuals):
         y = ctx.measured(i)
-        rms = np.sqrt(np.mean(y**2, 0))
         out.append({"path": ctx.records[i].path, "channels": ctx.channels(i),
-                    "nrmse": (np.sqrt(np.mean(r**2, 0)) / np.maximum(rms, 1e-300)).tolist(),
+                    "nrmse": (rms(r) / ctx.channel_scale(i)).tolist(),
                     "peak_m": np.abs(r).max(0).tolist(),
                     "nrmse_total": float(np.sqrt(np.sum(r**2) / np.sum(y**2)))})
     return out
@@ -112,9 +113,7 @@ def _unexplained(ctx: Context, sig: dict[str, Any]) -> list[dict[str, Any]]:
             it["records"].append(rec.path)
             it["speed_hz"].append(sp)
             it["ratio_to_floor"] = max(it["ratio_to_floor"], p["ratio_to_floor"])
-        y = ctx.measured(i)
-        rms = np.sqrt(np.mean(y**2, 0))
-        for c, (d, s) in enumerate(zip(r["dc_offset_m"], rms, strict=True)):
+        for c, (d, s) in enumerate(zip(r["dc_offset_m"], ctx.channel_scale(i), strict=True)):
             if abs(d) > DC_FRACTION * s:
                 key = ("dc", r["channels"][c])
                 it = items.setdefault(key, {"kind": "DC offset", "channel": r["channels"][c],
