@@ -10,7 +10,7 @@ RESULTS ?= results
 export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: all install reproduce test test-fast test-latest lock golden bench lint clean help \
+.PHONY: all install reproduce test test-fast fuzz test-latest lock golden bench lint clean help \
         check-golden ci screenshot
 all: reproduce
 
@@ -47,6 +47,13 @@ reproduce: $(STAMP) case_study thesis_rig $(RESULTS)/report.html
 PYTEST_WORKERS ?= auto
 test: $(STAMP)
 	$(PY) -m pytest -n $(PYTEST_WORKERS)
+
+# the fuzz suites with many more examples than `make test` runs (counts in results/fuzz_*.json)
+FUZZ_EXAMPLES ?= 200
+fuzz: $(STAMP)
+	@mkdir -p $(RESULTS)
+	ROTOR_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) ROTOR_FUZZ_STATS=$(RESULTS)/fuzz_config.json \
+	  $(PY) -m pytest -p no:xdist -s tests/test_fuzz_config.py
 
 test-fast: $(STAMP)
 	$(PY) -m pytest -n $(PYTEST_WORKERS) -m "not slow"

@@ -16,7 +16,6 @@ import re
 from pathlib import Path
 from typing import Annotated, Any
 
-import yaml
 from pydantic import (
     AfterValidator,
     BaseModel,
@@ -28,62 +27,122 @@ from pydantic import (
 )
 
 from .errors import InputError
-from .units import parse_quantity
+from .units import Range, brief, parse_quantity
+from .yaml_safe import key_path, load_mapping, read_text
 
 MU0 = 4e-7 * math.pi  # permeability of free space, N/A^2 (Section 5.1)
 AXIS_RE = re.compile(r"^[xy][1-9]$")
+
+# -- physical ranges of the rig's numbers, SI ----------------------------------------------
+# Wide enough for any real rotor rig; narrow enough that no value reaches the linear algebra
+# as inf/NaN or as a magnitude that drowns the rest of the model in round-off, and that no
+# count makes a run take hours. Every message states the range ("allowed: ...").
+ELEMENT_LENGTH = Range(1e-4, 100.0, "length")      # one beam element
+DIAMETER = Range(1e-3, 10.0, "length")             # element od, disc diameter
+BORE = Range(0.0, 10.0, "length")                  # element id, disc bore, disc thickness
+AXIAL_POSITION = Range(-1e3, 1e3, "length")        # z0 of a member
+MODULUS = Range(1e5, 1e13, "modulus")              # rubber .. diamond is 1e6 .. 1.2e12 Pa
+DENSITY = Range(1.0, 1e5, "density")               # osmium is 2.26e4 kg/m^3
+MASS = Range(1e-6, 1e6, "mass")                    # a disc, a plate, an unbalance mass
+INERTIA = Range(0.0, 1e7, "inertia")               # Id, Ip of a disc
+STIFFNESS = Range(0.0, 1e14, "stiffness")          # supports, couplings; a pin as 1e9 .. 1e13
+CROSS_STIFFNESS = Range(-1e10, 1e10, "stiffness")  # kxy, kyx (oil films, seals: 1e6 .. 1e8)
+DAMPING = Range(0.0, 1e5, "damping")               # squeeze-film dampers reach ~1e5 N s/m
+CROSS_DAMPING = Range(-1e5, 1e5, "damping")
+ROT_STIFFNESS = Range(0.0, 1e14, "rot_stiffness")
+ROT_DAMPING = Range(0.0, 1e3, "rot_damping")       # a bearing's c x width^2 is ~1 N m s/rad
+RAYLEIGH_MASS = Range(0.0, 1e3, "rate")            # C = mass * M: zeta = mass / (2 w)
+RAYLEIGH_STIFFNESS = Range(0.0, 1e-2, "time")      # C = stiffness * K: zeta = stiffness w / 2
+GAP = Range(1e-5, 0.1, "length")                   # magnetic air gap, touchdown clearance
+BIAS_CURRENT = Range(0.0, 1e3, "current")          # and below the bearing's current_limit
+CURRENT_LIMIT = Range(1e-3, 1e3, "current")
+CURRENT_GAIN = Range(1e-6, 1e6, "current_gain")    # ki, N/A
+BEARING_STIFFNESS = Range(-1e10, 0.0, "stiffness")  # Ky of eq. 5.12 (given or from coil data)
+POLE_AREA = Range(1e-8, 1.0, "area")
+SPEED = Range(0.0, 1e5, "frequency")               # speeds and analysis frequencies, Hz
+ANGLE = Range(-3600.0, 3600.0, "angle")            # phases, degrees (ten turns either way)
+UNBALANCE_RADIUS = Range(1e-5, 10.0, "length")
+MAX_UNBALANCE = 1.0                                # kg m: mass x radius of one unbalance
+TURNS = (1, 100_000)                               # coil turns of a magnetic bearing
+REPEAT = (1, 1000)                                 # repeat of one element row
+N_MODES = (1, 200)                                 # analysis.n_modes
+CAMPBELL_SPEEDS = (2, 2000)                        # analysis.campbell_speeds
+RESPONSE_SPEEDS = (2, 20_000)                      # analysis.response_speeds
+SV_POINTS = (2, 20_000)                            # analysis.sv_points
+MAX_NODES = 2000                                   # all members together: 8000 DOFs
+#: `rotor build`'s floating-point operations (see :func:`build_flop`): up to half a minute
+#: of one core; the bundled rigs need 2.4e10 (thesis_rig, 2 s) and 1.1e11 (case_study, 5 s)
+MAX_BUILD_FLOP = 3e11
+#: complex phasors the unbalance response holds at once (response_speeds x DOFs): 160 MB
+MAX_RESPONSE_VALUES = 10_000_000
+NAME_MAX = 100                                     # characters of a name
 
 
 def _quantity(dimension: str):
     return BeforeValidator(lambda v: parse_quantity(v, dimension))
 
 
-def _positive(v: float) -> float:
-    if not v > 0 or not math.isfinite(v):
-        raise ValueError(f"must be a finite number > 0, got {v!r}")
+def Q(dimension: str, limits: Range):  # noqa: N802 - reads like a type
+    """A finite SI float of ``dimension`` within ``limits``, parsed from a number or a
+    '<number> <unit>' string."""
+    return Annotated[float, _quantity(dimension), AfterValidator(limits.check)]
+
+
+def _whole_number(lo: int, hi: int):
+    def check(v: object) -> int:
+        if isinstance(v, float) and v.is_integer():  # 12.0; not NaN, inf or 12.5
+            v = int(v)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ValueError(f"expected a whole number; allowed: {lo} .. {hi}")
+        if not lo <= v <= hi:
+            raise ValueError(f"out of range; allowed: {lo} .. {hi}")
+        return v
+
+    return check
+
+
+def Count(bounds: tuple[int, int]):  # noqa: N802 - reads like a type
+    """A whole number (5 or 5.0, not a bool or 5.5) within ``bounds`` (inclusive)."""
+    return Annotated[int, BeforeValidator(_whole_number(*bounds))]
+
+
+def _name(v: object) -> str:
+    if not isinstance(v, str):
+        raise ValueError("expected a name (text)")
+    if not 1 <= len(v) <= NAME_MAX or any(ord(c) < 32 or ord(c) == 127 for c in v):
+        raise ValueError(f"not a usable name; allowed: 1 .. {NAME_MAX} characters, no control "
+                         "characters")
     return v
 
 
-def _non_negative(v: float) -> float:
-    if not v >= 0 or not math.isfinite(v):
-        raise ValueError(f"must be a finite number >= 0, got {v!r}")
-    return v
+Name = Annotated[str, BeforeValidator(_name)]
 
-
-def _finite(v: float) -> float:
-    if not math.isfinite(v):
-        raise ValueError(f"must be finite, got {v!r}")
-    return v
-
-
-def Q(dimension: str, check=_finite):  # noqa: N802 - reads like a type
-    """An SI float of ``dimension`` parsed from a number or a '<number> <unit>' string."""
-    return Annotated[float, _quantity(dimension), AfterValidator(check)]
-
-
-Length = Q("length", _positive)
-LengthNN = Q("length", _non_negative)
-Mass = Q("mass", _positive)
-MassNN = Q("mass", _non_negative)
-InertiaNN = Q("inertia", _non_negative)
-Modulus = Q("modulus", _positive)
-Density = Q("density", _positive)
-Stiffness = Q("stiffness")
-StiffnessNN = Q("stiffness", _non_negative)
-Damping = Q("damping")
-DampingNN = Q("damping", _non_negative)
-RotStiffnessNN = Q("rot_stiffness", _non_negative)
-RotDampingNN = Q("rot_damping", _non_negative)
-FreqNN = Q("frequency", _non_negative)
-Current = Q("current", _positive)
-CurrentNN = Q("current", _non_negative)
-CurrentGain = Q("current_gain", _positive)
-Area = Q("area", _positive)
-Angle = Q("angle")
+ElementLength = Q("length", ELEMENT_LENGTH)
+Diameter = Q("length", DIAMETER)
+Bore = Q("length", BORE)
+AxialPosition = Q("length", AXIAL_POSITION)
+Mass = Q("mass", MASS)
+InertiaNN = Q("inertia", INERTIA)
+Modulus = Q("modulus", MODULUS)
+Density = Q("density", DENSITY)
+Stiffness = Q("stiffness", CROSS_STIFFNESS)
+StiffnessNN = Q("stiffness", STIFFNESS)
+Damping = Q("damping", CROSS_DAMPING)
+DampingNN = Q("damping", DAMPING)
+RotStiffnessNN = Q("rot_stiffness", ROT_STIFFNESS)
+RotDampingNN = Q("rot_damping", ROT_DAMPING)
+Speed = Q("frequency", SPEED)
+Gap = Q("length", GAP)
+BiasCurrent = Q("current", BIAS_CURRENT)
+CurrentLimit = Q("current", CURRENT_LIMIT)
+CurrentGain = Q("current_gain", CURRENT_GAIN)
+Area = Q("area", POLE_AREA)
+Angle = Q("angle", ANGLE)
+UnbalanceRadius = Q("length", UNBALANCE_RADIUS)
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Material(Strict):
@@ -94,11 +153,11 @@ class Material(Strict):
 class Element(Strict):
     """One or ``repeat`` identical Euler-Bernoulli beam elements (Appendix A)."""
 
-    length: Length
-    od: Length = Field(description="outer diameter, m")
-    id: LengthNN = Field(0.0, description="inner diameter, m; 0 for a solid section")
-    material: str | None = None
-    repeat: int = Field(1, ge=1, le=1000)
+    length: ElementLength
+    od: Diameter = Field(description="outer diameter, m")
+    id: Bore = Field(0.0, description="inner diameter, m; 0 for a solid section")
+    material: Name | None = None
+    repeat: Count(REPEAT) = 1
 
     @model_validator(mode="after")
     def _bore(self) -> Element:
@@ -113,18 +172,19 @@ class Element(Strict):
 class RayleighDamping(Strict):
     """Structural damping C = mass * M + stiffness * K of one member."""
 
-    mass: float = Field(0.0, ge=0, description="1/s")
-    stiffness: float = Field(0.0, ge=0, description="s")
+    mass: Q("rate", RAYLEIGH_MASS) = Field(0.0, description="1/s")
+    stiffness: Q("time", RAYLEIGH_STIFFNESS) = Field(0.0, description="s")
 
 
 class Member(Strict):
-    name: str
+    name: Name
     rotating: bool = False
-    material: str
+    material: Name
     elements: list[Element] = Field(min_length=1)
-    nodes: list[str] | None = Field(None, description="node names, one more than elements")
-    node_prefix: str | None = Field(None, description="names nodes PREFIX1..PREFIXn if no list")
-    z0: float = Field(0.0, description="axial position of the first node, m")
+    nodes: list[Name] | None = Field(None, description="node names, one more than elements")
+    node_prefix: str | None = Field(None, max_length=NAME_MAX,
+                                    description="names nodes PREFIX1..PREFIXn if no list")
+    z0: AxialPosition = Field(0.0, description="axial position of the first node, m")
     damping: RayleighDamping = RayleighDamping()
 
     @property
@@ -154,14 +214,14 @@ class Disc(Strict):
     optional ``bore``) from which a uniform annular disc's inertias follow.
     """
 
-    name: str
-    node: str
+    name: Name
+    node: Name
     mass: Mass
     Id: InertiaNN | None = Field(None, description="diametral inertia, kg m^2")
     Ip: InertiaNN | None = Field(None, description="polar inertia, kg m^2")
-    diameter: Length | None = None
-    thickness: LengthNN | None = None
-    bore: LengthNN = 0.0
+    diameter: Diameter | None = None
+    thickness: Bore | None = None
+    bore: Bore = 0.0
 
     @model_validator(mode="after")
     def _inertia(self) -> Disc:
@@ -193,8 +253,8 @@ class Support(Strict):
     resists rotation in the x-z plane (the slope dx/dz), ``kry`` in the y-z plane.
     """
 
-    name: str | None = None
-    node: str
+    name: Name | None = None
+    node: Name
     k: StiffnessNN | None = None
     kxx: StiffnessNN | None = None
     kyy: StiffnessNN | None = None
@@ -233,8 +293,8 @@ def _first(*values):
 class Coupling(Strict):
     """Spring and damper between two nodes (eq. 3.19), lateral, isotropic unless kxx/kyy."""
 
-    name: str
-    nodes: tuple[str, str]
+    name: Name
+    nodes: tuple[Name, Name]
     k: StiffnessNN = 0.0
     kxx: StiffnessNN | None = None
     kyy: StiffnessNN | None = None
@@ -250,18 +310,18 @@ class MagneticBearing(Strict):
     ``ky`` (<= 0, the open-loop negative stiffness) and ``ki`` directly at ``bias_current``.
     """
 
-    name: str
-    rotor_node: str
-    shaft_node: str
+    name: Name
+    rotor_node: Name
+    shaft_node: Name
     axes: tuple[str, str] = Field(description="axis names of the bearing's x and y, e.g. [x1, y1]")
-    gap: Length = Field(description="nominal air gap g0, m")
-    bias_current: CurrentNN
-    turns: int | None = Field(None, ge=1)
+    gap: Gap = Field(description="nominal air gap g0, m")
+    bias_current: BiasCurrent
+    turns: Count(TURNS) | None = None
     pole_area: Area | None = None
     ky: Stiffness | None = None
     ki: CurrentGain | None = None
-    current_limit: Current = Field(description="amplifier limit on each coil current, A")
-    clearance: Length = Field(description="touchdown clearance, m")
+    current_limit: CurrentLimit = Field(description="amplifier limit on each coil current, A")
+    clearance: Gap = Field(description="touchdown clearance, m")
 
     @model_validator(mode="after")
     def _law(self) -> MagneticBearing:
@@ -282,14 +342,30 @@ class MagneticBearing(Strict):
             raise ValueError("ky and ki given directly need the bias_current they belong to (> 0)")
         for a in self.axes:
             if not AXIS_RE.match(a):
-                raise ValueError(f"axis name {a!r} must look like x1, y1, x2, y2")
+                raise ValueError(f"axis name {brief(a)} must look like x1, y1, x2, y2")
         if self.axes[0][0] != "x" or self.axes[1][0] != "y":
             raise ValueError(f"axes {list(self.axes)} must be [x<end>, y<end>]")
         if self.clearance >= self.gap:
             raise ValueError(
                 f"touchdown clearance {self.clearance:g} m must be below the gap {self.gap:g} m"
             )
+        if self.bias_current > self.current_limit:
+            raise ValueError(f"bias_current {self.bias_current:g} A is above current_limit "
+                             f"{self.current_limit:g} A; allowed: 0 .. current_limit")
+        self._check_gains()
         return self
+
+    def _check_gains(self) -> None:
+        """Ky and Ki of eq. 5.12 at the bias current and at the current limit (the largest
+        bias a test may ask for) within BEARING_STIFFNESS and CURRENT_GAIN."""
+        for ib in (self.bias_current, self.current_limit):
+            ky, ki = self.gains(ib)
+            if not (math.isfinite(ky) and BEARING_STIFFNESS.lo <= ky):
+                raise ValueError(f"Ky = {ky:g} N/m at {ib:g} A (eq. 5.12) is out of range; "
+                                 f"allowed: {BEARING_STIFFNESS}")
+            if ib > 0 and not (math.isfinite(ki) and CURRENT_GAIN.lo <= ki <= CURRENT_GAIN.hi):
+                raise ValueError(f"Ki = {ki:g} N/A at {ib:g} A (eq. 5.12) is out of range; "
+                                 f"allowed: {CURRENT_GAIN}")
 
     def bearing_constant(self) -> float:
         """k0 = N^2 Ag mu0, in N m^2/A^2, so that Ky = -k0 ib^2/g0^3 and Ki = k0 ib/g0^2."""
@@ -314,17 +390,17 @@ class MagneticBearing(Strict):
 class InternalSensor(Strict):
     """Relative displacement sensor: rotor node minus shaft node, in x and y."""
 
-    name: str
-    rotor_node: str
-    shaft_node: str
+    name: Name
+    rotor_node: Name
+    shaft_node: Name
     axes: tuple[str, str]
 
 
 class ExternalSensor(Strict):
     """Absolute rotor displacement sensor at a rotor node, in x and y."""
 
-    name: str
-    rotor_node: str
+    name: Name
+    rotor_node: Name
     axes: tuple[str, str]
 
 
@@ -334,8 +410,8 @@ class Sensors(Strict):
 
 
 class SpeedRange(Strict):
-    min: FreqNN = 0.0
-    max: FreqNN
+    min: Speed = 0.0
+    max: Speed
 
     @model_validator(mode="after")
     def _order(self) -> SpeedRange:
@@ -349,33 +425,40 @@ class SpeedRange(Strict):
 class Unbalance(Strict):
     """Unbalance m e at a rotor node, at ``phase`` (degrees) from the x axis."""
 
-    node: str
+    node: Name
     mass: Mass
-    radius: Length
+    radius: UnbalanceRadius
     phase: Angle = 0.0
+
+    @model_validator(mode="after")
+    def _size(self) -> Unbalance:
+        if self.mass * self.radius > MAX_UNBALANCE:
+            raise ValueError(f"unbalance mass x radius = {self.mass * self.radius:g} kg m is "
+                             f"out of range; allowed: up to {MAX_UNBALANCE:g} kg m")
+        return self
 
 
 class Analysis(Strict):
     """What `rotor build` computes beyond the matrices."""
 
-    n_modes: int = Field(12, ge=1, le=200)
-    campbell_speeds: int = Field(51, ge=2, le=2000)
-    response_speeds: int = Field(400, ge=2, le=20000)
-    response_max_hz: FreqNN | None = None
-    sv_max_hz: FreqNN | None = None
-    sv_points: int = Field(600, ge=2, le=20000)
-    sv_speed: FreqNN | None = Field(
+    n_modes: Count(N_MODES) = 12
+    campbell_speeds: Count(CAMPBELL_SPEEDS) = 51
+    response_speeds: Count(RESPONSE_SPEEDS) = 400
+    response_max_hz: Speed | None = None
+    sv_max_hz: Speed | None = None
+    sv_points: Count(SV_POINTS) = 600
+    sv_speed: Speed | None = Field(
         None, description="rotor speed for the receptance singular values; default max speed"
     )
-    shape_speed: FreqNN | None = Field(
+    shape_speed: Speed | None = Field(
         None, description="speed of the unbalance response-shape figure (Figures 3.9, 3.10); "
         "default the uncoupled response peak"
     )
 
 
 class Rig(Strict):
-    name: str
-    description: str = ""
+    name: Name
+    description: str = Field("", max_length=10_000)
     materials: dict[str, Material] = Field(min_length=1)
     members: list[Member] = Field(min_length=1)
     discs: list[Disc] = []
@@ -401,16 +484,6 @@ class Rig(Strict):
 
 
 # ---------------------------------------------------------------------------------------
-def _loc(loc: tuple) -> str:
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        else:
-            out += ("." if out else "") + str(part)
-    return out or "(top level)"
-
-
 def _cross_check(rig: Rig, file: str) -> None:
     """Checks that span several sections: names, node references, members, axes."""
 
@@ -431,6 +504,9 @@ def _cross_check(rig: Rig, file: str) -> None:
             seen.add(n)
 
     unique("members", [m.name for m in rig.members])
+    for i, sp in enumerate(rig.supports):  # a support's name is optional; named ones unique
+        if sp.name is not None and sp.name in [s.name for s in rig.supports[:i]]:
+            fail(f"supports[{i}].name", f"duplicate name {sp.name!r}; names must be unique")
     unique("discs", [d.name for d in rig.discs])
     unique("couplings", [c.name for c in rig.couplings])
     unique("magnetic_bearings", [b.name for b in rig.magnetic_bearings])
@@ -448,6 +524,9 @@ def _cross_check(rig: Rig, file: str) -> None:
         if m.material not in rig.materials:
             fail(f"members[{i}].material",
                  f"unknown material {m.material!r}; defined: {sorted(rig.materials)}")
+        if len(owner) + m.n_elements + 1 > MAX_NODES:
+            fail(f"members[{i}].elements", f"the members have more than {MAX_NODES} nodes "
+                 f"together; allowed: up to {MAX_NODES} (4 DOFs each)")
         for n in m.node_names():
             if n in owner:
                 fail(f"members[{i}].nodes", f"duplicate node name {n!r} (also in {owner[n]!r})")
@@ -456,7 +535,7 @@ def _cross_check(rig: Rig, file: str) -> None:
 
     def node(field: str, name: str, member_kind: str | None = None) -> str:
         if name not in owner:
-            fail(field, f"unknown node {name!r}; known nodes: {', '.join(owner)}")
+            fail(field, f"unknown node {name!r}; known nodes: {_listing(list(owner))}")
         if member_kind == "rotor" and owner[name] != rotor:
             fail(field, f"node {name!r} is on {owner[name]!r}, not on the rotor {rotor!r}")
         if member_kind == "shaft" and owner[name] == rotor:
@@ -499,9 +578,9 @@ def _cross_check(rig: Rig, file: str) -> None:
         for i, item in enumerate(items):
             for a in item.axes:
                 if not AXIS_RE.match(a) or (a[0] != "x" and a[0] != "y"):
-                    fail(f"{kind}[{i}].axes", f"axis name {a!r} must look like x1, y1, x2, y2")
+                    fail(f"{kind}[{i}].axes", f"axis name {brief(a)} must look like x1, y1, x2, y2")
                 if a in per_kind:
-                    fail(f"{kind}[{i}].axes", f"axis {a!r} is used twice in {kind}")
+                    fail(f"{kind}[{i}].axes", f"axis {brief(a)} is used twice in {kind}")
                 per_kind.add(a)
                 axes_seen.setdefault(a, kind)
             if item.axes[0][1:] != item.axes[1][1:]:
@@ -515,6 +594,62 @@ def _cross_check(rig: Rig, file: str) -> None:
              f"axes {sorted(bearing_axes)}")
 
 
+def _listing(names: list[str], most: int = 20) -> str:
+    """``names`` comma-separated, the first ``most`` of them if there are more."""
+    shown = ", ".join(names[:most])
+    return shown + (f", ... ({len(names)} in all)" if len(names) > most else "")
+
+
+def _dense_max_dof() -> int:
+    """Models up to this many DOFs are solved with dense matrices (rotorcli.fe.sparse)."""
+    try:
+        from .fe.sparse import DENSE_MAX_DOF
+    except ImportError:  # a tree without the sparse solvers: everything is dense
+        return MAX_NODES * 4
+    return DENSE_MAX_DOF
+
+
+def build_flop(rig: Rig) -> float:
+    """Floating-point operations `rotor build` needs for ``rig``, roughly (counted as in
+    Golub & Van Loan): the Campbell eigenproblems in their modal basis, dense whatever the
+    model's size (:func:`rotorcli.fe.modal.campbell`), and, for a model solved dense, the
+    coupled and member modes, up to three unbalance responses and two singular-value sweeps
+    of the receptance (:mod:`rotorcli.build`). A larger model's sweeps run in a reduced
+    basis (:mod:`rotorcli.fe.sweep`) that the limits of rotorcli.fe.checks bound."""
+    a = rig.analysis
+    n = 4 * sum(m.n_elements + 1 for m in rig.members)
+    n_basis = min(n, max(4 * a.n_modes, 40))
+
+    def eig(size: int) -> float:  # nonsymmetric eigenvalues and vectors
+        return 25.0 * size**3
+
+    campbell = a.campbell_speeds * eig(2 * n_basis)
+    if n > _dense_max_dof():
+        return campbell
+    modes = 2 * eig(2 * n)
+    response = 3 * a.response_speeds * 3.0 * n**3 if rig.unbalance else 0.0
+    sv = 2 * a.sv_points * 10.0 * n**3  # complex inverse and SVD of the rotor rows
+    return modes + campbell + response + sv
+
+
+def check_work(rig: Rig, file: str) -> None:
+    """Refuse an analysis too large to finish in half a minute (MAX_BUILD_FLOP) or to hold
+    in memory (MAX_RESPONSE_VALUES)."""
+    flop = build_flop(rig)
+    if flop > MAX_BUILD_FLOP:
+        raise InputError(
+            f"the model ({4 * len(rig.node_member())} DOFs) and these counts need about "
+            f"{flop:.1e} floating-point operations; allowed: up to {MAX_BUILD_FLOP:.0e} (half a "
+            "minute): fewer nodes, n_modes, campbell_speeds, response_speeds or sv_points",
+            file=file, field="analysis")
+    n_dof = 4 * len(rig.node_member())
+    if rig.analysis.response_speeds * n_dof > MAX_RESPONSE_VALUES:
+        raise InputError(
+            f"response_speeds {rig.analysis.response_speeds} x {n_dof} DOFs is more than "
+            f"{MAX_RESPONSE_VALUES:.0e} response values; allowed: response_speeds up to "
+            f"{MAX_RESPONSE_VALUES // n_dof}", file=file, field="analysis.response_speeds")
+
+
 def validation_input_error(exc: ValidationError, file: str, schema_hint: str,
                            prefix: tuple = ()) -> InputError:
     """The first problem of a pydantic ``exc`` as one InputError naming file, YAML path
@@ -523,40 +658,31 @@ def validation_input_error(exc: ValidationError, file: str, schema_hint: str,
     loc = (*prefix, *err["loc"])
     msg = err["msg"].removeprefix("Value error, ")
     if err["type"] == "extra_forbidden":
-        msg = f"unknown key {loc[-1]!r} ({schema_hint})"
+        msg = f"unknown key {brief(loc[-1])} ({schema_hint})"
     elif err["type"] == "missing":
         msg = "required field is missing"
     elif "input" in err and not isinstance(err["input"], dict | list):
-        msg = f"value {err['input']!r}: {msg}"
+        msg = f"value {brief(err['input'])}: {msg}"
     more = len(exc.errors()) - 1
     if more:
         msg += f" (and {more} more problem{'s' if more > 1 else ''})"
-    return InputError(msg, file=file, field=_loc(loc))
+    return InputError(msg, file=file, field=key_path(loc))
 
 
 def parse_rig(text: str, file: str = "<config>") -> Rig:
     """Validate rig YAML ``text``; ``file`` names it in error messages."""
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise InputError(f"not valid YAML: {exc}", file=file) from None
-    if not isinstance(data, dict):
-        raise InputError("the top level must be a mapping of rig fields", file=file)
+    data = load_mapping(text, file, "rig fields")
     try:
         rig = Rig.model_validate(data)
     except ValidationError as exc:
         raise validation_input_error(exc, file, "check the spelling; see README for the "
                                      "allowed fields") from None
     _cross_check(rig, file)
+    check_work(rig, file)
     return rig
 
 
 def load_rig(path: str | Path) -> tuple[Rig, str]:
     """Read and validate a rig YAML file. Returns (rig, the file's text)."""
-    p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise InputError(f"cannot read the file: {exc.strerror}", file=str(p)) from None
-    return parse_rig(text, str(p)), text
-
+    text = read_text(path)
+    return parse_rig(text, str(path)), text

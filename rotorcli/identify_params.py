@@ -37,19 +37,39 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .config import Rig, validation_input_error
+from .config import Count, Q, Rig, validation_input_error
 from .errors import InputError
+from .units import Range
+from .yaml_safe import load_mapping, read_text
 
 KINDS = ("bearing_kn", "bearing_ki", "member_damping", "support_lateral", "support_rotational")
 Kind = Literal["bearing_kn", "bearing_ki", "member_damping", "support_lateral",
                "support_rotational"]
 
 
+# -- ranges of the parameters file's numbers -----------------------------------------------
+FACTOR_BOUND = Range(1e-3, 1e3)                    # a factor's absolute bounds
+STAGE_WIDTH = Range(1e-3, 1.0)
+WIDEN_FACTOR = Range(1.0, 10.0)
+EXTRA_STAGES = (0, 10)
+BASIS_MAX_HZ = Range(1.0, 1e5, "frequency")
+MAX_NFEV = (1, 1000)                               # model evaluations per stage (default 60)
+STDERR = Range(1e-6, 1e3)
+CORRELATION = Range(1e-3, 1.0)
+FIT_FREQUENCY = Range(1e-3, 1e5, "frequency")
+SEGMENT = Range(1e-3, 100.0, "time")
+PHASE_WEIGHT = Range(0.0, 1e3)
+MAX_STAGES = 20
+MAX_PARAMETERS = 500
+
+Bound = Q("dimensionless", FACTOR_BOUND)
+FitFrequency = Q("frequency", FIT_FREQUENCY)
+
+
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Parameter(_Strict):
@@ -61,7 +81,7 @@ class Parameter(_Strict):
     member: str | None = None
     supports: list[str] = []
     planes: list[Literal["x", "y"]] = ["x", "y"]
-    bounds: tuple[float, float] = (0.5, 2.0)
+    bounds: tuple[Bound, Bound] = (0.5, 2.0)
     widen: bool = True
     description: str = ""
 
@@ -88,26 +108,34 @@ class Stage(_Strict):
 
 
 class FrequencyOptions(_Strict):
-    f_min_hz: float = Field(5.0, gt=0)
-    f_max_hz: float = Field(450.0, gt=0)
-    segment_s: float = Field(0.5, gt=0)
-    phase_weight: float = Field(0.3, ge=0)
+    f_min_hz: FitFrequency = 5.0
+    f_max_hz: FitFrequency = 450.0
+    segment_s: Q("time", SEGMENT) = 0.5
+    phase_weight: Q("dimensionless", PHASE_WEIGHT) = 0.3
+
+    @model_validator(mode="after")
+    def _band(self) -> FrequencyOptions:
+        if self.f_min_hz >= self.f_max_hz:
+            raise ValueError(f"f_min_hz = {self.f_min_hz:g} Hz must be below f_max_hz = "
+                             f"{self.f_max_hz:g} Hz")
+        return self
 
 
 class ParamsFile(_Strict):
-    stage_width: float = Field(0.2, gt=0, le=1.0)
-    widen_factor: float = Field(2.0, ge=1.0)
-    max_extra_stages: int = Field(2, ge=0, le=10)
-    basis_max_hz: float = Field(2500.0, gt=0)
-    max_nfev: int = Field(60, ge=1)
+    stage_width: Q("dimensionless", STAGE_WIDTH) = 0.2
+    widen_factor: Q("dimensionless", WIDEN_FACTOR) = 2.0
+    max_extra_stages: Count(EXTRA_STAGES) = 2
+    basis_max_hz: Q("frequency", BASIS_MAX_HZ) = 2500.0
+    max_nfev: Count(MAX_NFEV) = 60
     freeze_unidentifiable: bool = False
-    unidentifiable_stderr: float = Field(0.1, gt=0)
-    unidentifiable_correlation: float = Field(0.99, gt=0, le=1.0)
+    unidentifiable_stderr: Q("dimensionless", STDERR) = 0.1
+    unidentifiable_correlation: Q("dimensionless", CORRELATION) = 0.99
     small_signal: bool = True
     frequency: FrequencyOptions = FrequencyOptions()
     stages: list[Stage] = Field(default_factory=lambda: [Stage(domain="frequency"),
-                                                         Stage(domain="time")], min_length=1)
-    parameters: list[Parameter] = Field(min_length=1)
+                                                         Stage(domain="time")], min_length=1,
+                                max_length=MAX_STAGES)
+    parameters: list[Parameter] = Field(min_length=1, max_length=MAX_PARAMETERS)
 
     @model_validator(mode="after")
     def _unique(self) -> ParamsFile:
@@ -123,12 +151,7 @@ class ParamsFile(_Strict):
 
 def parse_params(text: str, file: str = "<params>") -> ParamsFile:
     """Validate the parameters YAML ``text`` (schema only; see :func:`check_against`)."""
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise InputError(f"not valid YAML: {exc}", file=file) from None
-    if not isinstance(data, dict):
-        raise InputError("the top level must be a mapping", file=file)
+    data = load_mapping(text, file, "identification settings")
     try:
         return ParamsFile.model_validate(data)
     except ValidationError as exc:
@@ -136,12 +159,8 @@ def parse_params(text: str, file: str = "<params>") -> ParamsFile:
 
 
 def load_params(path: str | Path) -> tuple[ParamsFile, str]:
-    p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise InputError(f"cannot read the file: {exc.strerror}", file=str(p)) from None
-    return parse_params(text, str(p)), text
+    text = read_text(path)
+    return parse_params(text, str(path)), text
 
 
 def check_against(params: ParamsFile, rig: Rig, axes: list[str], file: str = "<params>") -> None:

@@ -36,23 +36,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Annotated, Any
+from typing import Any
 
 import numpy as np
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..config import (
+    DAMPING,
+    STIFFNESS,
     Angle,
+    Count,
     Coupling,
-    DampingNN,
     Disc,
     Element,
-    LengthNN,
-    Mass,
     Member,
+    Name,
     Rig,
     Stiffness,
-    StiffnessNN,
     Support,
     Unbalance,
     validation_input_error,
@@ -60,22 +60,32 @@ from ..config import (
 from ..config import Q as _Q
 from ..errors import InputError
 from ..fe.assembly import Model, assemble
+from ..units import Range, brief
 from .engine import Amplifier, Bearings, Sensors, Touchdown, contact_pairs
 
+# -- physical ranges of the truth's numbers, SI (see rotorcli/config.py for the rig's) -------
+FACTOR = Range(1e-3, 1e3)                          # stiffness and sensor scale factors
+BEARING_CONSTANT_SCALE = Range(0.1, 10.0)          # on k0 = N^2 Ag mu0 of an axis
+ECCENTRICITY = Range(-1e-2, 1e-2, "length")        # and below the axis's air gap
+DISPLACEMENT = Range(0.0, 1e-2, "length")          # noise RMS, ADC step, run-out amplitude
+LOSS_DAMPING = Range(0.0, 1e4, "damping")          # the bundled rig's is 5 N s/m at 3 A
+AMPLIFIER_BANDWIDTH = Range(1.0, 1e6, "frequency")
+AMPLIFIER_DELAY = Range(0.0, 0.1, "time")
+TOUCHDOWN_STIFFNESS = Range(0.0, 1e10, "stiffness")  # higher ones need ever smaller steps
+TOUCHDOWN_DAMPING = Range(0.0, 1e5, "damping")
+TOUCHDOWN_RADIUS = Range(0.0, 10.0, "length")
+FRICTION = Range(0.0, 2.0)
+SLIP_VELOCITY = Range(1e-6, 10.0, "velocity")
+AERO_COEFFICIENT = Range(-1.0, 1.0, "force_per_speed2")  # 1 N/Hz^2 is 22 kN at 150 Hz
+PLATE_FREQUENCY = Range(0.1, 1e4, "frequency")
+PLATE_MASS = Range(0.1, 1e5, "mass")
+DAMPING_RATIO = Range(0.0, 1.0)
+ENDS = (1, 9)                                      # axis names x1 .. y9
 
-def _pos(v: float) -> float:
-    if not (v > 0 and math.isfinite(v)):
-        raise ValueError(f"must be a finite number > 0, got {v!r}")
-    return v
-
-
-Factor = Annotated[float, AfterValidator(_pos)]
-LengthAny = _Q("length")
-FreqPos = _Q("frequency", _pos)
-
+Factor = _Q("dimensionless", FACTOR)
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class SupportScale(_Strict):
@@ -84,59 +94,61 @@ class SupportScale(_Strict):
     ``rotational``: scale the plane's rotational stiffness (krx with x, kry with y) too.
     """
 
-    support: str
+    support: Name
     x: Factor = 1.0
     y: Factor = 1.0
     rotational: bool = True
 
 
 class CrossCoupling(_Strict):
-    node: str
+    node: Name
     kxy: Stiffness = 0.0
     kyx: Stiffness = 0.0
 
 
 class BearingTruth(_Strict):
-    eccentricity: dict[str, LengthAny] = {}
-    constant_scale: dict[str, Factor] = {}
-    loss_damping: DampingNN = Field(0.0, description="N s/m at the nominal bias, ~ ib^2")
+    eccentricity: dict[str, _Q("length", ECCENTRICITY)] = {}
+    constant_scale: dict[str, _Q("dimensionless", BEARING_CONSTANT_SCALE)] = {}
+    loss_damping: _Q("damping", LOSS_DAMPING) = Field(0.0, description="N s/m at the nominal "
+                                                      "bias, ~ ib^2")
 
 
 class AmplifierTruth(_Strict):
-    bandwidth_hz: FreqPos | None = None
-    delay_s: float = Field(0.0, ge=0.0, le=0.1)
+    bandwidth_hz: _Q("frequency", AMPLIFIER_BANDWIDTH) | None = None
+    delay_s: _Q("time", AMPLIFIER_DELAY) = 0.0
 
 
 class SensorSet(_Strict):
-    noise: LengthNN = 0.0
+    noise: _Q("length", DISPLACEMENT) = 0.0
     scale: dict[str, Factor] = {}
 
 
 class SensorTruth(_Strict):
     internal: SensorSet = SensorSet()
     external: SensorSet = SensorSet()
-    adc_lsb: LengthNN = 0.0
+    adc_lsb: _Q("length", DISPLACEMENT) = 0.0
 
 
 class Runout(_Strict):
-    end: int = Field(ge=1)
-    amplitude: LengthNN
+    end: Count(ENDS)
+    amplitude: _Q("length", DISPLACEMENT)
     phase: Angle = 0.0
 
 
 class AeroLoad(_Strict):
-    node: str
-    coefficient: float = Field(description="N/Hz^2: force = coefficient * speed^2")
+    node: Name
+    coefficient: _Q("force_per_speed2", AERO_COEFFICIENT) = Field(
+        description="N/Hz^2: force = coefficient * speed^2")
     angle: Angle = 0.0
 
 
 class TouchdownTruth(_Strict):
     enabled: bool = True
-    stiffness: StiffnessNN = 1.0e8
-    damping: DampingNN = 1000.0
-    friction: float = Field(0.1, ge=0.0, le=2.0)
-    radius: LengthNN = 0.04
-    slip_velocity: Factor = 0.01
+    stiffness: _Q("stiffness", TOUCHDOWN_STIFFNESS) = 1.0e8
+    damping: _Q("damping", TOUCHDOWN_DAMPING) = 1000.0
+    friction: _Q("dimensionless", FRICTION) = 0.1
+    radius: _Q("length", TOUCHDOWN_RADIUS) = 0.04
+    slip_velocity: _Q("velocity", SLIP_VELOCITY) = 0.01
 
 
 class BasePlate(_Strict):
@@ -150,10 +162,10 @@ class BasePlate(_Strict):
     7.3.1), measure the rotor relative to it.
     """
 
-    mass: Mass = 60.75
-    frequency_hz: FreqPos
-    damping_ratio: float = Field(0.02, ge=0.0, le=1.0)
-    supports: list[str] | None = None
+    mass: _Q("mass", PLATE_MASS) = 60.75
+    frequency_hz: _Q("frequency", PLATE_FREQUENCY)
+    damping_ratio: _Q("dimensionless", DAMPING_RATIO) = 0.02
+    supports: list[Name] | None = None
 
 
 class Truth(_Strict):
@@ -192,6 +204,9 @@ def parse_truth(rig: Rig, file: str = "<config>") -> Truth:
         if s.support not in supports:
             fail(f"supports[{i}].support",
                  f"unknown support {s.support!r}; named supports: {[n for n in supports if n]}")
+        if s.support in [o.support for o in truth.supports[:i]]:
+            fail(f"supports[{i}].support", f"support {s.support!r} is scaled twice; one entry "
+                 "per support")
     for i, c in enumerate(truth.cross_coupling):
         if c.node not in nodes:
             fail(f"cross_coupling[{i}].node", f"unknown node {c.node!r}")
@@ -204,10 +219,17 @@ def parse_truth(rig: Rig, file: str = "<config>") -> Truth:
                       getattr(truth.sensors, part.split(".")[1]), name)
         for ax in obj:
             if ax not in allowed:
-                fail(f"{key}.{ax}", f"unknown axis {ax!r}; axes: {allowed}")
+                fail(f"{key}.{brief(ax)}", f"unknown axis {brief(ax)}; axes: {allowed}")
     for i, ro in enumerate(truth.runout):
         if str(ro.end) not in ends:
             fail(f"runout[{i}].end", f"unknown end {ro.end}; ends: {[int(e) for e in ends]}")
+        if ro.end in [o.end for o in truth.runout[:i]]:
+            fail(f"runout[{i}].end", f"end {ro.end} has a run-out already; one entry per end")
+    gaps = {a: b.gap for b in rig.magnetic_bearings for a in b.axes}
+    for ax, e in truth.bearings.eccentricity.items():
+        if ax in gaps and abs(e) >= gaps[ax]:
+            fail(f"bearings.eccentricity.{ax}", f"{e:g} m is not inside the air gap; allowed: "
+                 f"|eccentricity| < gap = {gaps[ax]:g} m")
     for i, u in enumerate(truth.unbalance or []):
         if nodes.get(u.node) != rotor:
             fail(f"unbalance[{i}].node", f"node {u.node!r} is not a rotor node")
@@ -219,8 +241,15 @@ def parse_truth(rig: Rig, file: str = "<config>") -> Truth:
             if name not in supports:
                 fail(f"base_plate.supports[{i}]", f"unknown support {name!r}; named "
                      f"supports: {[n for n in supports if n]}")
+            if name in (truth.base_plate.supports or [])[:i]:
+                fail(f"base_plate.supports[{i}]", f"support {name!r} is listed twice")
         if PLATE in [m.name for m in rig.members]:
             fail("base_plate", f"the rig already has a member named {PLATE!r}")
+        k, c = plate_springs(rig, truth.base_plate)
+        if not (STIFFNESS.contains(k / 2) and DAMPING.contains(c / 2)):
+            fail("base_plate", f"mass {truth.base_plate.mass:g} kg at "
+                 f"{truth.base_plate.frequency_hz:g} Hz needs mounts of {k / 2:.3g} N/m, "
+                 f"{c / 2:.3g} N s/m each; allowed: {STIFFNESS}, {DAMPING}")
     return truth
 
 
@@ -239,10 +268,9 @@ def base_plate_rig(rig: Rig, truth: Truth) -> Rig:
     bp = truth.base_plate
     if bp is None:
         return rig
+    mat, el = next(iter(rig.materials)), plate_element()
     names = set(bp.supports) if bp.supports is not None else {s.name for s in rig.supports
                                                               if s.name}
-    mat = next(iter(rig.materials))
-    el = Element(length=0.05, od=0.1, id=0.098)  # stiff and light next to the plate springs
     member = Member(name=PLATE, material=mat, nodes=list(PLATE_NODES), z0=0.0, elements=[el])
     discs = list(rig.discs) + [Disc(name=f"{n}_mass", node=n, mass=bp.mass / 2, Id=0.0, Ip=0.0)
                                for n in PLATE_NODES]
@@ -259,15 +287,28 @@ def base_plate_rig(rig: Rig, truth: Truth) -> Rig:
         supports.append(sp.model_copy(update={"k": 0.0, "kxx": 0.0, "kyy": 0.0, "c": None,
                                               "cxx": 0.0, "cyy": 0.0, "kr": None,
                                               "krx": krx, "kry": kry}))
-    # the plate's own mode: a rigid plate (element mass included) on springs to ground
-    rho = rig.materials[mat].density
-    plate_mass = bp.mass + rho * el.length * math.pi / 4 * (el.od**2 - el.id**2)
-    k = plate_mass * (2 * math.pi * bp.frequency_hz) ** 2
-    c = 2 * bp.damping_ratio * math.sqrt(k * plate_mass)
-    supports += [Support(name=f"{n}_mount", node=n, k=k / 2, c=c / 2, kr=1e9)
+    k, c = plate_springs(rig, bp)
+    # built, not validated: rotor diagnose fits plates whose mounts are beyond the ranges of
+    # a written support (parse_truth holds a written plate to them)
+    supports += [Support.model_construct(name=f"{n}_mount", node=n, k=k / 2, c=c / 2, kr=1e9)
                  for n in PLATE_NODES]
     return rig.model_copy(update={"members": list(rig.members) + [member], "discs": discs,
                                   "supports": supports, "couplings": couplings})
+
+
+def plate_element() -> Element:
+    """The plate member's one element: stiff and light next to the plate springs."""
+    return Element(length=0.05, od=0.1, id=0.098)
+
+
+def plate_springs(rig: Rig, bp: BasePlate) -> tuple[float, float]:
+    """(k N/m, c N s/m) to ground that give the rigid plate (its element's mass included,
+    of the rig's first material) its mode at ``frequency_hz`` with ``damping_ratio``."""
+    el = plate_element()
+    rho = rig.materials[next(iter(rig.materials))].density
+    plate_mass = bp.mass + rho * el.length * math.pi / 4 * (el.od**2 - el.id**2)
+    k = plate_mass * (2 * math.pi * bp.frequency_hz) ** 2
+    return k, 2 * bp.damping_ratio * math.sqrt(k * plate_mass)
 
 
 def scaled_supports_rig(rig: Rig, truth: Truth) -> Rig:
