@@ -1,13 +1,16 @@
-"""Benchmark of `rotor build` pieces on the 200-state thesis rig (issue 2).
+"""Benchmark of `rotor build` pieces on the 200-state thesis rig (issue 2), and the whole
+build of the thesis rig with a 1,000-element rotor (issue 23: 996 elements, 8,072 states,
+the sparse path).
 
 Run: `make bench` or `.venv/bin/python benchmarks/bench_build.py`. Prints wall times (best of
 several repeats) for: assembly + modal analysis at rest, Campbell over 100 speeds, unbalance
-response over 1000 speeds, and the whole build stage.
+response over 1000 speeds, and the whole build stage; then the large build's stages.
 """
 
 from __future__ import annotations
 
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -20,6 +23,7 @@ from rotorcli.fe.modal import campbell, coupled_modes, member_modes
 from rotorcli.fe.response import unbalance_response
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
 
 
 def best(fn, repeats: int = 5) -> float:
@@ -56,6 +60,27 @@ def main() -> None:
           f"python {platform.python_version()}, states {2 * model.n_dof}")
     for name, t in rows:
         print(f"  {name:48s} {t * 1e3:9.1f} ms")
+    large(rig, text)
+
+
+def large(rig, text: str, k: int = 83) -> None:
+    """The whole build of the thesis rig with each rotor element cut in ``k``, once, with the
+    time at which each stage ended (progress callbacks)."""
+    from test_large_model import refine
+
+    big = refine(rig, k)
+    stamps: list[tuple[str, float]] = []
+    t = time.perf_counter()
+    result = build_model(big, text, progress=lambda st, i, n: stamps.append(
+        (st, time.perf_counter() - t)) if i == n else None)
+    total = time.perf_counter() - t
+    print(f"thesis rig, rotor refined to {big.members[0].n_elements} elements: "
+          f"states {result.states}")
+    last = 0.0
+    for st, at in stamps:
+        print(f"  {st:48s} {(at - last) * 1e3:9.1f} ms")
+        last = at
+    print(f"  {'whole build stage':48s} {total * 1e3:9.1f} ms")
 
 
 if __name__ == "__main__":

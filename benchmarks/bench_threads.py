@@ -46,7 +46,8 @@ def main() -> int:
         model, rec = d / "model.h5", d / "prbs.h5"
         run(["build", str(ROOT / "configs/thesis_rig.yaml"), "-o", str(model)])
         run(["measure", str(ROOT / "configs/thesis_rig_truth.yaml"), "--test", "prbs",
-             "--seed", "21", "--duration", "1", "--amplitude", "0.02", "-o", str(rec)])
+             "--seed", "21", "--duration", "2", "--amplitude", "0.02", "--sample-rate", "4000",
+             "--control-rate", "8000", "-o", str(rec)])  # the pipeline's identification record
         stages = {
             "build": ["build", str(ROOT / "configs/thesis_rig.yaml"), "-o", str(d / "b.h5")],
             "identify": ["identify", str(model), str(rec), "--params",

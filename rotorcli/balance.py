@@ -25,6 +25,9 @@ from .errors import InputError
 from .records import Record
 
 ISO_GRADES = (0.4, 1.0, 2.5, 6.3, 16.0, 40.0, 100.0, 250.0, 630.0, 1600.0, 4000.0)  # mm/s
+#: revolutions a run at the balancing speed must hold for its 1x estimate, and a slow roll
+MIN_REVOLUTIONS = 10.0
+MIN_SLOW_ROLL_REVOLUTIONS = 1.0
 
 
 def rotor_angle(rec: Record) -> np.ndarray:
@@ -69,12 +72,45 @@ class Run:
     trial_radius_m: float
     trial_angle_deg: float
     trial_plane: str
+    revolutions: float = float("inf")  # rotor revolutions the record holds
+    samples_per_rev: float = float("inf")  # sample rate / mean speed
 
     @property
     def trial_u(self) -> complex:
         """Trial unbalance U = m r e^{j psi}, kg m."""
         return self.trial_mass_kg * self.trial_radius_m * np.exp(1j * np.deg2rad(
             self.trial_angle_deg))
+
+
+def _trial_number(rec: Record, key: str, low: float | None = None) -> float:
+    v = (rec.trial or {}).get(key, 0.0)
+    ok = isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+    if not ok or not np.isfinite(float(v)) or (low is not None and float(v) < low):
+        bound = "" if low is None else f" >= {low:g}"
+        raise InputError(f"attribute {key!r} is {v!r}; expected a finite number{bound}",
+                         file=rec.path, field=key)
+    return float(v)
+
+
+def trial_of(rec: Record) -> tuple[float, float, float, str]:
+    """(mass kg, radius m, angle deg, plane) of a record's trial mass, checked: finite, mass
+    and radius >= 0, and a trial mass > 0 needs a radius > 0 and a plane (0 for the as-is
+    run)."""
+    mass = _trial_number(rec, "trial_mass_kg", 0.0)
+    radius = _trial_number(rec, "trial_radius_m", 0.0)
+    angle = _trial_number(rec, "trial_angle_deg")
+    plane = (rec.trial or {}).get("trial_plane", "")
+    if not isinstance(plane, str):
+        raise InputError(f"attribute 'trial_plane' is {plane!r}; expected text (a rotor node)",
+                         file=rec.path, field="trial_plane")
+    if mass > 0 and radius <= 0:
+        raise InputError(f"attribute 'trial_radius_m' is {radius!r} with trial_mass_kg = "
+                         f"{mass!r}: a trial mass needs a radius > 0 (its unbalance m r)",
+                         file=rec.path, field="trial_radius_m")
+    if mass > 0 and not plane:
+        raise InputError("attribute 'trial_plane' is empty with a trial mass > 0: name the "
+                         "rotor node of the balancing plane", file=rec.path, field="trial_plane")
+    return mass, radius, angle, plane
 
 
 def runs_from_records(records: list[Record], channels: str = "external") -> list[Run]:
@@ -85,11 +121,35 @@ def runs_from_records(records: list[Record], channels: str = "external") -> list
         if sig is None:
             raise InputError(f"dataset /{channels} is missing", file=rec.path,
                              field=f"/{channels}")
-        t = rec.trial or {}
-        runs.append(Run(rec.path, record_speed(rec), synchronous_phasors(rec, sig),
-                        float(t.get("trial_mass_kg", 0.0)), float(t.get("trial_radius_m", 0.0)),
-                        float(t.get("trial_angle_deg", 0.0)), str(t.get("trial_plane", ""))))
+        sig = np.asarray(sig, dtype=float)
+        if sig.ndim != 2 or len(sig) != len(rec.time) or not np.all(np.isfinite(sig)):
+            raise InputError(f"dataset /{channels} must be (N, axes) finite samples of /time",
+                             file=rec.path, field=f"/{channels}")
+        mass, radius, angle, plane = trial_of(rec)
+        speed = record_speed(rec)
+        if not (np.isfinite(speed) and speed >= 0):
+            raise InputError(f"mean speed {speed!r} Hz; expected a finite speed >= 0",
+                             file=rec.path, field="/speed")
+        revs = float(rotor_angle(rec)[-1] / (2 * np.pi))
+        per_rev = rec.sample_rate_hz / speed if speed > 0 else float("inf")
+        runs.append(Run(rec.path, speed, synchronous_phasors(rec, sig), mass, radius, angle,
+                        plane, revs, per_rev))
     return runs
+
+
+def check_revolutions(run: Run, minimum: float, what: str) -> None:
+    """InputError unless ``run`` holds ``minimum`` revolutions and samples each one at
+    least 4 times (a 1x phasor needs whole turns of the rotor, sampled above Nyquist)."""
+    if not run.revolutions >= minimum:
+        raise InputError(f"{what} holds {run.revolutions:.3g} revolution(s) at "
+                         f"{run.speed_hz:.3g} Hz; a 1x estimate needs at least {minimum:g} "
+                         f"(record at least {minimum / max(run.speed_hz, 1e-12):.3g} s)",
+                         file=run.path, field="/time")
+    if not run.samples_per_rev >= 4:
+        raise InputError(f"{what} samples each revolution {run.samples_per_rev:.3g} times "
+                         f"({run.speed_hz:.3g} Hz); a 1x estimate needs at least 4 (a sample "
+                         f"rate >= {4 * run.speed_hz:.4g} Hz)", file=run.path,
+                         field="sample_rate_hz")
 
 
 @dataclass
@@ -145,13 +205,26 @@ def influence_balance(runs: list[Run], slow_roll: Run | None = None,
                              f"runs must share one speed within {100 * speed_tol:g}%",
                              file=r.path, field="/speed")
     nch = len(asis[0].phasors)
+    for r in runs:
+        if len(r.phasors) != nch:
+            raise InputError(f"{len(r.phasors)} sensor channels, the as-is run {nch}: balance "
+                             "runs must share one set of sensors", file=r.path)
     runout = slow_roll.phasors if slow_roll is not None else np.zeros(nch, dtype=complex)
     r0 = asis[0].phasors - runout
+    if not np.linalg.norm(r0) > 0:
+        raise InputError("the as-is run has no 1x response (zero after the run-out): there "
+                         "is nothing to balance", file=asis[0].path)
     planes = sorted({t.trial_plane for t in trials})
     alpha = np.zeros((nch, len(planes)), dtype=complex)
     for j, p in enumerate(planes):
         cols = [((t.phasors - runout) - r0) / t.trial_u for t in trials if t.trial_plane == p]
         alpha[:, j] = np.mean(cols, axis=0)
+    if not np.all(np.isfinite(alpha)):
+        tiny = min(abs(t.trial_u) for t in trials)
+        raise InputError(f"the influence coefficients are not finite (the smallest trial "
+                         f"unbalance m r is {tiny:.3g} kg m): the balance gives non-finite "
+                         "values from these runs", file=", ".join(t.path for t in trials),
+                         field="trial_mass_kg")
     notes = []
     if np.linalg.matrix_rank(alpha, tol=1e-9 * np.abs(alpha).max()) < len(planes):
         raise InputError("the trial runs do not separate the planes (rank-deficient influence "
@@ -164,11 +237,22 @@ def influence_balance(runs: list[Run], slow_roll: Run | None = None,
     u_nat, *_ = np.linalg.lstsq(alpha, r0, rcond=None)
     u_corr = -u_nat
     radii = np.array([(correction_radius_m or {}).get(
-        p, next(t.trial_radius_m for t in trials if t.trial_plane == p)) for p in planes])
+        p, next(t.trial_radius_m for t in trials if t.trial_plane == p)) for p in planes],
+        dtype=float)
+    if not np.all(np.isfinite(radii) & (radii > 0)):
+        raise InputError(f"correction radius {radii.tolist()} m; expected finite radii > 0",
+                         field="--correction-radius")
     residual = r0 + alpha @ u_corr
     if len(planes) < nch:
         notes.append(f"least squares over {nch} channels for {len(planes)} plane(s)")
-    return BalanceResult(ref, planes, alpha, runout, r0, u_nat, u_corr, radii, residual, notes)
+    out = BalanceResult(ref, planes, alpha, runout, r0, u_nat, u_corr, radii, residual, notes)
+    for name in ("alpha", "natural_u", "correction_u", "predicted_residual",
+                 "correction_mass_kg"):
+        if not np.all(np.isfinite(getattr(out, name))):
+            raise InputError(f"the balance gives non-finite {name} from these runs (trial "
+                             "masses too small or responses too large for the arithmetic)",
+                             file=", ".join(r.path for r in runs))
+    return out
 
 
 def iso_grade(residual_u_kgm: float, rotor_mass_kg: float, max_speed_hz: float
@@ -216,6 +300,9 @@ def split_runs(records: list[Record], speed_hz: float | None, channels: str,
     The balance speed is ``speed_hz`` or the highest as-is speed; an as-is run below
     ``slow_fraction`` of it is the slow roll (run-out).
     """
+    if speed_hz is not None and not (np.isfinite(speed_hz) and 0 < speed_hz <= 1e5):
+        raise InputError(f"{speed_hz!r} Hz; expected a finite balance speed in (0, 1e5] Hz",
+                         field="--speed")
     for rec in records:
         if rec.speed is None:
             raise InputError("dataset /speed is missing: balancing needs the rotor speed",
@@ -228,7 +315,13 @@ def split_runs(records: list[Record], speed_hz: float | None, channels: str,
                          file=", ".join(r.path for r in runs), field="trial_mass_kg")
     slow = [r for r in asis if r.speed_hz < slow_fraction * target]
     main = [r for r in runs if r.speed_hz >= slow_fraction * target]
-    return main, (min(slow, key=lambda r: r.speed_hz) if slow else None), target
+    for r in main:
+        check_revolutions(r, MIN_REVOLUTIONS, "the as-is run" if r.trial_mass_kg == 0 else
+                          "the trial run")
+    slow_roll = min(slow, key=lambda r: r.speed_hz) if slow else None
+    if slow_roll is not None:
+        check_revolutions(slow_roll, MIN_SLOW_ROLL_REVOLUTIONS, "the slow roll")
+    return main, slow_roll, target
 
 
 def predict_over_speed(model, result: BalanceResult, speeds_hz: np.ndarray
@@ -256,6 +349,10 @@ def write_balance(path: str, result: BalanceResult, runs: list[Run], prov: dict,
                   extra: dict) -> None:
     from .artifacts import atomic_h5, write_array
 
+    for k, v in extra.items():  # nothing non-finite goes into the artifact
+        if isinstance(v, np.ndarray) and not np.all(np.isfinite(v)):
+            raise InputError(f"the model's prediction {k} is not finite: the model cannot "
+                             "predict this balance", field=k)
     with atomic_h5(path, FORMAT, VERSION, prov) as f:
         f.attrs["speed_hz"] = result.speed_hz
         write_array(f, "planes", np.array(result.planes, dtype=object), "1")

@@ -14,10 +14,12 @@ import numpy as np
 
 from .artifacts import atomic_h5, write_array, write_text
 from .config import Rig
+from .fe import checks
 from .fe.assembly import Model, assemble
 from .fe.modal import Campbell, Modes, campbell, coupled_modes, member_modes
 from .fe.model_io import save_model
 from .fe.response import max_singular_value, orbit_radii, rms_over_nodes, unbalance_response
+from .fe.sparse import DENSE_MAX_DOF
 
 FORMAT = "rotor-model"
 VERSION = 1
@@ -47,6 +49,9 @@ class BuildResult:
     sv_freqs_hz: np.ndarray | None = None
     sv_speed_hz: float = 0.0
     sv: dict[str, np.ndarray] = field(default_factory=dict)
+    # what the checks of rotorcli.fe.checks found: one line each, printed on stderr by the
+    # CLI and stored in the artifact (/warnings)
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def states(self) -> int:
@@ -58,17 +63,22 @@ def _noop(stage: str, i: int, n: int) -> None:
 
 
 def build_model(rig: Rig, config_text: str = "", progress: Progress = _noop,
-                model: Model | None = None) -> BuildResult:
+                model: Model | None = None, file: str | None = None) -> BuildResult:
     """Assemble ``rig`` and compute modes, Campbell data, unbalance response and SVs.
 
     ``model``: an already assembled model of ``rig`` to analyse instead (e.g. identified
-    matrices, :mod:`rotorcli.identify`)."""
+    matrices, :mod:`rotorcli.identify`). Above DENSE_MAX_DOF DOFs the model is assembled
+    sparse and solved with the sparse / reduced-basis solvers. The mesh, the accuracy of
+    every mode, mirror members and static stability are checked (:mod:`rotorcli.fe.checks`):
+    InputError (exit 2) where the frequencies cannot be resolved, a warning otherwise.
+    ``file``: the config's path, for error messages."""
+    warnings = checks.check_mesh(rig, file)
     if model is None:
-        model = assemble(rig)
+        n_dof = checks.check_size(rig, file)
+        model = assemble(rig, sparse=n_dof > DENSE_MAX_DOF)
     a = rig.analysis
     progress("modes", 0, 1)
-    members = {m.name: member_modes(model, m.name, a.n_modes) for m in model.members}
-    coupled = coupled_modes(model, 0.0, a.n_modes)
+    members, coupled = _modes(rig, model, warnings)
     progress("modes", 1, 1)
 
     sr = rig.speed_range
@@ -78,34 +88,67 @@ def build_model(rig: Rig, config_text: str = "", progress: Progress = _noop,
 
     rmax = a.response_max_hz if a.response_max_hz is not None else sr.max
     rspeeds = np.linspace(min(sr.min, rmax), rmax, a.response_speeds)
-    result = BuildResult(rig, config_text, model, members, coupled, camp, rspeeds)
+    result = BuildResult(rig, config_text, model, members, coupled, camp, rspeeds,
+                         warnings=warnings)
     if rig.unbalance:
-        ub = [(u.node, u.mass * u.radius, u.phase) for u in rig.unbalance]
-        cases = {"declared": "active"}
-        if np.any(model.K_inactive) or np.any(model.C_inactive):
-            cases["all_couplings_on"] = "all"
-        if np.any(model.K_active) or np.any(model.C_active):
-            cases["couplings_off"] = "none"
-        rotor = model.rotor
-        first = rotor.first_dof + 4 * np.arange(len(rotor.nodes))
-        for name, cpl in cases.items():
-            Q = unbalance_response(model, rspeeds, ub, couplings=cpl)  # type: ignore[arg-type]
-            major, _ = orbit_radii(Q, first)
-            result.unbalance[name] = UnbalanceCase(cpl, rms_over_nodes(Q, model), major)
+        _unbalance(rig, model, result)
         progress("unbalance", 1, 1)
-
-    fmax = a.sv_max_hz if a.sv_max_hz is not None else sr.max
-    if fmax > 0:
-        freqs = np.linspace(fmax / a.sv_points, fmax, a.sv_points)
-        sv_speed = a.sv_speed if a.sv_speed is not None else sr.max
-        result.sv_freqs_hz = freqs
-        result.sv_speed_hz = sv_speed
-        result.sv["rotor_alone"] = max_singular_value(model, freqs, sv_speed, rotor_alone=True)
-        if len(model.members) > 1:
-            result.sv["coupled"] = max_singular_value(model, freqs, sv_speed, rotor_alone=False,
-                                                      couplings="all")
+    _singular_values(rig, model, result)
+    if result.sv:
         progress("singular values", 1, 1)
     return result
+
+
+def _modes(rig: Rig, model: Model, warnings: list[str]) -> tuple[dict[str, Modes], Modes]:
+    """Members' and coupled modes at rest, checked; warnings appended to ``warnings``."""
+    n = rig.analysis.n_modes
+    hint = "; ".join([checks._short_text(rig, s) for s in checks.short_elements(rig)]
+                     + ([h] if (h := checks.fine_mesh_hint(rig)) else []))
+    members = {}
+    for m in model.members:
+        members[m.name] = member_modes(model, m.name, n)
+        warnings += checks.check_accuracy(f"member {m.name}", members[m.name], hint)
+    coupled = coupled_modes(model, 0.0, n)
+    warnings += checks.check_accuracy("coupled system", coupled, hint)
+    warnings += checks.check_mirrors(model, members)
+    warnings += checks.check_stability(coupled)
+    return members, coupled
+
+
+def _nonzero(A) -> bool:
+    return bool(A.count_nonzero()) if hasattr(A, "count_nonzero") else bool(np.any(A))
+
+
+def _unbalance(rig: Rig, model: Model, result: BuildResult) -> None:
+    ub = [(u.node, u.mass * u.radius, u.phase) for u in rig.unbalance]
+    cases = {"declared": "active"}
+    if _nonzero(model.K_inactive) or _nonzero(model.C_inactive):
+        cases["all_couplings_on"] = "all"
+    if _nonzero(model.K_active) or _nonzero(model.C_active):
+        cases["couplings_off"] = "none"
+    rotor = model.rotor
+    first = rotor.first_dof + 4 * np.arange(len(rotor.nodes))
+    for name, cpl in cases.items():
+        Q = unbalance_response(model, result.response_speeds_hz, ub,
+                               couplings=cpl)  # type: ignore[arg-type]
+        major, _ = orbit_radii(Q, first)
+        result.unbalance[name] = UnbalanceCase(cpl, rms_over_nodes(Q, model), major)
+
+
+def _singular_values(rig: Rig, model: Model, result: BuildResult) -> None:
+    a, sr = rig.analysis, rig.speed_range
+    fmax = a.sv_max_hz if a.sv_max_hz is not None else sr.max
+    if fmax <= 0:
+        return
+    freqs = np.linspace(fmax / a.sv_points, fmax, a.sv_points)
+    sv_speed = a.sv_speed if a.sv_speed is not None else sr.max
+    result.sv_freqs_hz = freqs
+    result.sv_speed_hz = sv_speed
+    result.sv["rotor_alone"] = max_singular_value(model, freqs, sv_speed, rotor_alone=True,
+                                                  notes=result.warnings)
+    if len(model.members) > 1:
+        result.sv["coupled"] = max_singular_value(model, freqs, sv_speed, rotor_alone=False,
+                                                  couplings="all", notes=result.warnings)
 
 
 def _write_modes(g: h5py.Group, m: Modes) -> None:
@@ -121,6 +164,8 @@ def write_model(result: BuildResult, path: str, prov: dict) -> None:
     """Write the model artifact atomically."""
     with atomic_h5(path, FORMAT, VERSION, prov) as f:
         write_text(f, "config", result.config_text)
+        write_array(f, "warnings", np.array(result.warnings, dtype=object), "text",
+                    note="what the checks of rotorcli.fe.checks found (empty: nothing)")
         f.attrs["rig"] = result.rig.name
         f.attrs["states"] = result.states
         save_model(f, result.model)
@@ -166,8 +211,9 @@ def _distinct(freqs: np.ndarray, rtol: float = 1e-4) -> list[float]:
 
 
 def oscillatory(m: Modes) -> np.ndarray:
-    """Mask of the modes that have a natural frequency: underdamped or rigid-body (0 Hz)."""
-    return (m.damping_ratio < 1.0) | (np.abs(m.eigenvalues) < 1e-6)
+    """Mask of the modes that have a natural frequency: underdamped or rigid-body (0 Hz);
+    not overdamped nor growing ones (real eigenvalues: :attr:`Modes.oscillatory`)."""
+    return m.oscillatory & ((m.damping_ratio < 1.0) | m.rigid)
 
 
 def summary(result: BuildResult) -> dict:
@@ -191,6 +237,16 @@ def summary(result: BuildResult) -> dict:
         "critical_speeds_hz": [{"speed_hz": round(s, 3), "whirl": w}
                                for s, w in result.campbell.critical_speeds()],
     }
+    unstable = result.coupled.unstable
+    if unstable.any():
+        out["unstable_modes"] = [{"growth_rate_1_s": round(float(v.real), 4),
+                                  "frequency_hz": round(float(abs(v.imag)) / (2 * np.pi), 4)}
+                                 for v in result.coupled.eigenvalues[unstable]]
+    rigid = int(result.coupled.rigid.sum())
+    if rigid:
+        out["rigid_body_modes"] = rigid
+    if result.warnings:
+        out["warnings"] = list(result.warnings)
     if result.unbalance:
         out["unbalance_peak"] = {
             name: {"speed_hz": round(float(result.response_speeds_hz[np.argmax(c.rms_rotor_m)]), 3),

@@ -614,8 +614,9 @@ def build_flop(rig: Rig) -> float:
     Golub & Van Loan): the Campbell eigenproblems in their modal basis, dense whatever the
     model's size (:func:`rotorcli.fe.modal.campbell`), and, for a model solved dense, the
     coupled and member modes, up to three unbalance responses and two singular-value sweeps
-    of the receptance (:mod:`rotorcli.build`). A larger model's sweeps run in a reduced
-    basis (:mod:`rotorcli.fe.sweep`) that the limits of rotorcli.fe.checks bound."""
+    of the receptance (:mod:`rotorcli.build`); for a larger model, the sparse path build
+    takes then: Lanczos modes, damped modes in their basis and sweeps in a reduced basis
+    (:mod:`rotorcli.fe.sweep`), about linear in the DOFs."""
     a = rig.analysis
     n = 4 * sum(m.n_elements + 1 for m in rig.members)
     n_basis = min(n, max(4 * a.n_modes, 40))
@@ -625,7 +626,18 @@ def build_flop(rig: Rig) -> float:
 
     campbell = a.campbell_speeds * eig(2 * n_basis)
     if n > _dense_max_dof():
-        return campbell
+        # the sparse path (rotorcli.fe.modal._damped_projected, rotorcli.fe.sweep): per
+        # member and the coupled system, Lanczos for 2 n_basis undamped modes (banded LU
+        # and solves, ~100 n flop per vector and step, and full reorthogonalisation) and two
+        # dense projected eigenproblems; sweeps as complex dense solves in a basis of up to
+        # ~100 vectors (3 unbalance cases, 2 singular-value sweeps: inverse and SVD)
+        nb2 = min(n, 2 * n_basis)
+        lanczos = 3 * (2 * nb2 + 20) * (100.0 * n + 4.0 * n * nb2)
+        modes = (len(rig.members) + 1) * (lanczos + eig(2 * n_basis) + eig(2 * nb2))
+        r = min(n, 100)
+        response = 3 * a.response_speeds * 8.0 * r**3 / 3 if rig.unbalance else 0.0
+        sv = 2 * a.sv_points * 40.0 * r**3
+        return campbell + modes + response + sv
     modes = 2 * eig(2 * n)
     response = 3 * a.response_speeds * 3.0 * n**3 if rig.unbalance else 0.0
     sv = 2 * a.sv_points * 10.0 * n**3  # complex inverse and SVD of the rotor rows

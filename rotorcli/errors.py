@@ -35,3 +35,11 @@ class CheckFailed(RotorError):
     """The computation ran but the result failed its check."""
 
     exit_code = 1
+
+
+class OutputError(InputError):
+    """An output that cannot be written (exit 2): a path the stage refuses before computing
+    (a folder, one of its inputs, an unwritable or missing folder, a name too long), or a
+    write that failed (disk full, I/O error). The previous file is left as it was."""
+
+    exit_code = 2

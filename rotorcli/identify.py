@@ -382,6 +382,28 @@ def prbs_edges(rec: Record, u: np.ndarray) -> np.ndarray | None:
     return None if np.all(frac == 1.0) else frac
 
 
+def check_frf_records(data: list[RecordData], segment_s: float, axes: list[str]) -> None:
+    """(issue 23) Refuse a record too short or too poor for the H1 estimate of the frequency
+    stages (:func:`welch_frf`): it needs more Welch segments than input axes (their S_uu is
+    singular otherwise) and a current that moves on every axis."""
+    for d in data:
+        n, a = d.u.shape
+        L = int(min(round(segment_s * d.fs), n // 2))
+        step = max(L // 2, 1)
+        segments = (n - L) // step + 1 if L > 0 else 0
+        if segments <= a:
+            raise InputError(f"{n} samples ({n / d.fs:.3g} s) give {segments} Welch segment(s) "
+                             f"of segment_s = {segment_s:g} s; the frequency stages need more "
+                             f"than {a} (the input axes): record at least "
+                             f"{segment_s * (1 + a / 2):.3g} s", file=d.name, field="/time")
+        quiet = [axes[j] if j < len(axes) else str(j) for j in range(a)
+                 if not np.std(d.u[:, j]) > 0]
+        if quiet:
+            raise InputError(f"the current is constant on axis {', '.join(quiet)}: the "
+                             "identification needs a test current on every axis (a PRBS "
+                             "record)", file=d.name, field="/current")
+
+
 def check_sample_rates(data: list[RecordData], basis_max_hz: float, f_max_hz: float) -> None:
     """The records' Nyquist frequency must cover the frequency stage band."""
     for d in data:
@@ -676,6 +698,8 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
                          field="frequency")
     data = prepare(records, model)
     check_sample_rates(data, params.basis_max_hz, fo.f_max_hz)
+    if any(s.domain == "frequency" for s in params.stages):
+        check_frf_records(data, fo.segment_s, model.axes)
     P = len(ps.names)
     lo_abs = np.array([p.bounds[0] for p in params.parameters])
     hi_abs = np.array([p.bounds[1] for p in params.parameters])
@@ -686,9 +710,19 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
 
     rs0 = reduced_system(ps, theta, params.basis_max_hz)
     before, sims_before = fit_table(rs0, theta, data)
+    for d, sim in zip(data, sims_before, strict=True):  # issue 23: bad input, not exit 1
+        if not (np.all(np.isfinite(sim)) and np.all(np.isfinite(d.scale))):
+            raise InputError("the nominal model's response to this record's currents is not "
+                             "finite: its currents or displacements are far out of any "
+                             "physical range", file=d.name, field="/current")
     if any(d.frf is None for d in data) and any(s.domain == "frequency" for s in params.stages):
         for d in data:
-            d.frf = welch_frf(d.u, d.y, d.fs, fo.segment_s, fo.f_min_hz, fo.f_max_hz)
+            try:
+                d.frf = welch_frf(d.u, d.y, d.fs, fo.segment_s, fo.f_min_hz, fo.f_max_hz)
+            except np.linalg.LinAlgError:  # issue 23: input cross-spectrum singular
+                raise InputError("the currents do not excite the axes independently (their "
+                                 "cross-spectrum S_uu is singular): use a PRBS record of "
+                                 "every axis", file=d.name, field="/current") from None
 
     stages = list(params.stages)
     frozen: dict[int, str] = {}
@@ -985,14 +1019,12 @@ def write_identified(path: str, result, ident: Identification, ps: ParamSystem,
                      params_text: str = "") -> None:
     """Write the identified model as a `rotor-model` artifact plus an /identification group
     (factors, nominal values, standard errors, correlation, stages, fit), atomically."""
-    import h5py
-
-    from .artifacts import atomic_path, write_array, write_text
+    from .artifacts import atomic_path, h5_image, write_array, write_text
     from .build import write_model
 
     with atomic_path(path) as tmp:
         write_model(result, str(tmp), prov)
-        with h5py.File(tmp, "a") as f:
+        with h5_image(tmp, "a") as f:  # in memory: a disk error is one clean OSError
             f.attrs["identified"] = True
             g = f.create_group("identification")
             g.attrs["note"] = ("value = factor x nominal (eq. 6.18-6.19), small-signal (the "

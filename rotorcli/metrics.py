@@ -34,7 +34,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from .artifacts import is_failed
+from .artifacts import Artifact, artifact_format, check_run_set, is_failed
 from .errors import InputError
 
 METRICS_FORMAT = "rotor-metrics"
@@ -232,13 +232,17 @@ def collect(results_dir: str | Path) -> dict[str, Metrics]:
     for p in sorted(d.glob("*.h5")):
         if is_failed(p):  # a failed run's result beside the good artifact: not a metric
             continue
-        if not h5py.is_hdf5(p):
-            raise InputError("not an HDF5 file", file=str(p))
-        with h5py.File(p, "r") as f:
-            fmt = f.attrs.get("format", "")
-            fmt = fmt.decode() if isinstance(fmt, bytes) else str(fmt)
-            if fmt in EXTRACTORS:
-                out[p.stem] = _extractor(f, fmt)(f)
+        # issue 23: through the shared reader (corrupted, tampered or mistyped content is an
+        # InputError naming the file), and no non-finite number into metrics.json
+        fmt = artifact_format(p)
+        check_run_set(p)  # e.g. identified.h5 and identified.reduced.h5 from one run
+        if fmt in EXTRACTORS:
+            with Artifact(p, fmt) as art:
+                out[p.stem] = _extractor(art.f, fmt)(art.f)
+            for k, m in out[p.stem].items():
+                if isinstance(m.value, float) and not math.isfinite(m.value):
+                    raise InputError(f"metric {k} is {m.value!r}: the artifact holds a "
+                                     "non-finite value there", file=str(p), field=k)
     return out
 
 

@@ -19,6 +19,7 @@ naming the file, the dataset and the first bad sample.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 from dataclasses import dataclass, field
@@ -98,19 +99,41 @@ def _check_finite(file: str, name: str, arr: np.ndarray, axes: list[str]) -> Non
         _fail(file, f"/{name}", f"non-finite value {v!r} at sample {idx[0]}{col}")
 
 
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(
+        v, bool | np.bool_)
+
+
+def _number(file: str, field: str, v: Any, low: float | None = None,
+            low_open: bool = False) -> float:
+    """``v`` as a finite float (>= / > ``low``), else InputError naming ``field``."""
+    bound = "" if low is None else f" {'>' if low_open else '>='} {low:g}"
+    if not _is_number(v) or not math.isfinite(float(v)) or (
+            low is not None and (float(v) <= low if low_open else float(v) < low)):
+        _fail(file, field, f"must be a finite number{bound}, got {v!r}")
+    return float(v)
+
+
+def _numeric(file: str, name: str, arr: Any) -> np.ndarray:
+    """``arr`` as an array of real numbers (bool, text and complex refused)."""
+    a = np.asarray(arr)
+    if a.dtype.kind not in "fiu":
+        _fail(file, f"/{name}", f"has dtype {a.dtype}; expected real numbers")
+    return a
+
+
 def validate(rec: Record, file: str | None = None) -> None:
     """Check ``rec`` against the contract; raises InputError on the first problem."""
     f = file or rec.path
-    if rec.kind not in KINDS:
+    if not isinstance(rec.kind, str) or rec.kind not in KINDS:
         _fail(f, "kind", f"attribute 'kind' is {rec.kind!r}; allowed: {', '.join(KINDS)}")
-    if not (math.isfinite(rec.sample_rate_hz) and rec.sample_rate_hz > 0):
-        _fail(f, "sample_rate_hz", f"must be a finite number > 0, got {rec.sample_rate_hz!r}")
-    if not (math.isfinite(rec.bias_current_a) and rec.bias_current_a >= 0):
-        _fail(f, "bias_current_a", f"must be a finite number >= 0, got {rec.bias_current_a!r}")
-    axes = list(rec.axes)
-    if not axes or len(set(axes)) != len(axes):
-        _fail(f, "axes", f"attribute 'axes' {axes} must list distinct axis names")
-    t = np.asarray(rec.time)
+    _number(f, "sample_rate_hz", rec.sample_rate_hz, 0.0, low_open=True)
+    _number(f, "bias_current_a", rec.bias_current_a, 0.0)
+    axes = list(rec.axes) if isinstance(rec.axes, list | tuple) else None
+    if not axes or len(set(axes)) != len(axes) or not all(isinstance(a, str) and a
+                                                          for a in axes):
+        _fail(f, "axes", f"attribute 'axes' {rec.axes!r} must list distinct axis names")
+    t = _numeric(f, "time", rec.time)
     if t.ndim != 1 or len(t) < 2:
         _fail(f, "/time", f"has shape {t.shape}; expected (N,) with N >= 2")
     n = len(t)
@@ -133,7 +156,7 @@ def validate(rec: Record, file: str | None = None) -> None:
             if name != "external":
                 _fail(f, f"/{name}", "dataset is missing")
             continue
-        arr = np.asarray(arr)
+        arr = _numeric(f, name, arr)
         if arr.shape != (n, len(axes)):
             _fail(f, f"/{name}", f"has shape {arr.shape}; expected {(n, len(axes))} "
                                  f"(samples of /time, axes {axes})")
@@ -144,7 +167,7 @@ def validate(rec: Record, file: str | None = None) -> None:
             if name in REQUIRED.get(rec.kind, ()):
                 _fail(f, f"/{name}", f"dataset is missing; a {rec.kind} record needs it")
             continue
-        arr = np.asarray(arr)
+        arr = _numeric(f, name, arr)
         if arr.shape != (n,):
             _fail(f, f"/{name}", f"has shape {arr.shape}; expected {(n,)} (samples of /time)")
         _check_finite(f, name, arr, axes)
@@ -157,16 +180,17 @@ def validate(rec: Record, file: str | None = None) -> None:
             if k not in tr:
                 _fail(f, k, f"attribute {k!r} is missing; a balance record needs "
                             f"{', '.join(TRIAL_ATTRS)}")
-        for k in ("trial_mass_kg", "trial_radius_m"):
-            v = float(tr[k])
-            if not (math.isfinite(v) and v >= 0):
-                _fail(f, k, f"must be a finite number >= 0, got {tr[k]!r}")
-        if not math.isfinite(float(tr["trial_angle_deg"])):
-            _fail(f, "trial_angle_deg", f"must be finite, got {tr['trial_angle_deg']!r}")
-        if float(tr["trial_mass_kg"]) > 0 and (not str(tr["trial_plane"])
-                                               or float(tr["trial_radius_m"]) <= 0):
-            _fail(f, "trial_plane", "a trial mass > 0 needs trial_plane (a rotor node) and "
-                                    "trial_radius_m > 0")
+        mass = _number(f, "trial_mass_kg", tr["trial_mass_kg"], 0.0)
+        radius = _number(f, "trial_radius_m", tr["trial_radius_m"], 0.0)
+        _number(f, "trial_angle_deg", tr["trial_angle_deg"])
+        if not isinstance(tr["trial_plane"], str):
+            _fail(f, "trial_plane", f"must be text (a rotor node), got {tr['trial_plane']!r}")
+        if mass > 0 and radius <= 0:
+            _fail(f, "trial_radius_m", f"is {radius!r} with trial_mass_kg = {mass!r}: a trial "
+                                       "mass > 0 needs trial_radius_m > 0")
+        if mass > 0 and not tr["trial_plane"]:
+            _fail(f, "trial_plane", "is empty with trial_mass_kg > 0: a trial mass needs "
+                                    "trial_plane (a rotor node)")
 
 
 def check_axes(record: Record, model_axes: list[str] | tuple[str, ...]) -> None:
@@ -203,50 +227,90 @@ def write_record(path: str | Path, rec: Record, prov: dict[str, Any]) -> None:
             write_array(f, "forcing_hz", rec.forcing_hz, "Hz")
         if rec.contacts is not None:
             g = f.create_group("contacts")
-            units = {"time_s": "s", "speed_hz": "Hz", "bearing": "1", "penetration_m": "m",
-                     "force_n": "N", "angle_deg": "deg", "duration_s": "s"}
             for k, v in rec.contacts.items():
-                write_array(g, k, np.asarray(v), units.get(k, "1"))
+                write_array(g, k, np.asarray(v), CONTACT_UNITS.get(k, "1"))
 
 
-def _attr(f: h5py.File, name: str, file: str, required: bool = True) -> Any:
-    if name not in f.attrs:
-        if required:
-            _fail(file, name, f"attribute {name!r} is missing")
-        return None
-    v = f.attrs[name]
-    if isinstance(v, bytes):
-        return v.decode()
+#: attributes some stages read when present (identify: the PRBS clock and control rate;
+#: diagnose: settle_s; the impulse spectrum: the burst): (kind, read_attr bounds)
+OPTIONAL_ATTRS: dict[str, dict[str, Any]] = {
+    "control_rate_hz": {"kind": float, "low": 0.0, "low_open": True},
+    "prbs_clock_hz": {"kind": float, "low": 0.0},
+    "settle_s": {"kind": float, "low": 0.0},
+    "impulse_start_s": {"kind": float, "low": 0.0},
+    "impulse_width_s": {"kind": float, "low": 0.0},
+}
+#: each trial attribute's kind and range (balance records)
+TRIAL_SPECS: dict[str, dict[str, Any]] = {
+    "trial_mass_kg": {"kind": float, "low": 0.0}, "trial_radius_m": {"kind": float, "low": 0.0},
+    "trial_angle_deg": {"kind": float}, "trial_plane": {"kind": str},
+}
+#: the units of the /contacts datasets (text: bearing, phase)
+CONTACT_UNITS = {"time_s": "s", "speed_hz": "Hz", "bearing": "1", "penetration_m": "m",
+                 "force_n": "N", "angle_deg": "deg", "duration_s": "s"}
+
+
+def _extra_attr(art: Any, name: str) -> Any:
+    """An attribute no rule covers, kept as it is (text decoded, arrays as lists)."""
+    from .artifacts import READ_ERRORS, _plain
+
+    try:
+        raw = art.f.attrs[name]
+    except READ_ERRORS as exc:
+        _fail(art.path, name, f"attribute cannot be read ({exc}): the file is corrupted")
+    v = _plain(raw, art.path, name)
     if isinstance(v, np.ndarray):
-        return [x.decode() if isinstance(x, bytes) else x for x in v.tolist()]
-    return v.item() if isinstance(v, np.generic) else v
+        return [_plain(x, art.path, name) for x in v.tolist()]
+    return v
 
 
-def _dataset(f: h5py.File, name: str, file: str, required: bool) -> np.ndarray | None:
-    if name not in f:
+def _dataset(art: Any, name: str, required: bool) -> np.ndarray | None:
+    """Dataset ``name`` of a record in SI: present if ``required``, numbers, known units,
+    ``ndim`` of :data:`DATASETS`; finiteness and shape against /time are for validate()."""
+    file = art.path
+    if art.node(name, required=False) is None:
         if required:
             _fail(file, f"/{name}", "dataset is missing")
         return None
-    ds = f[name]
+    ds = art.node(name)
     if not isinstance(ds, h5py.Dataset):
         _fail(file, f"/{name}", "is a group, expected a dataset")
     dim, ndim = DATASETS[name]
-    units = ds.attrs.get("units")
+    from .artifacts import read_attr
+
+    units = read_attr(ds, "units", str, file=file, where=f"/{name}", default=None)
     if units is None:
         _fail(file, f"/{name}", f"has no 'units' attribute (expected {SI[dim]!r})")
-    units = units.decode() if isinstance(units, bytes) else str(units)
     if units not in UNITS[dim]:
         _fail(file, f"/{name}", f"units {units!r} are not known for a {dim}; allowed: "
                                 f"{', '.join(UNITS[dim])}")
-    try:
-        arr = np.asarray(ds[()])
-    except (OSError, KeyError) as exc:
-        _fail(file, f"/{name}", f"cannot be read ({exc})")
+    arr = art.array(name, finite=False, kind="real")
     if arr.dtype.kind not in "fiu":
         _fail(file, f"/{name}", f"has dtype {arr.dtype}; expected numbers")
     if arr.ndim != ndim:
         _fail(file, f"/{name}", f"has shape {arr.shape}; expected {ndim} dimension(s)")
     return arr.astype(float) * UNITS[dim][units]
+
+
+def _contacts(art: Any) -> dict[str, np.ndarray] | None:
+    node = art.node("contacts", required=False)
+    if node is None:
+        return None
+    if not isinstance(node, h5py.Group):
+        _fail(art.path, "/contacts", "is a dataset; expected a group of touchdown events")
+    out = {}
+    for k in node:
+        kind = "text" if k in ("bearing", "phase") else "real"
+        arr = art.array(f"contacts/{k}", kind=kind)
+        if arr.ndim != 1:
+            _fail(art.path, f"/contacts/{k}", f"has shape {arr.shape}; expected (k,), one "
+                                              "value per touchdown event")
+        out[k] = arr
+    sizes = {k: len(v) for k, v in out.items()}
+    if len(set(sizes.values())) > 1:
+        _fail(art.path, "/contacts", f"datasets hold different numbers of events {sizes}; "
+                                     "expected one value per event in each")
+    return out
 
 
 def read_record(path: str | Path) -> Record:
@@ -256,35 +320,31 @@ def read_record(path: str | Path) -> Record:
     p = str(path)
     with Artifact(p, FORMAT, VERSION) as art:
         f = art.f
-        kind = _attr(f, "kind", p)
-        try:
-            fs = float(_attr(f, "sample_rate_hz", p))
-            bias = float(_attr(f, "bias_current_a", p))
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"attribute is not a number ({exc})", file=p) from None
-        axes = _attr(f, "axes", p)
-        if isinstance(axes, str):
-            axes = [axes]
-        axes = [str(a) for a in axes]
+        kind = art.attr("kind", str, choices=KINDS)
+        fs = art.attr("sample_rate_hz", float, low=0.0, low_open=True)
+        bias = art.attr("bias_current_a", float, low=0.0)
+        axes = art.attr("axes", "text_list")
         trial = None
         if kind == "balance" or any(k in f.attrs for k in TRIAL_ATTRS):
-            trial = {k: _attr(f, k, p, required=False) for k in TRIAL_ATTRS}
+            trial = {k: art.attr(k, default=None, **TRIAL_SPECS[k]) for k in TRIAL_ATTRS}
             trial = {k: v for k, v in trial.items() if v is not None}
+        for k, spec in OPTIONAL_ATTRS.items():
+            art.attr(k, default=None, **spec)
         known = {"format", "format_version", "kind", "sample_rate_hz", "bias_current_a", "axes",
                  "rig", "description", *TRIAL_ATTRS}
-        extra = {k: _attr(f, k, p) for k in f.attrs if k not in known}
-        contacts = None
-        if "contacts" in f and isinstance(f["contacts"], h5py.Group):
-            contacts = {k: art.array(f"contacts/{k}") for k in f["contacts"]}
+        extra = {k: _extra_attr(art, k) for k in f.attrs if k not in known}
+        for k in OPTIONAL_ATTRS:
+            if k in extra:
+                extra[k] = float(extra[k])
         rec = Record(
-            kind=str(kind), sample_rate_hz=fs, bias_current_a=bias, axes=axes,
-            time=_dataset(f, "time", p, True), current=_dataset(f, "current", p, True),
-            internal=_dataset(f, "internal", p, True),
-            external=_dataset(f, "external", p, False), speed=_dataset(f, "speed", p, False),
-            forcing_hz=_dataset(f, "forcing_hz", p, False),
-            rig=str(_attr(f, "rig", p, required=False) or ""),
-            description=str(_attr(f, "description", p, required=False) or ""),
-            trial=trial, attrs=extra, contacts=contacts, path=p,
+            kind=kind, sample_rate_hz=fs, bias_current_a=bias, axes=axes,
+            time=_dataset(art, "time", True), current=_dataset(art, "current", True),
+            internal=_dataset(art, "internal", True),
+            external=_dataset(art, "external", False), speed=_dataset(art, "speed", False),
+            forcing_hz=_dataset(art, "forcing_hz", False),
+            rig=art.attr("rig", str, default=""),
+            description=art.attr("description", str, default=""),
+            trial=trial, attrs=extra, contacts=_contacts(art), path=p,
         )
     validate(rec, p)
     return rec
@@ -301,11 +361,15 @@ def read_csv(path: str | Path, kind: str, *, rig: str = "", bias_current_a: floa
     """
     p = str(path)
     try:
-        fh = open(p, newline="")  # noqa: SIM115 - closed below
+        with open(p, newline="", encoding="utf-8") as fh:
+            text = fh.read()
     except OSError as exc:
         raise InputError(f"cannot read the file: {exc.strerror}", file=p) from None
-    with fh:
-        reader = csv.reader(fh)
+    except UnicodeDecodeError as exc:
+        raise InputError(f"not UTF-8 text (byte {exc.start}): a CSV log is text, this looks "
+                         "like a binary file", file=p) from None
+    try:
+        reader = csv.reader(io.StringIO(text, newline=""))
         try:
             header = [h.strip() for h in next(reader)]
         except StopIteration:
@@ -325,6 +389,8 @@ def read_csv(path: str | Path, kind: str, *, rig: str = "", bias_current_a: floa
                     raise InputError(f"line {ln}, column {h!r}: {c!r} is not a number",
                                      file=p) from None
             rows.append(vals)
+    except csv.Error as exc:
+        raise InputError(f"not a CSV file ({exc})", file=p) from None
     if len(set(header)) != len(header):
         raise InputError(f"duplicate column names in the header {header}", file=p)
     col = {h: i for i, h in enumerate(header)}

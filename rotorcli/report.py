@@ -9,12 +9,16 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 from pathlib import Path
 
-import h5py
-
-from .artifacts import atomic_path, is_failed
+from .artifacts import (
+    Artifact,
+    atomic_path,
+    check_run_set,
+    is_failed,
+    provenance_inputs,
+    summarize,
+)
 from .config import parse_rig
 from .errors import InputError
 from .fe.assembly import assemble
@@ -37,9 +41,8 @@ def _rows_table(rows: list[Row]) -> str:
 
 
 def _provenance(path: Path) -> str:
-    with h5py.File(path, "r") as f:
-        a = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
-    inputs = json.loads(a.get("inputs", "[]") or "[]")
+    a = summarize(path)["attrs"]  # issue 23: InputError for a corrupted or non-HDF5 file
+    inputs = provenance_inputs(a.get("inputs", "[]")) or []
     ins = "<br>".join(f"{html.escape(i['path'])} ({html.escape(str(i.get('format')))}) "
                       f"<code>{i['sha256'][:16]}</code>" for i in inputs) or "-"
     cells = [path.name, f"{a.get('format')} v{a.get('format_version')}",
@@ -58,11 +61,12 @@ def _figure(png: Path) -> str:
 
 def rig_section(folder: Path) -> str:
     parts = [f"<h2>{html.escape(folder.name)}</h2>"]
+    for p in sorted(folder.glob("*.h5")):
+        check_run_set(p)  # a pair written by one run (identify's) is read only as a pair
     model_path = folder / "model.h5"
     if model_path.exists():
-        with h5py.File(model_path, "r") as f:
-            text = f["config"][()]
-            text = text.decode() if isinstance(text, bytes) else str(text)
+        with Artifact(model_path, "rotor-model") as art:  # issue 23: the shared reader
+            text = art.text("config")
         rig = parse_rig(text, str(model_path) + ":/config")
         rows = ROWS[rig.name](rig, assemble(rig)) if rig.name in ROWS else []
         rows += artifact_rows(folder) + rundown_rows(folder)

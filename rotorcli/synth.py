@@ -501,23 +501,34 @@ def load_controller(path: str | Path, force: bool = False) -> LoadedController:
         if kind not in KINDS:
             raise InputError(f"attribute 'kind' is {kind!r}; expected one of {KINDS}",
                              file=str(path))
-        axes = [str(x) for x in art.array("controller/axes")]
+        axes = [str(x) for x in art.array("controller/axes", kind="text")]
         a = len(axes)
+        if not a or len(set(axes)) != a:
+            raise InputError(f"dataset /controller/axes is {axes}; expected distinct axis "
+                             "names", file=str(path), field="/controller/axes")
 
         def ss(grp: str, dt: float | None) -> H.SS:
-            A = art.array(f"controller/{grp}/A")
+            # issue 23: real matrices of consistent shapes, refused naming the dataset
+            A = art.array(f"controller/{grp}/A", kind="real")
             n = A.shape[0] if A.ndim == 2 else 0
+            if A.size or A.ndim == 2:
+                A = art.array(f"controller/{grp}/A", (n, n), kind="real")
             A = A.reshape(n, n)
-            return H.SS(A, art.array(f"controller/{grp}/B").reshape(n, a),
-                        art.array(f"controller/{grp}/C").reshape(a, n),
-                        art.array(f"controller/{grp}/D", (a, a)), dt)
+            B = art.array(f"controller/{grp}/B", kind="real")
+            C = art.array(f"controller/{grp}/C", kind="real")
+            if n:
+                B = art.array(f"controller/{grp}/B", (n, a), kind="real")
+                C = art.array(f"controller/{grp}/C", (a, n), kind="real")
+            return H.SS(A, B.reshape(n, a), C.reshape(a, n),
+                        art.array(f"controller/{grp}/D", (a, a), kind="real"), dt)
 
         Kc = ss("continuous", None)
         Kd = ss("discrete", float(at.get("dt", 0.0)))
         verified = bool(at.get("verified", False))
         reasons = [s for s in str(at.get("reasons", "")).split("\n") if s]
         out = LoadedController(
-            str(path), kind, axes, Kc, Kd, art.array("controller/current_limit", (a,)),
+            str(path), kind, axes, Kc, Kd, art.array("controller/current_limit", (a,),
+                                                     kind="real"),
             int(at.get("model_states", 0)), str(at.get("model_config_sha256", "")), verified,
             reasons, float(at.get("gamma", float("nan"))), at)
     if not verified and not force:

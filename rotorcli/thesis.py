@@ -108,18 +108,29 @@ def thesis_rig_rows(rig: Rig, model: Model) -> list[Row]:
 ROWS = {"case_study": case_study_rows, "thesis_rig": thesis_rig_rows}
 
 
-def _attrs(path) -> dict:
+def _attrs(path, fmt: str) -> dict:
     import json
 
-    import h5py
+    from .artifacts import Artifact
+    from .errors import InputError
 
-    with h5py.File(path, "r") as f:
-        a = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+    # issue 23: through the shared reader (the format's attributes checked, errors named)
+    with Artifact(path, fmt) as art:
+        a = art.attrs()
     if isinstance(a.get("info"), str):
         try:
             a["info"] = json.loads(a["info"])
         except ValueError:
             a["info"] = {}
+    if not isinstance(a.get("info"), dict):
+        a["info"] = {}
+    rm = a.get("info", {}).get("rotor_mode", {})
+    keys = ("open_hz", "closed_hz", "open_zeta", "closed_zeta")
+    if rm and not (isinstance(rm, dict) and all(
+            isinstance(rm.get(k), int | float) and not isinstance(rm.get(k), bool)
+            for k in keys)):
+        raise InputError(f"attribute 'info' has rotor_mode {rm!r}; expected numbers "
+                         f"{', '.join(keys)}", file=str(path), field="info")
     return a
 
 
@@ -140,36 +151,41 @@ def artifact_rows(folder) -> list[Row]:
     d = Path(folder)
     rows: list[Row] = []
     if (d / "reduced.h5").exists():
-        import h5py
+        from .artifacts import Artifact
 
-        a = _attrs(d / "reduced.h5")
+        a = _attrs(d / "reduced.h5", "rotor-reduced")
         rows.append(Row("Section 6.2 reduced order (modes below 1 kHz)", "12",
                         f"{a.get('states')} ({a.get('method')})", unit="states",
                         note="12 modes below 1 kHz need 24 real states; the default adds 4 "
                         "static-correction vectors (exact DC at every speed and bias)"))
-        with h5py.File(d / "reduced.h5", "r") as f:
+        with Artifact(d / "reduced.h5", "rotor-reduced") as art:  # issue 23: shared reader
+            f = art.f
             if "validation" in f:
-                sp = f["validation/speeds_hz"][()]
-                err = f["validation/max_rel_error_band"][()]
+                sp = art.array("validation/speeds_hz", (None,), kind="real", allow_empty=False)
+                err = art.array("validation/max_rel_error_band", (len(sp), None, None),
+                                kind="real", allow_empty=False)
+                dc = art.array("validation/dc_gain_rel_error", (None,), kind="real",
+                               allow_empty=False)
                 rows.append(Row("Figures 6.3-6.5: reduced vs full, max error 0-200 Hz",
                                 "nearly identical", " / ".join(
                                     f"{100 * float(e.max()):.2f}% @ {s:g} Hz"
                                     for s, e in zip(sp, err, strict=True)), unit="",
                                 note="per channel: largest |H_r - H_f| over the band / the "
                                 f"channel's peak{_floor_note(f['validation'])}; DC error "
-                                f"{float(f['validation/dc_gain_rel_error'][()].max()):.1e}"))
+                                f"{float(dc.max()):.1e}"))
     if (d / "identified.h5").exists():
-        import h5py
+        from .artifacts import Artifact
 
-        with h5py.File(d / "identified.h5", "r") as f:
+        with Artifact(d / "identified.h5", "rotor-model") as art:  # issue 23: shared reader
+            f = art.f
             for name, (t1, t2) in (("rotor", ((46.8, 46.8), (366, 367))),
                                    ("shaft_1", ((103, 129), (760, 805))),
                                    ("shaft_2", ((114, 129), (774, 805)))):
                 key = f"modal/members/{name}"
                 if key not in f:
                     continue
-                fr = f[f"{key}/frequency_hz"][()]
-                pl = [p.decode() if isinstance(p, bytes) else str(p) for p in f[f"{key}/plane"][()]]
+                fr = art.array(f"{key}/frequency_hz", (None,), kind="real")
+                pl = list(art.array(f"{key}/plane", (len(fr),), kind="text"))
                 xs = [v for v, p in zip(fr, pl, strict=True) if p == "x" and v > 1][:2]
                 ys = [v for v, p in zip(fr, pl, strict=True) if p == "y" and v > 1][:2]
                 if len(xs) == 2 and len(ys) == 2:
@@ -179,7 +195,7 @@ def artifact_rows(folder) -> list[Row]:
                                     note="identified from virtual-rig PRBS records of "
                                     "configs/thesis_rig_truth.yaml"))
     if (d / "pd.h5").exists():
-        a = _attrs(d / "pd.h5")
+        a = _attrs(d / "pd.h5", "rotor-controller")
         rm = a["info"].get("rotor_mode", {})
         rows.append(Row("Table 7.1 PD gains P / D / N", "10 N/mm / 0.012 Ns/mm / 1650 rad/s",
                         "1e4 N/m / 12 N s/m / 1650 rad/s", unit="SI"))
@@ -190,7 +206,7 @@ def artifact_rows(folder) -> list[Row]:
                             "(4.1e4 N/m); the text's '10 N at 0.1 mm' (100 N/mm) disagrees "
                             "with the table"))
     if (d / "hinf.h5").exists():
-        a = _attrs(d / "hinf.h5")
+        a = _attrs(d / "hinf.h5", "rotor-controller")
         rm = a["info"].get("rotor_mode", {})
         if rm:
             rows.append(Row("Section 7.3.4 H-inf: rotor mode (Hz) / damping ratio",
@@ -219,7 +235,7 @@ def rundown_rows(folder) -> list[Row]:
         p = Path(folder) / f"rundown_{kind}.h5"
         if not p.exists():
             continue
-        a = _attrs(p)
+        a = _attrs(p, "rotor-rundown")
         td = float(a["touchdown_speed_hz"])
         ours = (f"touchdown {td:.1f} Hz" if np.isfinite(td) else "no touchdown") + (
             f"; top {float(a['max_speed_reached_hz']):.0f} Hz; max current "
@@ -257,14 +273,19 @@ def diagnosis_table(folder) -> str:
     import json
     from pathlib import Path
 
-    import h5py
+    from .artifacts import Artifact
+    from .errors import InputError
 
     p = Path(folder) / "diagnosed.h5"
     if not p.exists():
         return ""
-    with h5py.File(p, "r") as f:
+    with Artifact(p, "rotor-diagnosis") as art:  # issue 23: through the shared reader
+        f = art.f
         g = f["diagnosis"]
-        summary = json.loads(g["summary_json"][()])
+        summary = json.loads(art.text("diagnosis/summary_json"))
+        if not isinstance(summary, dict):
+            raise InputError("dataset /diagnosis/summary_json is not a JSON object",
+                             file=str(p), field="/diagnosis/summary_json")
         rows = []
         for rec in sorted(g["errors_before"]):
             b, a = g[f"errors_before/{rec}"], g[f"errors_after/{rec}"]

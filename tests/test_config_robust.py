@@ -429,3 +429,16 @@ def test_identify_refuses_a_duplicate_key_in_params(tmp_path, small_model):
     assert res.output.startswith(f"error: {cfg}: parameters[0].axes: line ")
     assert "duplicate key 'axes'" in res.output and "Traceback" not in res.output
     assert sorted(p.name for p in tmp_path.iterdir()) == ["params.yaml"]
+
+
+def test_weights_file_goes_through_the_safe_loader():
+    """A controller weights file (synth --weights) is user YAML too: a repeated key is refused,
+    not silently taken last-one-wins."""
+    from rotorcli.control.weights import parse_weights
+    from rotorcli.errors import InputError
+
+    text = "kind: hinf\nweights:\n  sensor: {gain: 3.7e+3}\n  sensor: {gain: 1}\n"
+    with pytest.raises(InputError) as exc:
+        parse_weights(text, "w.yaml")
+    assert "w.yaml" in str(exc.value) and "duplicate" in str(exc.value)
+    assert "sensor" in str(exc.value)

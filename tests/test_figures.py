@@ -40,19 +40,21 @@ def test_compare_open_and_closed_loop_impulse(tmp_path):
                                str(tmp_path / "pd.h5")]).exit_code == 0
     for name, extra in (("open", []), ("pd", ["--controller", str(tmp_path / "pd.h5")])):
         res = runner.invoke(app, ["measure", str(truth), "--test", "impulse", "--duration", "1",
-                                  "--seed", "2", *extra, "-o", str(tmp_path / f"{name}.h5")])
+                                  "--seed", "2", *extra, "-o",
+                                  str(tmp_path / f"impulse_{name}.h5")])
         assert res.exit_code == 0, res.output
     out = tmp_path / "cmp.png"
-    res = runner.invoke(app, ["compare", str(tmp_path / "open.h5"), str(tmp_path / "pd.h5"),
+    res = runner.invoke(app, ["compare", str(tmp_path / "impulse_open.h5"),
+                              str(tmp_path / "impulse_pd.h5"),
                               "--labels", "none,pd", "-o", str(out)])
     assert res.exit_code == 0, res.output
     assert out.stat().st_size > 20_000
     # both spectra show the rotor mode (~43-45 Hz) clearly above the noise floor
     for name in ("open", "pd"):
-        sp = impulse_spectrum(read_record(tmp_path / f"{name}.h5"), "external")
+        sp = impulse_spectrum(read_record(tmp_path / f"impulse_{name}.h5"), "external")
         f, a = sp.peak(35, 55)
         floor = float(np.median(sp.magnitude[(sp.freq_hz > 150) & (sp.freq_hz < 200), 0]))
         assert 40 < f < 50 and a > 20 * floor, (name, f, a, floor)
-    res = runner.invoke(app, ["compare", str(tmp_path / "open.h5"), "-o", str(out), "--labels",
-                              "a,b"])
+    res = runner.invoke(app, ["compare", str(tmp_path / "impulse_open.h5"), "-o", str(out),
+                              "--labels", "a,b"])
     assert res.exit_code == 2 and "labels" in res.output

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from . import app
-from .common import JSON_OPTION, OUT_OPTION, emit_json, handle_errors
+from .common import JSON_OPTION, OUT_OPTION, check_output, emit_json, handle_errors
 
 
 @app.command()
@@ -41,6 +41,11 @@ def balance(
     if channels not in ("external", "internal"):
         raise InputError(f"--channels {channels!r}: expected external or internal",
                          field="--channels")
+    for opt, v in (("--correction-radius", radius), ("--rotor-mass", rotor_mass)):
+        if v is not None and not (np.isfinite(v) and v > 0):
+            raise InputError(f"{v!r}; expected a finite number > 0", field=opt)
+    check_output(output, [*records, model],
+                 siblings=[output.with_suffix(".png")] if model is not None else [])
     recs = [read_record(p) for p in records]
     runs, slow, target = split_runs(recs, speed, channels)
     radii = None
@@ -56,12 +61,15 @@ def balance(
         with Artifact(model, "rotor-model") as art:
             m = load_model(art)
             config_text = art.text("config")
-            smax = float(art.f.attrs["speed_max_hz"])
+            smax = art.attr("speed_max_hz", float, low=0.0, low_open=True)
         for p in result.planes:
             if p not in m.node_index:
                 raise InputError(f"trial plane {p!r} is not a node of the model",
                                  file=str(model), field="trial_plane")
         mass = mass or model_rotor_mass(m)
+        if not (np.isfinite(mass) and mass > 0):
+            raise InputError(f"rotor mass {mass!r} kg from the model's mass matrix; expected "
+                             "> 0 (pass --rotor-mass)", file=str(model), field="/matrices/M")
         sp = np.linspace(0, smax, 301)
         before, after = predict_over_speed(m, result, sp)
         extra.update(prediction_speeds=sp, prediction_asis=before, prediction_correction=after)

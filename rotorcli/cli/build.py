@@ -7,7 +7,16 @@ from pathlib import Path
 import typer
 
 from . import app
-from .common import JSON_OPTION, OUT_OPTION, emit_json, handle_errors, progress_bar
+from .common import (
+    JSON_OPTION,
+    OUT_OPTION,
+    check_folder,
+    check_output,
+    emit_json,
+    handle_errors,
+    output_path,
+    progress_bar,
+)
 
 
 @app.command()
@@ -22,9 +31,12 @@ def build(
     from ..build import build_model, summary, write_model
     from ..config import load_rig
 
+    check_output(output, [config])
     rig, text = load_rig(config)
     with progress_bar("build") as prog:
-        result = build_model(rig, text, prog)
+        result = build_model(rig, text, prog, file=str(config))
+    for w in result.warnings:  # issue 23: the checks of rotorcli.fe.checks
+        typer.echo(f"warning: {w}", err=True)
     write_model(result, str(output), provenance(text))
     s = summary(result)
     typer.echo(f"{rig.name}: {s['states']} states, written {output}")
@@ -37,25 +49,45 @@ def build(
         emit_json(s)
 
 
+#: bounds of `rotor modes` options
+MAX_SPEED_HZ = 1e5
+MAX_MODES = 500
+
+
 @app.command()
 @handle_errors
 def modes(
     model: Path = typer.Argument(..., help="model artifact from `rotor build`"),
-    speed: float = typer.Option(0.0, "--speed", help="rotor speed, Hz"),
-    n: int = typer.Option(12, "-n", help="number of modes"),
+    speed: float = typer.Option(0.0, "--speed", help=f"rotor speed, Hz (0..{MAX_SPEED_HZ:g})"),
+    n: int = typer.Option(12, "-n", help=f"number of modes (1..{MAX_MODES}, at most twice "
+                          "the model's DOFs)"),
     json_out: bool = JSON_OPTION,
 ) -> None:
     """Natural frequencies, damping and whirl of the coupled system at a speed."""
+    import math
+
+    import numpy as np
+
     from ..artifacts import Artifact
     from ..errors import InputError
     from ..fe.modal import coupled_modes
     from ..fe.model_io import load_model
 
+    if not (math.isfinite(speed) and 0 <= speed <= MAX_SPEED_HZ):
+        raise InputError(f"{speed!r} Hz; expected a finite rotor speed 0..{MAX_SPEED_HZ:g} Hz",
+                         field="--speed")
+    if not 1 <= n <= MAX_MODES:
+        raise InputError(f"{n}; expected a number of modes 1..{MAX_MODES}", field="-n")
     with Artifact(model, "rotor-model") as art:
         m = load_model(art)
-    if speed < 0:
-        raise InputError(f"--speed {speed} Hz must be >= 0", field="--speed")
-    md = coupled_modes(m, speed, n)
+    if n > 2 * m.n_dof:
+        raise InputError(f"{n}; the model has {m.n_dof} DOFs: at most {2 * m.n_dof} modes",
+                         field="-n")
+    try:
+        md = coupled_modes(m, speed, n)
+    except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
+        raise InputError(f"its matrices have no modal solution at {speed:g} Hz ({exc}): the "
+                         "model is corrupted", file=str(model)) from None
     typer.echo(f"{'mode':>4s} {'freq Hz':>10s} {'zeta':>9s} {'plane':>5s} {'whirl':>9s}")
     for i, (f, z, p, w) in enumerate(zip(md.frequency_hz, md.damping_ratio, md.plane, md.whirl,
                                          strict=True)):
@@ -70,20 +102,32 @@ def modes(
 @handle_errors
 def campbell_cmd(
     model: Path = typer.Argument(..., help="model artifact from `rotor build`"),
-    output: Path = typer.Option(None, "-o", "--output", help="PNG to write (default beside)"),
+    output: Path = typer.Option(None, "-o", "--output", help="PNG to write (default beside)",
+                                parser=output_path),
     json_out: bool = JSON_OPTION,
 ) -> None:
     """Campbell diagram (stored data) with forward/backward whirl and critical speeds."""
+    import numpy as np
+
     from ..artifacts import Artifact
+    from ..errors import InputError
     from ..fe.modal import Campbell
     from ..plots import campbell_figure, save_png
 
-    with Artifact(model, "rotor-model") as art:
-        c = Campbell(art.array("campbell/speeds_hz"), art.array("campbell/frequency_hz"),
-                     art.array("campbell/damping_ratio"),
-                     art.array("campbell/whirl").astype(str), art.array("campbell/rotor_fraction"))
-        name = str(art.attrs().get("rig", ""))
     out = output or Path(model).with_suffix(".campbell.png")
+    check_output(out, [model])
+    with Artifact(model, "rotor-model") as art:
+        sp = art.array("campbell/speeds_hz", (None,), kind="real", allow_empty=False)
+        fr = art.array("campbell/frequency_hz", (len(sp), None), kind="real",
+                       allow_empty=False)
+        k = (len(sp), fr.shape[1])
+        c = Campbell(sp, fr, art.array("campbell/damping_ratio", k, kind="real"),
+                     art.array("campbell/whirl", k, kind="text").astype(str),
+                     art.array("campbell/rotor_fraction", k, kind="real"))
+        name = art.attr("rig", str, default="")
+    if np.any(np.diff(sp) <= 0) or sp[0] < 0:
+        raise InputError(f"dataset /campbell/speeds_hz is {sp[:4].tolist()}...; expected "
+                         "increasing speeds >= 0", file=str(model), field="/campbell/speeds_hz")
     save_png(campbell_figure(c, title=f"Campbell diagram: {name}"), out)
     crit = c.critical_speeds()
     for s, w in crit:
@@ -104,18 +148,12 @@ def figures(
     """Figures of an artifact: a model's Campbell, unbalance response (Figure 3.8), singular
     values (Figure 3.7) and mode shape; a record's PRBS spectrum (6.6), impulse spectra (7.9,
     7.10), sweep gains (7.12, 7.13) or balance orbits (6.14)."""
-    import h5py
-
-    from ..errors import InputError
+    from ..artifacts import artifact_format
     from ..figures_model import model_figures
     from ..figures_record import record_figures
 
-    out = outdir or Path(model).parent
-    if not Path(model).exists() or not h5py.is_hdf5(model):
-        raise InputError("not an HDF5 artifact", file=str(model))
-    with h5py.File(model, "r") as f:
-        fmt = f.attrs.get("format", "")
-        fmt = fmt.decode() if isinstance(fmt, bytes) else str(fmt)
+    out = check_folder(outdir or Path(model).parent, [model])
+    fmt = artifact_format(model)  # issue 23: InputError if missing, not HDF5 or corrupted
     if fmt == "rotor-record":
         written = record_figures(model, out)
     elif fmt == "rotor-controller":

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from . import app
-from .common import handle_errors
+from .common import check_output, handle_errors, output_path
 
 
 @app.command()
@@ -16,7 +16,8 @@ def compare(
     records: list[Path] = typer.Argument(..., help="records of one impulse or sweep test"),
     labels: str = typer.Option(None, "--labels", help="comma-separated, one per record"),
     signal: str = typer.Option("external", "--signal", help="external or internal sensors"),
-    output: Path = typer.Option(..., "-o", "--output", help="PNG to write"),
+    output: Path = typer.Option(..., "-o", "--output", help="PNG to write",
+                                parser=output_path),
 ) -> None:
     """Figures 7.18/7.25 (impulse spectra) and 7.19/7.26 (sweep gains) of several records."""
     from ..errors import InputError
@@ -24,6 +25,7 @@ def compare(
     from ..plots import save_png
     from ..records import read_record
 
+    check_output(output, records)
     names = labels.split(",") if labels else [p.stem for p in records]
     if len(names) != len(records):
         raise InputError(f"{len(names)} labels for {len(records)} records", field="--labels")

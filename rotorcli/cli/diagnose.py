@@ -7,7 +7,14 @@ from pathlib import Path
 import typer
 
 from . import app
-from .common import JSON_OPTION, OUT_OPTION, emit_json, handle_errors, progress_bar
+from .common import (
+    JSON_OPTION,
+    OUT_OPTION,
+    check_output,
+    emit_json,
+    handle_errors,
+    progress_bar,
+)
 
 
 @app.command()
@@ -35,6 +42,8 @@ def diagnose(
     from ..records import read_record
 
     inputs = [model, *records]
+    check_output(output, [*inputs, params], siblings=[output.with_name(
+        f"{output.stem}_residual_spectra.png")] if figures else [])
     with Artifact(model, "rotor-model") as art:
         m = load_model(art)
         text = art.text("config") if "config" in art.f else ""

@@ -10,6 +10,7 @@ from . import app
 from .common import (
     JSON_OPTION,
     OUT_OPTION,
+    check_output,
     emit_json,
     exit_failed_check,
     handle_errors,
@@ -34,7 +35,9 @@ def identify(
     """Identify physical parameters from PRBS records; write the identified model (full,
     rotor-model layout, plus <stem>.reduced.h5 and <stem>.fit.png). A fit that does not
     converge is written to <stem>.failed.h5, <stem>.reduced.failed.h5 and
-    <stem>.fit.failed.png instead (exit 1); the outputs are written all or none.
+    <stem>.fit.failed.png instead (exit 1); the outputs are written all or none, renamed
+    into place together at the end, and the two HDF5 files carry one run_id (readers refuse
+    a pair from different runs).
 
     --json keys: parameters {name: {value, nominal, stderr, at_bound, ...}}, fit_before,
     fit_after {channel: NRMSE}, natural_frequencies_hz {member: {1x, 1y, 2x, 2y}}.
@@ -44,7 +47,9 @@ def identify(
         atomic_paths,
         checked_path,
         checked_provenance,
+        new_run_id,
         provenance,
+        run_set_attrs,
     )
     from ..config import parse_rig
     from ..fe.model_io import load_model
@@ -64,6 +69,9 @@ def identify(
     from ..records import read_record
     from ..reduce import reduce, write_reduced
 
+    stem = output.with_suffix("")
+    check_output(output, [model, *records, params], failed=True,
+                 siblings=[Path(f"{stem}.reduced.h5"), Path(f"{stem}.fit.png")])
     with Artifact(model, "rotor-model") as art:
         m = load_model(art)
         config_text = art.text("config")
@@ -80,9 +88,9 @@ def identify(
     prov = provenance(config_text + "\n---\n" + params_text,
                       inputs=[model, *records, params])
     prov = checked_provenance(prov, ident.failure)
-    stem = output.with_suffix("")
     out, red_path, fig_path = (checked_path(p, not ident.failure) for p in
                                (output, Path(f"{stem}.reduced.h5"), Path(f"{stem}.fit.png")))
+    prov = {**prov, **run_set_attrs(new_run_id(), [out, red_path])}
     rec0 = recs[0][1]
     with atomic_paths([out, red_path, fig_path]) as (tmp_out, tmp_red, tmp_fig):
         write_identified(str(tmp_out), result, ident, ps, m, prov, freqs, params_text)
@@ -150,6 +158,7 @@ def bias_study(
                          field="--currents") from None
     if not cur or any(not np.isfinite(c) or c < 0 for c in cur):
         raise InputError(f"{currents!r}: currents must be finite and >= 0 A", field="--currents")
+    check_output(output, [source])
     if source.suffix in (".h5", ".hdf5"):
         with Artifact(source, "rotor-model") as art:
             model = load_model(art)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import typer
@@ -18,19 +17,17 @@ def inspect(
     json_out: bool = JSON_OPTION,
 ) -> None:
     """Print an artifact's kind, provenance and datasets."""
-    from ..artifacts import summarize
-    from ..errors import InputError
+    from ..artifacts import provenance_inputs, summarize
 
-    if not artifact.exists():
-        raise InputError("file does not exist", file=str(artifact))
-    s = summarize(artifact)
+    s = summarize(artifact)  # InputError (exit 2): missing, a folder, not HDF5, corrupted
     attrs = s["attrs"]
     typer.echo(f"{artifact}: {attrs.get('format', '?')} v{attrs.get('format_version', '?')}")
+    inputs = provenance_inputs(attrs.get("inputs", "[]"))
     for k in sorted(attrs):
-        if k in ("format", "format_version", "inputs"):
+        if k in ("format", "format_version") or (k == "inputs" and inputs is not None):
             continue
         typer.echo(f"  {k}: {attrs[k]}")
-    for i in json.loads(attrs.get("inputs", "[]") or "[]"):
+    for i in inputs or []:
         typer.echo(f"  input: {i['path']} ({i.get('format')}) sha256 {i['sha256'][:16]}...")
     for d in s["datasets"]:
         typer.echo(f"  {d}")

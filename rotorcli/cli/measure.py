@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from . import app
-from .common import JSON_OPTION, OUT_OPTION, emit_json, handle_errors
+from .common import JSON_OPTION, OUT_OPTION, check_output, emit_json, handle_errors
 
 
 def _list(value: str | None) -> list[str] | None:
@@ -59,6 +59,7 @@ def measure(
     from ..records import write_record
     from ..sim.truth import parse_truth
 
+    check_output(output, [truth, controller])
     rig, text = load_rig(truth)
     tr = parse_truth(rig, str(truth))
     opts = MeasureOptions(
@@ -106,6 +107,7 @@ def import_csv(
     from ..artifacts import provenance
     from ..records import read_csv, write_record
 
+    check_output(output, [csv_file])
     trial = None
     if kind == "balance":
         trial = {"trial_mass_kg": trial_mass, "trial_radius_m": trial_radius,

@@ -8,23 +8,25 @@ from pathlib import Path
 import typer
 
 from . import app
-from .common import JSON_OPTION, emit_json, handle_errors
+from .common import JSON_OPTION, check_output, emit_json, handle_errors, output_path
 
 
 @app.command()
 @handle_errors
 def metrics(
     results_dir: Path = typer.Argument(..., help="folder of artifacts, e.g. results/thesis_rig"),
-    output: Path = typer.Option(None, "-o", "--output", help="default RESULTS_DIR/metrics.json"),
+    output: Path = typer.Option(None, "-o", "--output", help="default RESULTS_DIR/metrics.json",
+                                parser=output_path),
     json_out: bool = JSON_OPTION,
 ) -> None:
     """Collect each artifact's key metrics into metrics.json."""
     from ..artifacts import atomic_path
     from ..metrics import collect, to_json
 
+    out = output or results_dir / "metrics.json"
+    check_output(out, sorted(results_dir.glob("*.h5")))
     m = collect(results_dir)
     doc = to_json(m)
-    out = output or results_dir / "metrics.json"
     with atomic_path(out) as tmp:
         tmp.write_text(json.dumps(doc, indent=1, sort_keys=True))
     typer.echo(f"{sum(len(v) for v in m.values())} metrics from {len(m)} artifacts -> {out}")

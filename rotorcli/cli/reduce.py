@@ -7,7 +7,14 @@ from pathlib import Path
 import typer
 
 from . import app
-from .common import JSON_OPTION, OUT_OPTION, emit_json, handle_errors, progress_bar
+from .common import (
+    JSON_OPTION,
+    OUT_OPTION,
+    check_output,
+    emit_json,
+    handle_errors,
+    progress_bar,
+)
 
 
 @app.command()
@@ -34,6 +41,9 @@ def reduce(
 
     if method not in METHODS:
         raise InputError(f"{method!r}: expected one of {', '.join(METHODS)}", field="--method")
+    stem = output.with_suffix("")
+    sv_png, step_png = Path(f"{stem}.sv.png"), Path(f"{stem}.step.png")
+    check_output(output, [model], siblings=[sv_png, step_png])
     m, config_text, smin, smax = read_model_artifact(model)
     with progress_bar("reduce") as prog:
         prog("reduce", 0, 1)
@@ -46,8 +56,6 @@ def reduce(
         prog("reduce", 1, 1)
         val = validate(m, red, validation_speeds(smin, smax), progress=prog)
     write_reduced(str(output), red, val, provenance(config_text, inputs=[model]), config_text)
-    stem = output.with_suffix("")
-    sv_png, step_png = Path(f"{stem}.sv.png"), Path(f"{stem}.step.png")
     save_png(singular_value_comparison_figure(
         val.sv_freqs_hz, val.sv_full, val.sv_red, val.speeds_hz, red.cutoff_hz, val.band_hz,
         title=f"{m.name}: full ({red.states_full}) vs {red.method} ({red.states} states)"),

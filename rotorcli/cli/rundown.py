@@ -7,7 +7,14 @@ from pathlib import Path
 import typer
 
 from . import app
-from .common import JSON_OPTION, OUT_OPTION, emit_json, handle_errors, progress_bar
+from .common import (
+    JSON_OPTION,
+    OUT_OPTION,
+    check_output,
+    emit_json,
+    handle_errors,
+    progress_bar,
+)
 
 
 @app.command()
@@ -60,6 +67,10 @@ def rundown(
         write_rundown,
     )
 
+    stem = output.with_suffix("")
+    check_output(output, [model, truth, None if controller.lower() == "none" else controller],
+                 siblings=[Path(f"{stem}_waterfall.png"), Path(f"{stem}_phase.png")]
+                 if figures else [])
     augmentation = None
     with Artifact(model, MODEL_FORMATS) as art:
         m = load_model(art)
@@ -68,8 +79,15 @@ def rundown(
         if "augmentation/truth_yaml" in art.f:
             import yaml
 
-            augmentation = (yaml.safe_load(art.text("augmentation/truth_yaml")) or {}).get(
-                "truth") or {}
+            try:  # issue 23: a tampered truth_yaml is bad input
+                augmentation = (yaml.safe_load(art.text("augmentation/truth_yaml")) or {}).get(
+                    "truth") or {}
+            except yaml.YAMLError as exc:
+                raise InputError(f"dataset /augmentation/truth_yaml is not valid YAML ({exc})",
+                                 file=str(model)) from None
+            if not isinstance(augmentation, dict):
+                raise InputError("dataset /augmentation/truth_yaml: 'truth' is not a mapping",
+                                 file=str(model))
     try:
         smax = float(at.get("speed_max_hz"))
     except (TypeError, ValueError):

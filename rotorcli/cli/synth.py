@@ -10,6 +10,7 @@ from . import app
 from .common import (
     JSON_OPTION,
     OUT_OPTION,
+    check_output,
     emit_json,
     exit_failed_check,
     handle_errors,
@@ -109,6 +110,7 @@ def pd_cmd(
     from ..fe.model_io import read_model_artifact
     from ..synth import synth_pd, verification_speeds
 
+    check_output(output, [model], failed=True)
     m, text, smin, smax = read_model_artifact(model)
     with progress_bar("synth pd") as prog:
         ctrl = synth_pd(m, text, PDGains(kp, kd, n, ki_int),
@@ -144,6 +146,7 @@ def hinf_cmd(
     from ..fe.model_io import read_model_artifact
     from ..synth import synth_hinf, verification_speeds
 
+    check_output(output, [model, weights], failed=True)
     m, text, smin, smax = read_model_artifact(model)
     w = load_weights(weights)
     with progress_bar("synth hinf") as prog:
@@ -181,16 +184,21 @@ def mixsyn_cmd(
     from ..errors import InputError
     from ..fe.model_io import read_model_artifact
     from ..synth import synth_mixsyn, verification_speeds
+    from ..yaml_safe import safe_load
 
+    check_output(output, [model, weights], failed=True)
     m, text, smin, smax = read_model_artifact(model)
     spec = None
     if weights is not None:
         if not weights.is_file():
             raise InputError("file does not exist", file=str(weights))
         try:
-            data = yaml.safe_load(weights.read_text())
+            data = safe_load(weights.read_text(encoding="utf-8"), str(weights))
         except yaml.YAMLError as exc:
             raise InputError(f"not valid YAML ({exc})", file=str(weights)) from None
+        except (OSError, UnicodeDecodeError) as exc:  # issue 23: a binary file
+            raise InputError(f"cannot read the file as UTF-8 text ({exc})",
+                             file=str(weights)) from None
         if not isinstance(data, dict) or not isinstance(data.get("weights"), dict):
             raise InputError("expected a mapping with a 'weights' mapping", file=str(weights))
         spec = data["weights"]

@@ -183,13 +183,18 @@ def load_weights(path: str | Path | None = None) -> Weights:
         p = Path(path)
         if not p.is_file():
             raise InputError("file does not exist", file=str(p))
-        text, source = p.read_text(), str(p)
+        try:  # issue 23: a binary or unreadable file is bad input, not a traceback
+            text, source = p.read_text(encoding="utf-8"), str(p)
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"cannot read the file as UTF-8 text ({exc})", file=str(p)) from None
     return parse_weights(text, source)
 
 
 def parse_weights(text: str, source: str = "<weights>") -> Weights:
-    try:
-        data = yaml.safe_load(text)
+    from ..yaml_safe import safe_load
+
+    try:  # the one loader of every user YAML: duplicate keys, aliases, depth, size
+        data = safe_load(text, source)
     except yaml.YAMLError as exc:
         raise InputError(f"not valid YAML ({exc})", file=source) from None
     if not isinstance(data, dict) or not isinstance(data.get("weights"), dict):

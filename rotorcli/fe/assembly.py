@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..config import Rig
 from .elements import (
@@ -61,6 +62,7 @@ class Model:
     name: str
     members: list[MemberInfo]
     dof_labels: list[str]
+    # M ... C_inactive: dense (n, n) arrays, or CSR arrays for a model assembled sparse
     M: np.ndarray  # (n, n) kg
     K: np.ndarray  # (n, n) N/m, members + supports (no couplings)
     C: np.ndarray  # (n, n) N s/m, structural + supports (no couplings)
@@ -86,6 +88,21 @@ class Model:
     # that `rotor diagnose` augmented with an amplifier lag or loop delay
     amplifier_bandwidth_hz: float | None = None  # first-order lag corner, Hz
     loop_delay_s: float = 0.0  # pure delay, s
+    # CSR copies of the dense matrices for the sparse solvers, keyed by name and checked
+    # against the dense array they copy (a replaced matrix is converted again; a matrix
+    # edited in place is not seen: build a new Model with dataclasses.replace instead)
+    _sparse: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def sparse(self, name: str) -> sp.csr_array:
+        """Matrix ``name`` (e.g. 'K', 'M', 'Bf') as a CSR array, same units."""
+        arr = getattr(self, name)
+        if sp.issparse(arr):
+            return arr.tocsr()
+        hit = self._sparse.get(name)
+        if hit is None or hit[0] is not arr:
+            hit = (arr, sp.csr_array(arr))
+            self._sparse[name] = hit
+        return hit[1]
 
     @property
     def B_unbalance(self) -> np.ndarray:
@@ -102,6 +119,16 @@ class Model:
         return self.M.shape[0]
 
     @property
+    def is_sparse(self) -> bool:
+        """True when the matrices are CSR arrays (``assemble(rig, sparse=True)``)."""
+        return sp.issparse(self.M)
+
+    def dense(self, name: str) -> np.ndarray:
+        """Matrix ``name`` as a dense array (a copy when the model is sparse)."""
+        arr = getattr(self, name)
+        return arr.toarray() if sp.issparse(arr) else arr
+
+    @property
     def rotor(self) -> MemberInfo:
         return self.members[0]
 
@@ -113,12 +140,66 @@ class Model:
         return next(m for m in self.members if m.name == name)
 
 
-def _element_rows(first: int, e: int) -> np.ndarray:
-    return np.arange(first + 4 * e, first + 4 * e + 8)
+class _Triplets:
+    """COO triplets of one global matrix, summed in the order they were added."""
+
+    def __init__(self) -> None:
+        self.rows: list[np.ndarray] = []
+        self.cols: list[np.ndarray] = []
+        self.vals: list[np.ndarray] = []
+
+    def add(self, rows, cols, vals) -> None:
+        self.rows.append(np.asarray(rows, dtype=np.int64).ravel())
+        self.cols.append(np.asarray(cols, dtype=np.int64).ravel())
+        self.vals.append(np.asarray(vals, dtype=float).ravel())
+
+    def block(self, first: int, A: sp.csr_array) -> None:
+        """Add the sparse block ``A`` whose first row and column sit at ``first``."""
+        c = A.tocoo()
+        self.add(c.row + first, c.col + first, c.data)
+
+    def dense_block(self, first: int, A: np.ndarray) -> None:
+        r = np.arange(A.shape[0]) + first
+        self.add(np.repeat(r, A.shape[1]), np.tile(r, A.shape[0]), A)
+
+    def coo(self, n: int) -> sp.coo_array:
+        if not self.rows:
+            return sp.coo_array((n, n))
+        return sp.coo_array((np.concatenate(self.vals),
+                             (np.concatenate(self.rows), np.concatenate(self.cols))),
+                            shape=(n, n))
 
 
-def assemble(rig: Rig) -> Model:
-    """Assemble the global model of ``rig`` (already validated)."""
+def _member_blocks(rig: Rig, m, n_dof: int) -> tuple[sp.csr_array, ...]:
+    """(M, K, G) of one member's elements, (n_dof, n_dof) CSR, summed element by element."""
+    mats: dict[str, list[np.ndarray]] = {"M": [], "K": [], "G": []}
+    for e in m.elements:
+        mat = rig.materials[e.material or m.material]
+        area, inertia = section_properties(e.od, e.id)
+        mu = mat.density * area
+        ge = gyroscopic_matrix(mu, e.length, e.od, e.id) if m.rotating else np.zeros((8, 8))
+        for name, a in (("M", mass_matrix(mu, e.length)),
+                        ("K", stiffness_matrix(mat.E, inertia, e.length)), ("G", ge)):
+            mats[name].append(np.broadcast_to(a, (e.repeat, 8, 8)))
+    n_el = m.n_elements
+    rows = 4 * np.arange(n_el)[:, None] + np.arange(8)[None, :]  # (n_el, 8)
+    r = np.broadcast_to(rows[:, :, None], (n_el, 8, 8)).ravel()
+    c = np.broadcast_to(rows[:, None, :], (n_el, 8, 8)).ravel()
+    out = []
+    for name in ("M", "K", "G"):
+        data = np.concatenate(mats[name]).ravel()
+        out.append(sp.coo_array((data, (r, c)), shape=(n_dof, n_dof)).tocsr())
+    return tuple(out)
+
+
+def assemble(rig: Rig, sparse: bool = False) -> Model:
+    """Assemble the global model of ``rig`` (already validated).
+
+    Element matrices are summed sparsely (COO, element by element in mesh order). The model
+    holds dense (n, n) arrays, with their CSR copies cached (:meth:`Model.sparse`); with
+    ``sparse=True`` its matrices M, K, C, G and the couplings' are CSR arrays instead (for a
+    large model, whose dense matrices would take most of the memory and time of a build;
+    :mod:`rotorcli.fe.modal` and :mod:`rotorcli.fe.response` accept both)."""
     members: list[MemberInfo] = []
     offset = 0
     for m in rig.members:
@@ -129,38 +210,17 @@ def assemble(rig: Rig) -> Model:
         members.append(MemberInfo(m.name, m.rotating, m.node_names(), np.array(z), offset))
         offset += 4 * (m.n_elements + 1)
     n = offset
-    M = np.zeros((n, n))
-    K = np.zeros((n, n))
-    C = np.zeros((n, n))
-    G = np.zeros((n, n))
+    T = {name: _Triplets() for name in ("M", "K", "C", "G")}
     node_index = {name: info.first_dof + 4 * i for info in members for i, name in
                   enumerate(info.nodes)}
 
     for m, info in zip(rig.members, members, strict=True):
-        Mm = np.zeros((info.n_dof, info.n_dof))
-        Km = np.zeros_like(Mm)
-        Gm = np.zeros_like(Mm)
-        e_idx = 0
-        for e in m.elements:
-            mat = rig.materials[e.material or m.material]
-            area, inertia = section_properties(e.od, e.id)
-            mu = mat.density * area
-            me = mass_matrix(mu, e.length)
-            ke = stiffness_matrix(mat.E, inertia, e.length)
-            ge = gyroscopic_matrix(mu, e.length, e.od, e.id) if m.rotating else None
-            for _ in range(e.repeat):
-                r = _element_rows(0, e_idx)
-                Mm[np.ix_(r, r)] += me
-                Km[np.ix_(r, r)] += ke
-                if ge is not None:
-                    Gm[np.ix_(r, r)] += ge
-                e_idx += 1
-        s = info.dofs
+        Mm, Km, Gm = _member_blocks(rig, m, info.n_dof)
         # structural (Rayleigh) damping of the bare member, before discs and supports
-        C[s, s] += m.damping.mass * Mm + m.damping.stiffness * Km
-        M[s, s] += Mm
-        K[s, s] += Km
-        G[s, s] += Gm
+        T["C"].block(info.first_dof, m.damping.mass * Mm + m.damping.stiffness * Km)
+        T["M"].block(info.first_dof, Mm)
+        T["K"].block(info.first_dof, Km)
+        T["G"].block(info.first_dof, Gm)
 
     rotor_name = members[0].name
     owner = rig.node_member()
@@ -168,30 +228,32 @@ def assemble(rig: Rig) -> Model:
         i = node_index[d.node]
         Id, Ip = d.inertias()
         md, gd = disc_matrices(d.mass, Id, Ip)
-        M[i:i + 4, i:i + 4] += md
+        T["M"].dense_block(i, md)
         if owner[d.node] == rotor_name:
-            G[i:i + 4, i:i + 4] += gd
+            T["G"].dense_block(i, gd)
 
-    for sp in rig.supports:
-        i = node_index[sp.node]
-        kl, cl = sp.lateral()
-        K[i:i + 2, i:i + 2] += np.array(kl)
-        C[i:i + 2, i:i + 2] += np.array(cl)
-        krx, kry = sp.rotational()
-        K[i + PHI, i + PHI] += krx
-        K[i + THETA, i + THETA] += kry
-        C[i + PHI, i + PHI] += sp.cr
-        C[i + THETA, i + THETA] += sp.cr
+    for sp_ in rig.supports:
+        i = node_index[sp_.node]
+        kl, cl = sp_.lateral()
+        T["K"].dense_block(i, np.array(kl, dtype=float))
+        T["C"].dense_block(i, np.array(cl, dtype=float))
+        krx, kry = sp_.rotational()
+        T["K"].add([i + PHI, i + THETA], [i + PHI, i + THETA], [krx, kry])
+        T["C"].add([i + PHI, i + THETA], [i + PHI, i + THETA], [sp_.cr, sp_.cr])
 
-    Kc_on, Cc_on, Kc_off, Cc_off = (np.zeros((n, n)) for _ in range(4))
+    mats = {name: t.coo(n).tocsr() for name, t in T.items()}
+
+    cpl = {name: _Triplets() for name in ("K_active", "C_active", "K_inactive", "C_inactive")}
     for c in rig.couplings:
         a, b = node_index[c.nodes[0]], node_index[c.nodes[1]]
         kx = c.kxx if c.kxx is not None else c.k
         ky = c.kyy if c.kyy is not None else c.k
-        Kt, Ct = (Kc_on, Cc_on) if c.active else (Kc_off, Cc_off)
+        kt, ct = ("K_active", "C_active") if c.active else ("K_inactive", "C_inactive")
         for d, kk in ((X, kx), (Y, ky)):
-            _spring(Kt, a + d, b + d, kk)
-            _spring(Ct, a + d, b + d, c.c)
+            _spring(cpl[kt], a + d, b + d, kk)
+            _spring(cpl[ct], a + d, b + d, c.c)
+    mats.update({name: t.coo(n).tocsr() for name, t in cpl.items()})
+    dense = {name: A if sparse else A.toarray() for name, A in mats.items()}
 
     # magnetic bearings: one column per axis, in the order x1, y1, x2, y2, ...
     bearing_axes: list[tuple[str, object, int]] = []
@@ -231,21 +293,20 @@ def assemble(rig: Rig) -> Model:
         C_ext[r, node_index[s.rotor_node] + d] = 1.0
 
     labels = [f"{node}.{dn}" for info in members for node in info.nodes for dn in DOF_NAMES]
-    return Model(
-        name=rig.name, members=members, dof_labels=labels, M=M, K=K, C=C, G=G,
-        K_active=Kc_on, C_active=Cc_on, K_inactive=Kc_off, C_inactive=Cc_off, axes=axes,
+    model = Model(
+        name=rig.name, members=members, dof_labels=labels, **dense, axes=axes,
         Bf=Bf, kn=kn, ki=ki,
         bias_current=ib, bearing_constant=k0, gap=g0, current_limit=ilim, clearance=clr,
         C_internal=C_int, external_axes=[t[0] for t in ext_rows], C_external=C_ext,
         node_index=node_index,
     )
+    for name, A in mats.items():
+        model._sparse[name] = (getattr(model, name), A)
+    return model
 
 
-def _spring(K: np.ndarray, i: int, j: int, k: float) -> None:
-    K[i, i] += k
-    K[j, j] += k
-    K[i, j] -= k
-    K[j, i] -= k
+def _spring(T: _Triplets, i: int, j: int, k: float) -> None:
+    T.add([i, j, i, j], [i, j, j, i], [k, k, -k, -k])
 
 
 def _axis_key(axis: str) -> tuple[int, int]:

@@ -10,12 +10,43 @@ from typing import Literal
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sp
 
+from ..errors import CheckFailed
 from .assembly import PHI, THETA, Model, X, Y
+from .sparse import DENSE_MAX_DOF, lowest_damped, lowest_undamped
 
 Couplings = Literal["active", "all", "none"]
+Method = Literal["auto", "dense", "sparse"]
 TWO_PI = 2.0 * np.pi
 NO_ROTOR = 0.01  # below this share of kinetic energy in the rotor a mode has no whirl
+EPS = np.finfo(float).eps
+RIGID_REL = 3e-5  # |lambda| below this fraction of the largest one found: rigid body, 0 Hz
+ACCURATE = 1e-6  # estimated relative eigenvalue error above which the dense result is redone
+
+
+def _dense(A) -> np.ndarray:
+    return A.toarray() if sp.issparse(A) else np.asarray(A)
+
+
+def _sub(A, rows, cols):
+    """A[rows][:, cols] for a dense or sparse A (index arrays or slices)."""
+    if sp.issparse(A):
+        return A.tocsr()[rows][:, cols]
+    if isinstance(rows, slice) and isinstance(cols, slice):
+        return A[rows, cols]
+    return A[np.ix_(np.arange(A.shape[0])[rows], np.arange(A.shape[1])[cols])]
+
+
+def _any(A) -> bool:
+    return bool(A.count_nonzero()) if sp.issparse(A) else bool(np.any(A))
+
+
+def _use_sparse(n: int, n_modes: int | None, method: Method) -> bool:
+    """The sparse shift-invert solvers for ``n_modes`` of an n-DOF problem?"""
+    if method == "dense" or n_modes is None or n_modes + 5 >= n:
+        return False
+    return method == "sparse" or n > DENSE_MAX_DOF
 
 
 def system_matrices(
@@ -25,25 +56,45 @@ def system_matrices(
     couplings: Couplings = "active",
     bearings: bool = True,
     bias_scale: float = 1.0,
+    sparse: bool | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(M, D, K) of M q'' + D q' + K q = f at rotor speed ``speed_hz``.
+    """(M, D, K) of M q'' + D q' + K q = f at rotor speed ``speed_hz``, each (n, n).
 
     D = C - Omega G (eq. 3.14 with damping). ``couplings``: which couplings of eq. 3.19 are on.
     ``bearings``: include the magnetic bearings' open-loop negative stiffness (eq. 5.12), with
-    the bias current scaled by ``bias_scale`` (Ky grows as ib^2).
+    the bias current scaled by ``bias_scale`` (Ky grows as ib^2). ``sparse``: CSR arrays
+    (default: as the model holds them).
     """
-    K = model.K.copy()
-    C = model.C.copy()
+    if sparse is None:
+        sparse = model.is_sparse
+    if sparse:
+        return _system_sparse(model, speed_hz, couplings, bearings, bias_scale)
+    K = model.dense("K").copy()
+    C = model.dense("C").copy()
     if couplings in ("active", "all"):
-        K += model.K_active
-        C += model.C_active
+        K += model.dense("K_active")
+        C += model.dense("C_active")
     if couplings == "all":
-        K += model.K_inactive
-        C += model.C_inactive
+        K += model.dense("K_inactive")
+        C += model.dense("C_inactive")
     if bearings and model.Bf.shape[1]:
         K -= model.Bf @ np.diag(model.kn * bias_scale**2) @ model.Bf.T
-    D = C - TWO_PI * speed_hz * model.G
-    return model.M, D, K
+    D = C - TWO_PI * speed_hz * model.dense("G")
+    return model.dense("M"), D, K
+
+
+def _system_sparse(model: Model, speed_hz: float, couplings: Couplings, bearings: bool,
+                   bias_scale: float) -> tuple[sp.csr_array, sp.csr_array, sp.csr_array]:
+    K, C = model.sparse("K"), model.sparse("C")
+    if couplings in ("active", "all"):
+        K, C = K + model.sparse("K_active"), C + model.sparse("C_active")
+    if couplings == "all":
+        K, C = K + model.sparse("K_inactive"), C + model.sparse("C_inactive")
+    if bearings and model.Bf.shape[1]:
+        Bf = sp.csr_array(model.Bf)
+        K = K - Bf @ sp.diags_array(model.kn * bias_scale**2) @ Bf.T
+    D = C - TWO_PI * speed_hz * model.sparse("G")
+    return model.sparse("M"), D.tocsr(), K.tocsr()
 
 
 def state_matrix(M: np.ndarray, D: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -65,6 +116,25 @@ class Modes:
     plane: list[str]  # 'x', 'y' or 'xy': where the mode's strain energy lies
     whirl: list[str]  # 'forward', 'backward', 'planar' (rotor motion) or 'none' (no rotor)
     rotor_fraction: np.ndarray | None = None  # (k,) share of kinetic energy in the rotor
+    error: np.ndarray | None = None  # (k,) estimated relative error of each eigenvalue
+
+    @property
+    def rigid(self) -> np.ndarray:
+        """(k,) mask of rigid-body modes (eigenvalue exactly 0: 0 Hz, no stiffness)."""
+        return self.eigenvalues == 0
+
+    @property
+    def unstable(self) -> np.ndarray:
+        """(k,) mask of modes that grow (Re lambda > 0); real ones are static divergence."""
+        lam = self.eigenvalues
+        return lam.real > 1e-9 * np.maximum(np.abs(lam), 1.0)
+
+    @property
+    def oscillatory(self) -> np.ndarray:
+        """(k,) mask of the modes with a natural frequency: complex, decaying or neutral, or
+        rigid-body (0 Hz). Real eigenvalues (overdamped or divergent) have none."""
+        lam = self.eigenvalues
+        return ((np.abs(lam.imag) > 0) & ~self.unstable) | self.rigid
 
 
 def _planes(model_like_n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -77,11 +147,12 @@ def _planes(model_like_n: int) -> tuple[np.ndarray, np.ndarray]:
 def _classify(shapes: np.ndarray, K: np.ndarray, rotor_rows: int) -> tuple[list[str], list[str]]:
     n = shapes.shape[0]
     xz, yz = _planes(n)
+    Kx, Ky = _sub(K, xz, xz), _sub(K, yz, yz)
     planes, whirls = [], []
     for k in range(shapes.shape[1]):
         v = shapes[:, k]
-        ex = float(np.abs(np.vdot(v[xz], K[np.ix_(xz, xz)] @ v[xz])))
-        ey = float(np.abs(np.vdot(v[yz], K[np.ix_(yz, yz)] @ v[yz])))
+        ex = float(np.abs(np.vdot(v[xz], Kx @ v[xz])))
+        ey = float(np.abs(np.vdot(v[yz], Ky @ v[yz])))
         if ex + ey == 0:  # rigid-body: use displacement
             ex, ey = float(np.sum(np.abs(v[xz]) ** 2)), float(np.sum(np.abs(v[yz]) ** 2))
         fx = ex / (ex + ey) if ex + ey > 0 else 0.5
@@ -105,20 +176,34 @@ def whirl_direction(v: np.ndarray, tol: float = 0.1) -> str:
     return "forward" if s > tol else "backward" if s < -tol else "planar"
 
 
-def undamped_modes(M: np.ndarray, K: np.ndarray, n_modes: int | None = None) -> Modes:
+def _planes_coupled(*mats) -> bool:
+    n = mats[0].shape[0]
+    xz, yz = _planes(n)
+    return any(_any(_sub(A, xz, yz)) or _any(_sub(A, yz, xz)) for A in mats)
+
+
+def undamped_modes(M: np.ndarray, K: np.ndarray, n_modes: int | None = None,
+                   method: Method = "auto") -> Modes:
     """Symmetric eigenproblem K phi = w^2 M phi; rigid-body modes come out at 0 Hz.
 
     When the x-z and y-z planes are uncoupled the planes are solved apart so that each mode
-    belongs to one plane even where x and y frequencies coincide.
+    belongs to one plane even where x and y frequencies coincide. ``method``: 'dense' solves
+    for every mode; 'sparse' for the ``n_modes`` lowest by shift-invert Lanczos
+    (:mod:`rotorcli.fe.sparse`); 'auto' takes 'sparse' above DENSE_MAX_DOF DOFs.
     """
     n = M.shape[0]
     xz, yz = _planes(n)
-    coupled = (np.abs(K[np.ix_(xz, yz)]).max(initial=0) > 0
-               or np.abs(M[np.ix_(xz, yz)]).max(initial=0) > 0)
-    groups = [np.arange(n)] if coupled else [xz, yz]
+    groups = [np.arange(n)] if _planes_coupled(K, M) else [xz, yz]
     w2_all, shapes_all = [], []
+    sparse_used = False
     for g in groups:
-        w2, phi = sla.eigh(K[np.ix_(g, g)], M[np.ix_(g, g)])
+        Mg, Kg = _sub(M, g, g), _sub(K, g, g)
+        if _use_sparse(len(g), n_modes, method):
+            assert n_modes is not None
+            sparse_used = True
+            w2, phi = lowest_undamped(Mg, Kg, n_modes + 4)
+        else:
+            w2, phi = sla.eigh(_dense(Kg), _dense(Mg))
         full = np.zeros((n, len(w2)))
         full[g, :] = phi
         w2_all.append(w2)
@@ -131,66 +216,209 @@ def undamped_modes(M: np.ndarray, K: np.ndarray, n_modes: int | None = None) -> 
     w2, phi = w2[order], phi[:, order]
     w = np.sqrt(np.clip(w2, 0.0, None))
     # rigid-body modes: w^2 at round-off level relative to the largest
-    w[np.abs(w2) < 1e-9 * max(np.abs(w2).max(), 1.0)] = 0.0
+    rigid = np.abs(w2) < 1e-9 * max(np.abs(w2).max(initial=0.0), 1.0)
+    if sparse_used and n > DENSE_MAX_DOF:  # a fine mesh: judge by the eigenvalue's accuracy
+        rigid |= _rigid_undamped(M, K, w2, phi)[0]
+    w[rigid] = 0.0
+    # w^2 < 0: statically unstable (divergence), lambda = +sqrt(-w^2) real, 0 Hz
+    grows = (w2 < 0) & ~rigid
+    lam = np.where(grows, np.sqrt(np.abs(w2)) + 0j, 1j * w)
     planes, _ = _classify(phi.astype(complex), K, n)
     whirls = ["planar"] * len(w)  # undamped, non-rotating: no whirl direction
-    return Modes(w / TWO_PI, np.zeros_like(w), 1j * w, phi.astype(complex), planes, whirls)
+    return Modes(w / TWO_PI, np.where(grows, -1.0, 0.0), lam, phi.astype(complex), planes,
+                 whirls)
+
+
+def _mode_order(lam: np.ndarray) -> np.ndarray:
+    """Sorting order of eigenvalues: growing ones first, whatever their size (so that a
+    cut to n_modes never hides an instability), then by |lambda|, then |Im lambda|."""
+    grows = lam.real > 1e-9 * np.maximum(np.abs(lam), 1.0)
+    return np.lexsort((np.abs(lam.imag), np.abs(lam), ~grows))
+
+
+def _one_of_each_pair(lam: np.ndarray, V: np.ndarray, n_modes: int | None,
+                      scale: float | np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues with Im > 0 and the real ones (Im set to 0), sorted by |lambda|. Real:
+    |Im| <= 1e-9 ``scale`` (default the largest |lambda|, right when all are known)."""
+    if scale is None:
+        scale = max(np.abs(lam).max(), 1.0)
+    keep = lam.imag > 1e-9 * scale
+    real = np.abs(lam.imag) <= 1e-9 * scale
+    lam_k = np.concatenate([lam[keep], lam[real].real + 0j])
+    V_k = np.concatenate([V[:, keep], V[:, real]], axis=1)
+    order = _mode_order(lam_k)
+    if n_modes is not None:
+        order = order[:n_modes]
+    return lam_k[order], V_k[:, order]
+
+
+def _damped_sparse(M, D, K, n_modes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The ``n_modes`` eigenvalues of smallest |lambda| (one of each pair), shapes (n, k) and,
+    when projected, their estimated relative errors (k,), else None (:func:`verified`
+    estimates them from the full residual): up to DENSE_MAX_DOF DOFs (the re-solve of an
+    inaccurate dense solution) by shift-invert Arnoldi on the full problem
+    (:func:`_damped_arnoldi`), above by projection (:func:`_damped_projected`)."""
+    if M.shape[0] <= DENSE_MAX_DOF:
+        lam, V = _damped_arnoldi(M, D, K, n_modes)
+        return lam, V, None
+    return _damped_projected(M, D, K, n_modes)
+
+
+def _damped_arnoldi(M, D, K, n_modes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Shift-invert Arnoldi on the full problem, the shift a tenth of the lowest undamped
+    frequency below zero; where that stalls, the problem is solved in the basis of its lowest
+    undamped modes, whose accuracy the residual check of :func:`verified` then measures."""
+    Ksym = (K + K.T) / 2
+    nb = min(max(4 * n_modes, 40), M.shape[0] - 2)
+    w2, phi = lowest_undamped(M, Ksym, nb)
+    w = np.sqrt(np.abs(w2))
+    w = w[w > RIGID_REL * w.max()] if w.max() > 0 else w
+    sigma = -0.1 * (w.min() if w.size and w.min() > 0 else 1.0)
+    k = min(2 * n_modes + 8, 2 * M.shape[0] - 2)
+    try:
+        lam, V = lowest_damped(M, D, K, k, sigma)
+    except CheckFailed:
+        Mr, Dr, Kr = (phi.T @ A @ phi for A in (M, D, K))
+        lam_r, V_r = sla.eig(state_matrix(Mr, Dr, Kr), check_finite=False)
+        lam_k, V_k = _one_of_each_pair(lam_r, V_r[:nb], n_modes)
+        return lam_k, phi @ V_k
+    # the largest |lambda| found can be near-infinite (massless DOFs): judge each
+    # eigenvalue against its own size
+    return _one_of_each_pair(lam, V, n_modes, np.maximum(np.abs(lam), 1e-300))
+
+
+def _damped_projected(M, D, K, n_modes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ``n_modes`` eigenvalues of smallest |lambda| (one of each pair), shapes (n, k) and
+    estimated relative errors (k,), in the basis of the lowest undamped modes.
+
+    Shift-invert Arnoldi on the full first-order problem stalls on a fine mesh
+    (stiffness-proportional damping puts hundreds of nearly equal overdamped eigenvalues
+    near -1/beta), so the damped problem is projected onto the nb2 = 2 nb1 lowest undamped
+    modes of (M, (K + K^T)/2) (nb1 = max(4 n_modes, 40)) and solved dense there. The error
+    estimate of each eigenvalue is projection-aware (the componentwise residual of the full
+    problem would be dominated by the truncation of the basis, amplified by the mesh's
+    conditioning, ~(length / element)^4): the sum of
+    * the truncation error, |lambda(nb1) - lambda(nb2)| / |lambda(nb2)| (the nb1 solution's
+      error, an over-estimate of the reported nb2 one's);
+    * the round-off of the projected problem (:func:`eigen_errors` of the reduced matrices);
+    * the round-off of the undamped basis mode that dominates the mode
+      (:func:`eigen_errors` of the undamped pencil, the mesh's conditioning included)."""
+    n = M.shape[0]
+    Ksym = (K + K.T) / 2
+    nb1 = min(max(4 * n_modes, 40), n - 2)
+    nb2 = min(2 * nb1, n - 2)
+    w2, phi = lowest_undamped(M, Ksym, nb2)
+    rigid, base = _rigid_undamped(M, Ksym, w2, phi)
+    base[rigid] = 0.0
+    found = []
+    for nb in (nb1, nb2):
+        P = phi[:, :nb]
+        Mr, Dr, Kr = (P.T @ (A @ P) for A in (M, D, K))
+        Kr[rigid[:nb], :] = 0.0
+        Kr[:, rigid[:nb]] = 0.0
+        Mr = (Mr + Mr.T) / 2
+        lam_r, V_r = sla.eig(state_matrix(Mr, Dr, Kr), check_finite=False)
+        lam_k, Y = _one_of_each_pair(lam_r, V_r[:nb], min(n_modes + 4, nb))
+        found.append((lam_k, Y, Mr, Dr, Kr))
+    (lam1, _, _, _, _), (lam, Y, Mr, Dr, Kr) = found
+    lam, Y = lam[:n_modes], Y[:, :n_modes]
+    Y = Y / np.linalg.norm(Y, axis=0, keepdims=True)
+    near = np.abs(lam1[None, :] - lam[:, None]).min(axis=1) if lam1.size else np.abs(lam)
+    trunc = near / np.maximum(np.abs(lam), 1e-300)
+    red = eigen_errors(Mr, Dr, Kr, Modes(np.zeros(len(lam)), np.zeros(len(lam)), lam, Y,
+                                         [], []))
+    dominant = np.argmax(np.abs(Y), axis=0)
+    err = trunc + red + base[dominant]
+    err = np.where(np.abs(lam) == 0, 0.0, err)
+    return lam, phi[:, :nb2] @ Y, err
+
+
+def _rigid_undamped(M, K, w2: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """((k,) mask of rigid-body modes, (k,) estimated relative errors) of undamped modes
+    found by the sparse solver, which sees only the lowest. On a fine mesh the round-off
+    floor of w^2 is far above the 1e-9 x the largest w^2 found that tells a rigid-body mode
+    for the dense solver (free-free 1,000 elements: 0.09 Hz): a mode is rigid when its
+    eigenvalue is not resolved from 0 (estimated relative error >= 1, :func:`eigen_errors`;
+    a genuine soft-supported mode of the same mesh is resolved to ~1e-2 or better) and its
+    w^2 is at most 1e-6 of the largest found."""
+    k = len(w2)
+    lam = np.where(w2 < 0, np.sqrt(np.abs(w2)) + 0j, 1j * np.sqrt(np.abs(w2)))
+    err = eigen_errors(M, None, K, Modes(np.zeros(k), np.zeros(k), lam, phi.astype(complex),
+                                         [], []))
+    top = max(np.abs(w2).max(initial=0.0), 1.0)
+    return (err >= 1.0) & (np.abs(w2) <= 1e-6 * top), err
+
+
+def _rigid_mask(lam: np.ndarray, V: np.ndarray, K) -> np.ndarray:
+    """(k,) rigid-body modes: no strain energy beyond round-off (|v^H K v| <= 1e3 eps
+    |v|^T |K| |v|) and |lambda| below RIGID_REL of the largest oscillatory one."""
+    if lam.size == 0:
+        return np.zeros(0, dtype=bool)
+    A = np.abs(V)
+    e_abs = np.sum(A * (abs(K) @ A), axis=0)
+    e = np.abs(np.sum(V.conj() * (K @ V), axis=0))
+    complex_ = np.abs(lam.imag) > 0
+    ref = np.abs(lam[complex_]).max() if complex_.any() else max(np.abs(lam).max(), 1.0)
+    return (e <= 1e3 * EPS * e_abs) & (np.abs(lam) <= RIGID_REL * ref)
 
 
 def damped_modes(M: np.ndarray, D: np.ndarray, K: np.ndarray, n_modes: int | None = None,
-                 rotor_rows: int | None = None) -> Modes:
+                 rotor_rows: int | None = None, method: Method = "auto") -> Modes:
     """Modes of the state matrix of eq. 3.21 (damping and gyroscopics included).
 
-    One eigenvalue of each conjugate pair (Im > 0) is kept, with real (overdamped or rigid)
-    eigenvalues reported at 0 Hz damped frequency. Sorted by |lambda| (undamped natural
-    frequency), so heavily damped high modes do not come first.
+    One eigenvalue of each conjugate pair (Im > 0) is kept, with real (overdamped, divergent
+    or rigid) eigenvalues reported at 0 Hz damped frequency; rigid-body eigenvalues (below
+    RIGID_REL of the largest found) are set to exactly 0. Sorted by |lambda| (undamped
+    natural frequency), so heavily damped high modes do not come first. ``method`` as for
+    :func:`undamped_modes`.
     """
     n = M.shape[0]
-    A = state_matrix(M, D, K)
-    lam, V = sla.eig(A, check_finite=False)
-    scale = max(np.abs(lam).max(), 1.0)
-    keep = lam.imag > 1e-9 * scale
-    real = np.abs(lam.imag) <= 1e-9 * scale
-    lam_k = np.concatenate([lam[keep], lam[real]])
-    V_k = np.concatenate([V[:n, keep], V[:n, real]], axis=1)
-    order = np.lexsort((np.abs(lam_k.imag), np.abs(lam_k)))
-    if n_modes is not None:
-        order = order[:n_modes]
-    lam_k, V_k = lam_k[order], V_k[:, order]
+    err = None
+    if _use_sparse(n, n_modes, method):
+        assert n_modes is not None
+        lam_k, V_k, err = _damped_sparse(M, D, K, n_modes)
+    else:
+        A = state_matrix(_dense(M), _dense(D), _dense(K))
+        lam, V = sla.eig(A, check_finite=False)
+        lam_k, V_k = _one_of_each_pair(lam, V[:n], n_modes)
     V_k = V_k / np.linalg.norm(V_k, axis=0, keepdims=True)
+    lam_k = np.where(_rigid_mask(lam_k, V_k, K), 0j, lam_k)
+    if err is not None:
+        err = np.where(lam_k == 0, 0.0, err)
     mag = np.abs(lam_k)
     zeta = np.where(mag > 0, -lam_k.real / np.where(mag > 0, mag, 1.0), 0.0)
     nr = rotor_rows if rotor_rows is not None else n
     planes, whirls = _classify(V_k, K, nr)
     frac = rotor_fraction(V_k, M, nr)
     whirls = [w if f >= NO_ROTOR else "none" for w, f in zip(whirls, frac, strict=True)]
-    return Modes(np.abs(lam_k.imag) / TWO_PI, zeta, lam_k, V_k, planes, whirls, frac)
+    return Modes(np.abs(lam_k.imag) / TWO_PI, zeta, lam_k, V_k, planes, whirls, frac, err)
 
 
 def rotor_fraction(V: np.ndarray, M: np.ndarray, rotor_rows: int) -> np.ndarray:
     """Share of each mode's kinetic energy v^H M v carried by the first ``rotor_rows`` DOFs."""
     r = slice(0, rotor_rows)
     total = np.real(np.sum(V.conj() * (M @ V), axis=0))
-    rot = np.real(np.sum(V[r].conj() * (M[r, r] @ V[r]), axis=0))
+    rot = np.real(np.sum(V[r].conj() * (_sub(M, r, r) @ V[r]), axis=0))
     return np.where(total > 0, rot / np.where(total > 0, total, 1.0), 0.0)
 
 
 def member_matrices(model: Model, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(M, C, K) of one member alone: its elements, discs, supports; no couplings, no bearings."""
+    """(M, C, K) of one member alone: its elements, discs, supports; no couplings, no bearings.
+    Dense for a dense model, CSR for a sparse one."""
     s = model.member(name).dofs
-    return model.M[s, s], model.C[s, s], model.K[s, s]
+    return _sub(model.M, s, s), _sub(model.C, s, s), _sub(model.K, s, s)
 
 
-def member_modes(model: Model, name: str, n_modes: int = 12) -> Modes:
-    """Natural frequencies of one member alone at Omega = 0."""
+def member_modes(model: Model, name: str, n_modes: int = 12, method: Method = "auto") -> Modes:
+    """Natural frequencies of one member alone at Omega = 0, checked (:func:`verified`)."""
     M, C, K = member_matrices(model, name)
-    if not np.any(C):
-        return undamped_modes(M, K, n_modes)
-    return planar_damped_modes(M, C, K, n_modes)
+    if not _any(C):
+        return verified(lambda m: undamped_modes(M, K, n_modes, m), M, None, K, method)
+    return verified(lambda m: planar_damped_modes(M, C, K, n_modes, method=m), M, C, K, method)
 
 
 def planar_damped_modes(M: np.ndarray, D: np.ndarray, K: np.ndarray, n_modes: int,
-                        rotor_rows: int | None = None) -> Modes:
+                        rotor_rows: int | None = None, method: Method = "auto") -> Modes:
     """Damped modes, solving the x-z and y-z planes apart when nothing couples them.
 
     With the planes uncoupled (no gyroscopics, no cross-coupled supports) every mode then
@@ -198,38 +426,136 @@ def planar_damped_modes(M: np.ndarray, D: np.ndarray, K: np.ndarray, n_modes: in
     """
     n = M.shape[0]
     xz, yz = _planes(n)
-    coupled = any(np.abs(A[np.ix_(xz, yz)]).max(initial=0) > 0 or
-                  np.abs(A[np.ix_(yz, xz)]).max(initial=0) > 0 for A in (M, D, K))
-    if coupled:
-        return damped_modes(M, D, K, n_modes, rotor_rows)
+    if _planes_coupled(M, D, K):
+        return damped_modes(M, D, K, n_modes, rotor_rows, method)
     parts = []
     for g in (xz, yz):
-        m = damped_modes(M[np.ix_(g, g)], D[np.ix_(g, g)], K[np.ix_(g, g)], n_modes)
+        m = damped_modes(_sub(M, g, g), _sub(D, g, g), _sub(K, g, g), n_modes, method=method)
         full = np.zeros((n, m.shapes.shape[1]), dtype=complex)
         full[g] = m.shapes
         parts.append((m, full, "x" if g is xz else "y"))
     lam = np.concatenate([p[0].eigenvalues for p in parts])
     V = np.concatenate([p[1] for p in parts], axis=1)
-    order = np.lexsort((np.abs(lam.imag), np.abs(lam)))[:n_modes]
+    order = _mode_order(lam)[:n_modes]
     lam, V = lam[order], V[:, order]
+    err = None
+    if all(p[0].error is not None for p in parts):
+        err = np.concatenate([p[0].error for p in parts])[order]
     planes = [p for m, _, p in parts for _ in m.eigenvalues]
     planes = [planes[i] for i in order]
     nr = rotor_rows if rotor_rows is not None else n
     mag = np.abs(lam)
     zeta = np.where(mag > 0, -lam.real / np.where(mag > 0, mag, 1.0), 0.0)
     return Modes(np.abs(lam.imag) / TWO_PI, zeta, lam, V, planes, ["planar"] * len(lam),
-                 rotor_fraction(V, M, nr))
+                 rotor_fraction(V, M, nr), err)
+
+
+def _symmetric(A) -> bool:
+    return A is None or not _any(A - A.T)
+
+
+def _left_vectors(M, D, K, lam: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """(n, k) left eigenvectors y (y^H P(lambda) = 0) of a nonsymmetric problem, by one step
+    of inverse iteration: P(lambda)^H y = x (nearly singular: y is then the null vector)."""
+    Y = np.zeros_like(X, dtype=complex)
+    large = sp.issparse(K)
+    for j, lj in enumerate(lam):
+        P = K + lj**2 * M if D is None else K + lj * D + lj**2 * M
+        PH = P.conj().T
+        for rel in (0.0, 1e-12, 1e-9):
+            shift = rel * max(abs(lj), 1.0)
+            try:
+                if large:
+                    y = sp.linalg.splu(sp.csc_array(PH + shift * sp.eye_array(
+                        PH.shape[0], format="csr"))).solve(X[:, j].astype(complex))
+                else:
+                    y = np.linalg.solve(_dense(PH) + shift * np.eye(PH.shape[0]), X[:, j])
+            except (np.linalg.LinAlgError, RuntimeError):
+                continue
+            if np.all(np.isfinite(y)) and np.any(y):
+                Y[:, j] = y / np.linalg.norm(y)
+                break
+        else:
+            Y[:, j] = X[:, j].conj()  # fall back to the symmetric guess
+    return Y
+
+
+def eigen_errors(M, D, K, modes: Modes) -> np.ndarray:
+    """(k,) estimated relative error of each eigenvalue lambda of (lambda^2 M + lambda D + K)
+    x = 0 (``D`` None: undamped), from its residual and its componentwise condition.
+
+    kappa = |y|^T (|K| + |lambda| |D| + |lambda|^2 |M|) |x| / |lambda y^H P'(lambda) x| is how
+    much a relative perturbation of every matrix entry (round-off: eps) moves lambda, y the
+    left eigenvector (conj(x) when M, D and K are symmetric, else computed:
+    :func:`_left_vectors`); the residual eta = sum_i |x_i| |(P(lambda) x)_i| / (|x|^T (...)
+    |x|) is the solver's backward error. The estimate is (eps + eta) kappa; 0 for rigid-body
+    modes (lambda = 0). For a fine mesh kappa grows as (rotor length / shortest element)^4.
+    """
+    lam, X = modes.eigenvalues, modes.shapes
+    A = np.abs(X)
+    MX, KX = M @ X, K @ X
+    symmetric = _symmetric(M) and _symmetric(D) and _symmetric(K)
+    # Y^T stands for y^H: Y = conj(y) = x for complex-symmetric P
+    Y = X if symmetric else _left_vectors(M, D, K, lam, X).conj()
+    B = np.abs(Y)
+    scale = np.sum(A * (abs(K) @ A), axis=0) + np.abs(lam) ** 2 * np.sum(A * (abs(M) @ A),
+                                                                          axis=0)
+    scale_y = np.sum(B * (abs(K) @ A), axis=0) + np.abs(lam) ** 2 * np.sum(B * (abs(M) @ A),
+                                                                            axis=0)
+    R = KX + lam**2 * MX
+    dP = 2 * lam * np.sum(Y * MX, axis=0)
+    if D is not None:
+        DX = D @ X
+        scale = scale + np.abs(lam) * np.sum(A * (abs(D) @ A), axis=0)
+        scale_y = scale_y + np.abs(lam) * np.sum(B * (abs(D) @ A), axis=0)
+        R = R + lam * DX
+        dP = dP + np.sum(Y * DX, axis=0)
+    eta = np.sum(A * np.abs(R), axis=0) / np.where(scale > 0, scale, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        err = (EPS + eta) * scale_y / np.abs(lam * dP)
+    return np.where(lam == 0, 0.0, np.where(np.isfinite(err), err, np.inf))
+
+
+def verified(solve, M, D, K, method: Method = "auto") -> Modes:
+    """``solve(method)`` with the estimated error of each mode (:func:`eigen_errors`) stored.
+
+    When a dense solution is not accurate (any error above ACCURATE), the sparse
+    shift-invert solution is computed too and the more accurate one kept: for ill-conditioned
+    matrices (a near-singular mass matrix, stiffnesses of very different size) the dense
+    first-order eigenproblem loses digits that shift-invert keeps.
+    """
+    modes = solve(method)
+    if modes.error is None:  # else set by the solver (projected: :func:`_damped_sparse`)
+        modes.error = eigen_errors(M, D, K, modes)
+    n, k = M.shape[0], len(modes.eigenvalues)
+    worst = modes.error.max(initial=0.0)
+    if _use_sparse(n, k, method) or not _use_sparse(n, k, "sparse") or worst <= ACCURATE:
+        return modes
+    try:
+        other = solve("sparse")
+    except CheckFailed:
+        return modes  # keep the dense solution, with its error estimate
+    if other.error is None:
+        other.error = eigen_errors(M, D, K, other)
+    return other if other.error.max(initial=0.0) < worst else modes
 
 
 def coupled_modes(model: Model, speed_hz: float = 0.0, n_modes: int = 12,
-                  couplings: Couplings = "active", bearings: bool = True) -> Modes:
-    """Modes of the whole system at ``speed_hz``, bearings' negative stiffness included."""
-    M, D, K = system_matrices(model, speed_hz, couplings=couplings, bearings=bearings)
-    if speed_hz == 0 and not np.any(D):
-        return undamped_modes(M, K, n_modes)
+                  couplings: Couplings = "active", bearings: bool = True,
+                  method: Method = "auto") -> Modes:
+    """Modes of the whole system at ``speed_hz``, bearings' negative stiffness included,
+    checked (:func:`verified`)."""
+    M, D, K = system_matrices(model, speed_hz, couplings=couplings, bearings=bearings,
+                              sparse=model.is_sparse or _use_sparse(model.n_dof, n_modes,
+                                                                    method))
+    nr = model.rotor.n_dof
+    if speed_hz == 0 and not _any(D):
+        return verified(lambda m: undamped_modes(M, K, n_modes, m), M, None, K, method)
     if speed_hz == 0:
-        return planar_damped_modes(M, D, K, n_modes, rotor_rows=model.rotor.n_dof)
-    return damped_modes(M, D, K, n_modes, rotor_rows=model.rotor.n_dof)
+        return verified(lambda m: planar_damped_modes(M, D, K, n_modes, rotor_rows=nr,
+                                                      method=m), M, D, K, method)
+    return verified(lambda m: damped_modes(M, D, K, n_modes, rotor_rows=nr, method=m),
+                    M, D, K, method)
 
 
 @dataclass
@@ -247,12 +573,22 @@ class Campbell:
         """Speeds where a rotor mode crosses the ``order`` x speed line, with its whirl.
 
         Modes with less than ``min_rotor_fraction`` of their kinetic energy in the rotor
-        (a secondary shaft's own modes) are not critical speeds of the rotor.
+        (a secondary shaft's own modes) are not critical speeds of the rotor, and a mode at
+        0 Hz meeting the line at zero speed is none either: rigid-body modes, and real
+        eigenvalues (overdamped, or statically unstable: see :attr:`Modes.unstable`).
         """
+        f_zero = 1e-9 * max(float(np.max(self.speeds_hz, initial=0.0)), 1.0)
         out = []
         for k in range(self.frequency_hz.shape[1]):
             g = self.frequency_hz[:, k] - order * self.speeds_hz
+            f = self.frequency_hz[:, k]
             for i in range(len(g) - 1):
+                # the k-th column is the k-th mode by |lambda|: where the number of 0 Hz
+                # modes (rigid, overdamped) changes with speed, it jumps to another mode
+                # (a free rotor: 0.15 Hz -> 1104 Hz): no crossing of one mode's branch
+                lo, hi = min(f[i], f[i + 1]), max(f[i], f[i + 1])
+                if lo <= 0 or hi - lo > 0.5 * hi:
+                    continue
                 if g[i] == 0 or g[i] * g[i + 1] < 0:
                     t = g[i] / (g[i] - g[i + 1]) if g[i] != g[i + 1] else 0.0
                     j = i if t < 0.5 else i + 1
@@ -260,45 +596,65 @@ class Campbell:
                             and self.rotor_fraction[j, k] < min_rotor_fraction):
                         continue
                     sp = self.speeds_hz[i] + t * (self.speeds_hz[i + 1] - self.speeds_hz[i])
+                    if sp <= f_zero:
+                        continue  # a 0 Hz mode (rigid body, divergent, overdamped) at rest
                     out.append((float(sp), str(self.whirl[j, k])))
         return sorted(out)
 
 
-def modal_basis(M: np.ndarray, K: np.ndarray, n_basis: int) -> np.ndarray:
-    """The ``n_basis`` lowest undamped modes (n, n_basis), M-orthonormal."""
+def modal_basis(M: np.ndarray, K: np.ndarray, n_basis: int, method: Method = "auto"
+                ) -> np.ndarray:
+    """The ``n_basis`` lowest undamped modes (n, n_basis), M-orthonormal. With the sparse
+    solver the basis is widened by the rest of a degenerate pair it would cut in two."""
+    return _modal_basis(M, K, n_basis, method)[1]
+
+
+def _modal_basis(M, K, n_basis: int, method: Method = "auto") -> tuple[np.ndarray, np.ndarray]:
     n = M.shape[0]
     nb = min(n, n_basis)
-    _, phi = sla.eigh(K, M, subset_by_index=[0, nb - 1])
-    return phi
+    if not _use_sparse(n, nb, method):
+        w2, phi = sla.eigh(_dense(K), _dense(M), subset_by_index=[0, nb - 1])
+        return w2, phi
+    w2, phi = lowest_undamped(M, (K + K.T) / 2, nb + 2)
+    while nb < len(w2) and abs(w2[nb] - w2[nb - 1]) <= 1e-8 * max(abs(w2[nb]), 1e-300):
+        nb += 1
+    return w2[:nb], phi[:, :nb]
 
 
 def campbell(model: Model, speeds_hz: np.ndarray, n_modes: int = 12,
              couplings: Couplings = "active", bearings: bool = True,
-             n_basis: int | None = None) -> Campbell:
+             n_basis: int | None = None, method: Method = "auto") -> Campbell:
     """Damped natural frequencies of the coupled system at each speed (Campbell diagram).
 
     The speed-dependent eigenproblem is solved in the basis of the ``n_basis`` lowest
     undamped modes at rest (default max(4 n_modes, 40), or every DOF if fewer), into which
     M, C, G and K are projected exactly; ``n_basis=0`` solves the full problem at each speed.
-    tests/test_modal.py checks the projected frequencies against the full ones.
+    Rigid-body basis modes keep exactly zero stiffness in the projection, so they stay at
+    0 Hz. tests/test_modal.py checks the projected frequencies against the full ones.
     """
     speeds_hz = np.asarray(speeds_hz, dtype=float)
-    M, D0, K = system_matrices(model, 0.0, couplings=couplings, bearings=bearings)
-    n = M.shape[0]
+    n = model.n_dof
     nb = n if n_basis == 0 else min(n, n_basis or max(4 * n_modes, 40))
+    large = model.is_sparse or _use_sparse(n, nb, method)
+    M, D0, K = system_matrices(model, 0.0, couplings=couplings, bearings=bearings,
+                               sparse=large)
+    G = model.sparse("G") if large else model.dense("G")
     if nb < n:
-        phi = modal_basis(M, K, nb)
-        Mr, Kr, Dr, Gr = (phi.T @ X @ phi for X in (M, K, D0, model.G))
+        w2, phi = _modal_basis(M, K, nb, method)
+        Mr, Kr, Dr, Gr = (phi.T @ X @ phi for X in (M, K, D0, G))
+        rigid = np.abs(w2) < 1e-9 * max(np.abs(w2).max(), 1.0)
+        Kr[rigid, :] = 0.0
+        Kr[:, rigid] = 0.0
     else:
-        phi, Mr, Kr, Dr, Gr = np.eye(n), M, K, D0, model.G
+        phi, Mr, Kr, Dr, Gr = np.eye(n), _dense(M), _dense(K), _dense(D0), _dense(G)
     F = np.zeros((len(speeds_hz), n_modes))
     Z = np.zeros_like(F)
     R = np.zeros_like(F)
     W = np.full(F.shape, "planar", dtype=object)
     nr = model.rotor.n_dof
-    Mrot = phi[:nr].T @ M[:nr, :nr] @ phi[:nr]  # rotor kinetic-energy form in the basis
-    for i, sp in enumerate(speeds_hz):
-        m = damped_modes(Mr, Dr - TWO_PI * sp * Gr, Kr, n_modes)
+    Mrot = phi[:nr].T @ _sub(M, slice(0, nr), slice(0, nr)) @ phi[:nr]  # rotor kinetic form
+    for i, sp_ in enumerate(speeds_hz):
+        m = damped_modes(Mr, Dr - TWO_PI * sp_ * Gr, Kr, n_modes, method="dense")
         rotor_shapes = phi[:nr] @ m.shapes
         k = len(m.frequency_hz)
         F[i, :k], Z[i, :k] = m.frequency_hz, m.damping_ratio

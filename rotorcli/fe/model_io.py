@@ -5,12 +5,18 @@ Layout under the model artifact's root:
 ``/dofs/labels``, ``/members/<name>/{nodes,z,first_dof}`` (+ attr ``rotating``),
 ``/bearings/{axes,kn,ki,bias_current,bearing_constant,gap,current_limit,clearance}``,
 ``/sensors/external_axes``.
+
+A sparse model's (n, n) matrices (and B_unbalance) are stored as CSR groups instead of dense
+datasets: ``/matrices/<name>/{data,indices,indptr}`` with attributes ``layout = "csr"``,
+``shape`` and ``units``; :func:`load_model` reads either layout back as dense arrays (or as
+CSR with ``sparse=True``).
 """
 
 from __future__ import annotations
 
 import h5py
 import numpy as np
+import scipy.sparse as sp
 
 from ..artifacts import Artifact, write_array
 from ..errors import InputError
@@ -25,10 +31,52 @@ BEARING_UNITS = {"kn": "N/m", "ki": "N/A", "bias_current": "A", "bearing_constan
                  "gap": "m", "current_limit": "A", "clearance": "m"}
 
 
+def _write_matrix(g: h5py.Group, name: str, A, units: str, **attrs) -> None:
+    if not sp.issparse(A):
+        write_array(g, name, A, units, **attrs)
+        return
+    A = sp.csr_array(A)
+    h = g.create_group(name)
+    h.attrs.update({"layout": "csr", "shape": A.shape, "units": units, **attrs})
+    write_array(h, "data", A.data, units)
+    write_array(h, "indices", A.indices, "1")
+    write_array(h, "indptr", A.indptr, "1")
+
+
+def _read_matrix(art: Artifact, name: str, shape: tuple[int | None, ...], sparse: bool):
+    """Dataset or CSR group ``name``, checked against ``shape``."""
+    node = art.f.get(name)
+    if not isinstance(node, h5py.Group):
+        A = art.array(name, shape)
+        return sp.csr_array(A) if sparse else A
+    shp = tuple(int(v) for v in node.attrs.get("shape", ()))
+    if node.attrs.get("layout") != "csr" or len(shp) != len(shape) or any(
+            s is not None and s != a for s, a in zip(shape, shp, strict=True)):
+        raise InputError(f"group /{name} is not a CSR matrix of shape {shape}", file=art.path)
+    try:
+        A = sp.csr_array((art.array(f"{name}/data"), art.array(f"{name}/indices"),
+                          art.array(f"{name}/indptr")), shape=shp)
+        A.check_format(full_check=True)
+    except ValueError as exc:
+        raise InputError(f"group /{name} is not a valid CSR matrix ({exc})",
+                         file=art.path) from None
+    return A if sparse else A.toarray()
+
+
+def _b_unbalance(model: Model):
+    if not model.is_sparse:
+        return model.B_unbalance
+    r = model.rotor
+    k = np.arange(len(r.nodes))
+    rows = np.concatenate([r.first_dof + 4 * k, r.first_dof + 4 * k + 1])
+    cols = np.concatenate([2 * k, 2 * k + 1])
+    return sp.csr_array((np.ones(len(rows)), (rows, cols)), shape=(model.n_dof, 2 * len(k)))
+
+
 def save_model(f: h5py.Group, model: Model) -> None:
     g = f.create_group("matrices")
     for name, units in MATRIX_UNITS.items():
-        write_array(g, name, getattr(model, name), units)
+        _write_matrix(g, name, getattr(model, name), units)
     write_array(f.require_group("dofs"), "labels", np.array(model.dof_labels, dtype=object), "1")
     mg = f.create_group("members")
     for i, m in enumerate(model.members):
@@ -45,24 +93,27 @@ def save_model(f: h5py.Group, model: Model) -> None:
     b.attrs["amplifier_bandwidth_hz"] = (np.nan if model.amplifier_bandwidth_hz is None
                                          else float(model.amplifier_bandwidth_hz))
     b.attrs["loop_delay_s"] = float(model.loop_delay_s)
-    write_array(g, "B_unbalance", model.B_unbalance, "1",
-                note="columns: Fx, Fy at each rotor node in order")
+    _write_matrix(g, "B_unbalance", _b_unbalance(model), "1",
+                  note="columns: Fx, Fy at each rotor node in order")
     write_array(f.require_group("sensors"), "external_axes",
                 np.array(model.external_axes, dtype=object), "1")
     f.attrs["model_name"] = model.name
 
 
-def load_model(art: Artifact) -> Model:
-    """Rebuild the model stored in an open artifact, checking the shapes agree."""
+def load_model(art: Artifact, sparse: bool = False) -> Model:
+    """Rebuild the model stored in an open artifact, checking the shapes agree. Its (n, n)
+    matrices are dense arrays, or CSR arrays with ``sparse=True``, whichever way stored."""
     f = art.f
     if "matrices" not in f or "members" not in f:
         raise InputError("group /matrices or /members is missing: not a model", file=art.path)
-    M = art.array("matrices/M")
+    if "matrices/M" not in f:
+        raise InputError("dataset /matrices/M is missing", file=art.path)
+    M = _read_matrix(art, "matrices/M", (None, None), sparse)
     if M.ndim != 2 or M.shape[0] != M.shape[1]:
         raise InputError(f"dataset /matrices/M has shape {M.shape}, expected square",
                          file=art.path)
     n = M.shape[0]
-    mats = {k: art.array(f"matrices/{k}", (n, n)) for k in
+    mats = {k: _read_matrix(art, f"matrices/{k}", (n, n), sparse) for k in
             ("K", "C", "G", "K_active", "C_active", "K_inactive", "C_inactive")}
     axes = [str(a) for a in art.array("bearings/axes")] if "bearings/axes" in f else []
     a = len(axes)

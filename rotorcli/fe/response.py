@@ -6,8 +6,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import sweep as rb
 from .assembly import Model, X, Y, unbalance_vector
 from .modal import TWO_PI, Couplings, system_matrices
+from .sparse import DENSE_MAX_DOF
+
+
+def _large(model: Model, method: str) -> bool:
+    """Solve in a checked reduced basis (:mod:`rotorcli.fe.sweep`) rather than densely?"""
+    if method == "dense":
+        return False
+    return method == "reduced" or model.is_sparse or model.n_dof > DENSE_MAX_DOF
 
 
 def receptance(M: np.ndarray, D: np.ndarray, K: np.ndarray, omega: float) -> np.ndarray:
@@ -22,19 +31,34 @@ def unbalance_response(
     *,
     couplings: Couplings = "active",
     bearings: bool = True,
+    method: str = "auto",
 ) -> np.ndarray:
     """Steady synchronous response phasors Q (s, n), m, to unbalance at each speed.
 
-    ``unbalances``: (node, m e in kg m, phase in degrees). Forcing frequency = speed.
+    ``unbalances``: (node, m e in kg m, phase in degrees). Forcing frequency = speed. At
+    zero speed the force m e Omega^2 and so the response are 0 (also for a free-free rotor,
+    whose static problem is singular). ``method``: 'dense' solves every speed directly,
+    'reduced' in a checked reduced basis (:func:`rotorcli.fe.sweep.unbalance`), 'auto' the
+    latter above DENSE_MAX_DOF DOFs.
     """
     speeds_hz = np.asarray(speeds_hz, dtype=float)
-    M, D0, K = system_matrices(model, 0.0, couplings=couplings, bearings=bearings)
+    large = _large(model, method)
+    M, D0, K = system_matrices(model, 0.0, couplings=couplings, bearings=bearings,
+                               sparse=large)
     f1 = sum((unbalance_vector(model, n, me, ph) for n, me, ph in unbalances),
              start=np.zeros(model.n_dof, dtype=complex))
+    if large:
+        w = TWO_PI * speeds_hz
+        s = rb.Sweep(M, D0, model.sparse("G"), K, g_scale=1.0)
+        V0 = rb.rest_basis(M, K, float(w.max(initial=0.0)))
+        return rb.unbalance(s, f1, w, V0)
     out = np.zeros((len(speeds_hz), model.n_dof), dtype=complex)
+    G = model.dense("G")
     for i, sp in enumerate(speeds_hz):
         w = TWO_PI * sp
-        D = D0 - w * model.G
+        if w == 0:
+            continue  # no force, no response
+        D = D0 - w * G
         out[i] = np.linalg.solve(K - w**2 * M + 1j * w * D, w**2 * f1)
     return out
 
@@ -68,16 +92,30 @@ def max_singular_value(
     couplings: Couplings = "active",
     bearings: bool = True,
     chunk: int = 64,
+    method: str = "auto",
+    notes: list[str] | None = None,
 ) -> np.ndarray:
     """Largest singular value of the rotor rows of the receptance, (f,), m/N (Section 3.2.1).
 
     ``rotor_alone``: the rotor's own receptance (its supports only); otherwise the rotor rows
-    of the whole coupled system's receptance (all columns).
+    of the whole coupled system's receptance (all columns). ``method`` as for
+    :func:`unbalance_response` (:func:`rotorcli.fe.sweep.max_singular`); ``notes``: gets a
+    line when the reduced values are checked to worse than 1e-6 relative.
     """
-    M, D, K = system_matrices(model, speed_hz, couplings=couplings, bearings=bearings)
+    large = _large(model, method)
+    M, D, K = system_matrices(model, speed_hz, couplings=couplings, bearings=bearings,
+                              sparse=large)
     r = model.rotor.dofs
+    if large:
+        sv, gap = _max_sv_reduced(model, M, D, K, freqs_hz, speed_hz, rotor_alone)
+        if gap > 1e-6 and notes is not None:
+            notes.append(f"{'rotor-alone' if rotor_alone else 'coupled'} singular values "
+                         f"(reduced basis) agree with the exact receptance to {gap:.1e} "
+                         "relative at the check frequencies")
+        return sv
     if rotor_alone:
-        M, D, K = M[r, r], model.C[r, r] - TWO_PI * speed_hz * model.G[r, r], model.K[r, r]
+        C, G, Kd = model.dense("C"), model.dense("G"), model.dense("K")
+        M, D, K = M[r, r], C[r, r] - TWO_PI * speed_hz * G[r, r], Kd[r, r]
     nr = model.rotor.n_dof
     w = TWO_PI * np.asarray(freqs_hz, dtype=float)
     out = np.zeros(len(w))
@@ -87,3 +125,15 @@ def max_singular_value(
         H = np.linalg.inv(Z)[:, :nr, :]
         out[s:s + chunk] = np.linalg.svd(H, compute_uv=False)[:, 0]
     return out
+
+
+def _max_sv_reduced(model: Model, M, D, K, freqs_hz, speed_hz: float, rotor_alone: bool
+                    ) -> tuple[np.ndarray, float]:
+    r = model.rotor.dofs
+    if rotor_alone:
+        M, K = model.sparse("M")[r][:, r], model.sparse("K")[r][:, r]
+        D = (model.sparse("C") - TWO_PI * speed_hz * model.sparse("G"))[r][:, r]
+    w = TWO_PI * np.asarray(freqs_hz, dtype=float)
+    s = rb.Sweep(M, D, 0 * M, K, g_scale=0.0)
+    V0 = rb.rest_basis(M, K, float(w.max(initial=0.0)), n_min=24)
+    return rb.max_singular(s, np.arange(model.rotor.n_dof), w, V0)

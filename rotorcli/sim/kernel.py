@@ -31,9 +31,10 @@ LAW_OFF, LAW_LINEAR, LAW_NONLINEAR = 0, 1, 2
 # columns of the contact-event table
 EV_T, EV_SPEED, EV_BEARING, EV_PEN, EV_FORCE, EV_ANGLE, EV_DUR = range(7)
 N_EV = 7
+#: control periods per call of the compiled loop (0.2 s at 10 kHz; tens of ms of CPU)
+BLOCK = 2000
 
 
-@njit(cache=True)
 def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
         kp, kix, kv, dp, dix, dcv, dgv,
         bp, bix, bv, Pi, Pe,
@@ -45,8 +46,15 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
         gi, ge, ni, ne, lsb, roi, roe, seed,
         eta0, deta0,
         out_cur, out_int, out_ext, out_eta, out_deta, rec_state,
-        ev, ev_n):
+        ev, ev_n, block=BLOCK):
     """Integrate ``n_ctrl`` control periods; returns -1, or the period where the state diverged.
+
+    The compiled loop (:func:`_periods`) runs ``block`` periods per call and keeps the
+    state between calls (modal state, controller state, loop-delay line, coil currents,
+    contact flags, rotor angle; numba's random generator is seeded once and continues), so
+    the result is bit-identical to one call's, and Python gets control every ``block``
+    periods: a signal (SIGINT/SIGTERM, handled only between bytecodes) stops a long run
+    within milliseconds.
 
     Shapes: r modes, a bearing axes, ai internal and e external sensor axes, nb contact pairs,
     nu unbalances, nc controller states. kp/kix/kv and dp/dix CSR (r rows) of Kr and of
@@ -63,16 +71,55 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     out_* (n_rec, .) filled at periods rec_start + j rec_every; ev (cap, 7) contact events,
     ev_n (2,) [events stored, events dropped].
     """
-    np.random.seed(seed)  # noqa: NPY002 - numba's own generator, seeded per run
-    r = eta0.shape[0]
+    a = bp.shape[0] - 1
+    nb = pairs.shape[0]
+    eta = eta0.copy()
+    deta = deta0.copy()
+    xc = np.zeros(Ad.shape[0])
+    buf = np.zeros((delay + 1, a))
+    ip0 = np.minimum(np.maximum(bias[0, :a], 0.0), ilim[:a])
+    im0 = ip0.copy()
+    in_contact = np.zeros(nb, dtype=np.int64)
+    cur_ev = np.full(nb, -1, dtype=np.int64)
+    theta = np.zeros(1)
+    for k0 in range(0, n_ctrl, block):
+        status = _periods(k0, min(k0 + block, n_ctrl), nsub, nsub_c, dtc, rec_every,
+                          rec_start, kp, kix, kv, dp, dix, dcv, dgv, bp, bix, bv, Pi, Pe,
+                          up_, uix, uv, ume, upsi, f0, f2, omega, itest,
+                          law, bias, bpar, ilim, wc, delay, td, pairs, clr, tdpar,
+                          has_ctrl, Ad, Bd, Cd, Dd, gi, ge, ni, ne, lsb, roi, roe, seed,
+                          out_cur, out_int, out_ext, out_eta, out_deta, rec_state, ev, ev_n,
+                          eta, deta, xc, buf, ip0, im0, in_contact, cur_ev, theta)
+        if status >= 0:
+            return status
+    return -1
+
+
+@njit(cache=True)
+def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
+             kp, kix, kv, dp, dix, dcv, dgv,
+             bp, bix, bv, Pi, Pe,
+             up_, uix, uv, ume, upsi, f0, f2,
+             omega, itest,
+             law, bias, bpar, ilim, wc, delay,
+             td, pairs, clr, tdpar,
+             has_ctrl, Ad, Bd, Cd, Dd,
+             gi, ge, ni, ne, lsb, roi, roe, seed,
+             out_cur, out_int, out_ext, out_eta, out_deta, rec_state,
+             ev, ev_n,
+             eta, deta, xc, buf, ip0, im0, in_contact, cur_ev, theta_s):
+    """Periods ``k0 .. k1 - 1`` of :func:`run`; the state arrays (eta, deta, xc, buf, ip0,
+    im0, in_contact, cur_ev, theta_s (1,)) carry over from the previous block and are
+    updated in place. Returns -1, or the period where the state diverged."""
+    if k0 == 0:
+        np.random.seed(seed)  # noqa: NPY002 - numba's own generator, seeded per run
+    r = eta.shape[0]
     a = bp.shape[0] - 1
     ai = Pi.shape[0]
     ne_ = Pe.shape[0]
     nb = pairs.shape[0]
     nc = Ad.shape[0]
     n_rec = out_cur.shape[0]
-    eta = eta0.copy()
-    deta = deta0.copy()
     nu = ume.shape[0]
     xs = np.empty(r)
     vs_ = np.empty(r)
@@ -87,21 +134,12 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     yext = np.empty(ne_)
     u = np.empty(a)
     ua = np.empty(a)
-    xc = np.zeros(nc)
     xn = np.zeros(nc)
     L = delay + 1
-    buf = np.zeros((L, a))
     ipd = np.empty(a)
     imd = np.empty(a)
-    ip0 = np.empty(a)
-    im0 = np.empty(a)
-    for j in range(a):
-        ip0[j] = min(max(bias[0, j], 0.0), ilim[j])
-        im0[j] = ip0[j]
-    in_contact = np.zeros(nb, dtype=np.int64)
-    cur_ev = np.full(nb, -1, dtype=np.int64)
-    theta = 0.0
-    for k in range(n_ctrl):
+    theta = theta_s[0]
+    for k in range(k0, k1):
         t_k = k * dtc
         om_k = omega[k]
         alpha = (omega[k + 1] - om_k) / dtc
@@ -351,4 +389,5 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
             s += eta[i] + deta[i]
         if not math.isfinite(s):
             return k
+    theta_s[0] = theta
     return -1
