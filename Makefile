@@ -54,6 +54,9 @@ fuzz: $(STAMP)
 	@mkdir -p $(RESULTS)
 	ROTOR_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) ROTOR_FUZZ_STATS=$(RESULTS)/fuzz_config.json \
 	  $(PY) -m pytest -p no:xdist -s tests/test_fuzz_config.py
+	ROTOR_FUZZ_EXAMPLES=$$(( $(FUZZ_EXAMPLES) / 8 )) ROTOR_FUZZ_SLOW=1 \
+	  ROTOR_FUZZ_STATS=$(RESULTS)/fuzz_records.json \
+	  $(PY) -m pytest -p no:xdist -s tests/test_fuzz_records.py
 
 test-fast: $(STAMP)
 	$(PY) -m pytest -n $(PYTEST_WORKERS) -m "not slow"
