@@ -291,3 +291,26 @@ def test_bearing_nonlinearity_at_the_thesis_amplitude(nominal, delay):
         assert s["chosen"][0] == "loop_delay"
         assert params(d, "loop_delay")["delay_s"] == pytest.approx(delay, rel=0.10)
         assert s["error_after"] <= 0.5 * s["error_before"]
+
+
+def test_record_too_short_for_the_frf_ratio_is_refused(nominal):
+    """(issue 23) A PRBS record with fewer Welch segments than current axes made S_uu singular
+    (a LinAlgError traceback): refused as bad input, with the length it needs; one just long
+    enough passes."""
+    from rotorcli.diagnose.residual import NPERSEG, check_records, min_samples
+    from rotorcli.errors import InputError
+
+    rig, _, model = nominal
+    tr = parse_truth(rig)
+    need = min_samples(len(model.axes))
+    assert need == NPERSEG + 4 * NPERSEG // 2  # 4 current axes: 5 half-overlapping segments
+
+    def rec(n):
+        return measure(rig, tr, MeasureOptions(test="prbs", duration_s=n / 2000.0,
+                                               sample_rate_hz=2000.0, seed=1,
+                                               amplitude_a=0.05))
+
+    with pytest.raises(InputError) as exc:
+        check_records(model, [rec(1200)])
+    assert "/time" in str(exc.value) and str(need) in str(exc.value)
+    check_records(model, [rec(need)])

@@ -123,6 +123,13 @@ class Context:
         return self._reduced[struct]
 
 
+def min_samples(n_inputs: int) -> int:
+    """Samples a record needs for the H1 estimate of :func:`_frf_ratio`: more Welch segments
+    (NPERSEG long, half overlapping) than current axes, else S_uu is singular; and at least two
+    segments."""
+    return NPERSEG + max(n_inputs, 1) * (NPERSEG // 2)
+
+
 def check_records(model: Model, records: list[Record]) -> None:
     """Refuse records the diagnosis cannot simulate (InputError, exit 2)."""
     if not records:
@@ -133,9 +140,13 @@ def check_records(model: Model, records: list[Record]) -> None:
             raise InputError("a sweep record switches one end's bearing off; diagnose "
                              "simulates records at one bias current (use prbs or impulse "
                              "records)", file=rec.path, field="kind")
-        if rec.n < 2 * NPERSEG:
-            raise InputError(f"{rec.n} samples; diagnose needs at least {2 * NPERSEG}",
-                             file=rec.path, field="/time")
+        need = min_samples(np.asarray(rec.current).shape[1])
+        if rec.n < need:
+            raise InputError(f"{rec.n} samples ({rec.n / rec.sample_rate_hz:.3g} s); diagnose "
+                             f"needs at least {need} ({need / rec.sample_rate_hz:.3g} s at this "
+                             f"rate): more Welch segments of {NPERSEG} samples than current "
+                             "axes for the measured/model FRF ratio", file=rec.path,
+                             field="/time")
         if rec.external is not None and len(model.external_axes) != rec.external.shape[1]:
             raise InputError(f"/external has {rec.external.shape[1]} axes, the model's external"
                              f" sensors {model.external_axes}", file=rec.path, field="/external")
