@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from test_cli_build import GOOD
 from typer.testing import CliRunner
 
 from rotorcli.cli import app
@@ -25,35 +26,7 @@ from rotorcli.cli import app
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
 
-TINY = """
-name: tiny
-materials: {steel: {E: 2.1e+11, density: 7850}}
-members:
-  - name: rotor
-    rotating: true
-    material: steel
-    node_prefix: R
-    elements: [{length: 0.1, od: 0.05, id: 0.03, repeat: 4}]
-  - name: shaft
-    material: steel
-    node_prefix: S
-    elements: [{length: 0.1, od: 0.02, repeat: 4}]
-discs:
-  - {name: d1, node: R3, mass: 2.0, diameter: 0.1, thickness: 0.02}
-supports:
-  - {node: R1, k: 1.0e+8}
-  - {node: R5, k: "1e5 N/mm"}
-  - {node: S1, k: 1.0e+9, kr: 1.0e+5}
-magnetic_bearings:
-  - {name: mb, rotor_node: R4, shaft_node: S4, axes: [x1, y1], turns: 100,
-     pole_area: 1.0e-4, gap: 0.7 mm, bias_current: 3, current_limit: 6, clearance: 0.4 mm}
-sensors:
-  internal: [{name: s1, rotor_node: R4, shaft_node: S4, axes: [x1, y1]}]
-  external: [{name: e1, rotor_node: R4, axes: [x1, y1]}]
-speed_range: {min: 0, max: 100}
-unbalance: [{node: R3, mass: 0.001, radius: 0.02}]
-analysis: {campbell_speeds: 5, response_speeds: 20, sv_points: 20}
-"""
+TINY = GOOD  # the small rig of test_cli_build: rotor, shaft, bearing, both sensor sets
 
 
 def _run(args: list):
