@@ -11,7 +11,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
 .PHONY: all install reproduce test test-fast fuzz test-latest lock golden bench lint clean help \
-        check-golden ci screenshot
+        check-golden ci screenshot bench-diagnose bench-identify bench-robust
 all: reproduce
 
 help:
@@ -23,6 +23,7 @@ help:
 	@echo "make lock       - re-resolve requirements.lock from the ranges in pyproject.toml"
 	@echo "make test-latest - the tests in a separate venv with the newest allowed versions"
 	@echo "make bench      - install, then run the benchmarks"
+	@echo "make bench-diagnose / bench-identify / bench-robust - one stage's randomised benchmark"
 	@echo "make lint       - ruff"
 
 # The environment comes from the lock file (exact versions and hashes); `make lock` refreshes it
@@ -39,8 +40,9 @@ install: $(STAMP)
 
 include pipelines/case_study.mk
 include pipelines/thesis_rig.mk
+include pipelines/overhung_rig.mk
 
-reproduce: $(STAMP) case_study thesis_rig $(RESULTS)/report.html
+reproduce: $(STAMP) case_study thesis_rig overhung_rig $(RESULTS)/report.html
 	@echo "reproduction complete: see $(RESULTS)/"
 
 # tests run on every core (pytest-xdist); `-m "not slow"` leaves out the end-to-end ones
@@ -84,6 +86,7 @@ test-latest:
 check-golden: reproduce
 	$(ROTOR) diff $(RESULTS)/case_study $(RESULTS)/golden/case_study
 	$(ROTOR) diff $(RESULTS)/thesis_rig $(RESULTS)/golden/thesis_rig
+	$(ROTOR) diff $(RESULTS)/overhung_rig $(RESULTS)/golden/overhung_rig
 	@echo "rotor inspect on every artifact (count by kind):"
 	@set -o pipefail; for f in $(RESULTS)/*/*.h5 $(RESULTS)/*/records/*.h5; do \
 	  $(ROTOR) inspect $$f | sed -n 1p || exit 1; done | awk '{print $$2}' | sort | uniq -c
@@ -94,17 +97,27 @@ ci: test check-golden
 golden: reproduce
 	cp $(RESULTS)/case_study/metrics.json $(RESULTS)/golden/case_study/metrics.json
 	cp $(RESULTS)/thesis_rig/metrics.json $(RESULTS)/golden/thesis_rig/metrics.json
+	mkdir -p $(RESULTS)/golden/overhung_rig
+	cp $(RESULTS)/overhung_rig/metrics.json $(RESULTS)/golden/overhung_rig/metrics.json
 
 bench: $(STAMP)
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+# the randomised benchmarks of single stages (each writes results/bench/<stage>.json)
+bench-diagnose: $(STAMP)
+	$(PY) benchmarks/diagnose_matrix.py
+bench-identify: $(STAMP)
+	$(PY) benchmarks/bench_identify.py
+bench-robust: $(STAMP)
+	$(PY) benchmarks/bench_robust.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check rotorcli tests benchmarks
 
 clean:
-	rm -rf $(RESULTS)/case_study $(RESULTS)/thesis_rig
+	rm -rf $(RESULTS)/case_study $(RESULTS)/thesis_rig $(RESULTS)/overhung_rig
 
-$(RESULTS)/report.html: $(CS_OUT) $(TR_OUT)
+$(RESULTS)/report.html: $(CS_OUT) $(TR_OUT) $(OV_OUT)
 	$(ROTOR) report $(RESULTS) -o $@
 
 # look at the report as a browser shows it (needs Debian's chromium)

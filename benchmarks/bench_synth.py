@@ -3,7 +3,9 @@
 Run: `.venv/bin/python benchmarks/bench_synth.py`. Prints wall times (best of several
 repeats) for: the reduction to the design model, the well-posedness checks, the gamma
 bisection over sb10fd (in-process and in the time-limited child process), the whole H-inf
-stage with verification on the full model, and the PD stage.
+stage with verification on the full model, and the PD stage; the plant-derived defaults
+(PD gains, H-inf weights); the export of the 48-state controller (C source, balanced
+truncation to 12 states, second-order sections of the reduced one) and the loop curves.
 """
 
 from __future__ import annotations
@@ -59,6 +61,29 @@ def main() -> None:
     print(f"synth hinf (with verification)    {t_hinf:8.3f} s (order {ctrl.order}, "
           f"gamma {ctrl.gamma:.4g}, verified {ctrl.verified})")
     print(f"synth pd (with verification)      {t_pd:8.3f} s")
+    from rotorcli.control import export as X
+    from rotorcli.control.pd import plant_pd_gains
+    from rotorcli.control.verify import loop_curves
+    from rotorcli.control.weights import plant_weights
+
+    t_pg, _ = best(lambda: plant_pd_gains(model))
+    t_pw, _ = best(lambda: plant_weights(model))
+    Kd = ctrl.Kd
+    e = X.Exported(Kd.A, Kd.B, Kd.C, Kd.D, Kd.dt, list(model.axes), model.current_limit,
+                   "hinf", "tustin")
+    t_c, _ = best(lambda: X.to_c(e))
+    t_red, (Kr, Krd, _) = best(lambda: X.reduce_controller(ctrl.Kc, 12, Kd.dt))
+    er = X.Exported(Krd.A, Krd.B, Krd.C, Krd.D, Kd.dt, list(model.axes), model.current_limit,
+                    "hinf", "tustin")
+    t_sos, ch = best(lambda: X.to_sos(er))
+    t_loops, _ = best(lambda: loop_curves(model, (Kd.A, Kd.B, Kd.C, Kd.D), Kd.dt,
+                                          [0.0, float(speeds.max())]), repeats=2)
+    print(f"plant PD gains (kd scan)          {t_pg:8.3f} s")
+    print(f"plant H-inf weights               {t_pw:8.3f} s")
+    print(f"export C ({Kd.n} states)             {t_c:8.3f} s")
+    print(f"balanced truncation to 12         {t_red:8.3f} s")
+    print(f"second-order sections (12 states) {t_sos:8.3f} s ({len(ch)} channels)")
+    print(f"loop curves (2 speeds)            {t_loops:8.3f} s")
 
 
 if __name__ == "__main__":

@@ -30,6 +30,7 @@
 # stated 30 kg rather than bending the geometry; `rotor build` reports the frequencies it
 # gives and tests/test_thesis_tables.py checks both statements.
 name: case_study
+reference: thesis_ch3         # the thesis Section 3.2 example: Tables 3.2, 3.3 beside this run
 description: Thesis Section 3.2 example, hollow rotor with concentric secondary shaft
 materials:
   steel: {E: 2.1e+11, density: 7850}

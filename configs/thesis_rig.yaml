@@ -29,6 +29,7 @@
 # at the other bias currents follows: x 0.969 / 0.847 / 0.708 at 2 / 4 / 5 A against the
 # table's 0.985 / 0.860 / 0.727.
 name: thesis_rig
+reference: thesis_ch6         # the thesis rig: its report rows show Tables 6.2-7.3 beside this run
 description: Chapter 6 test rig, nominal model
 materials:
   steel: {E: 2.1e+11, density: 7850}

@@ -3,7 +3,7 @@
 # stiffness, secondary-shaft clamp lateral and torsional stiffness; per axis (x, y) and per
 # end, so that Table 6.2's x/y and end-to-end differences can be reached. 23 factors on the
 # nominal quantities of configs/thesis_rig.yaml (value = factor x nominal). Schema:
-# rotorcli/identify_params.py. kn and ki are per axis: both follow from the axis's own
+# docs/params.md. kn and ki are per axis: both follow from the axis's own
 # bearing constant k0 (eq. 5.12), so a per-end ki cannot follow an axis whose k0 differs
 # (with ki per end the fit stalls at 3x NRMSE reduction on a rig whose k0 differ by axis).
 # Factors these records cannot determine (the rolling bearings' lateral stiffness; of each

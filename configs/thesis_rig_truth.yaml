@@ -17,6 +17,7 @@
 #   Section 6.5.1: damping rises with bias), an actual unbalance different from the declared
 #   example (two planes), and a small aerodynamic side load on the turbine.
 name: thesis_rig
+reference: thesis_ch6         # the thesis rig: its report rows show Tables 6.2-7.3 beside this run
 description: Chapter 6 test rig, virtual rig (nominal model + truth effects)
 materials:
   steel: {E: 2.1e+11, density: 7850}

@@ -6,7 +6,9 @@ TRUTH := configs/thesis_rig_truth.yaml
 REC := $(TR)/records
 BAL_RECS := $(REC)/balance_asis.h5 $(REC)/balance_trial_R5.h5 $(REC)/balance_trial_R9.h5 \
             $(REC)/balance_slowroll.h5
-ID_RECS := $(REC)/prbs_id.h5
+# identification at two bias currents (3 A, the model's, and 2 A): kn ~ ib^2, ki ~ ib
+# separate the bearings from the structure (Table 6.3, eq. 5.12; docs/params.md)
+ID_RECS := $(REC)/prbs_id.h5 $(REC)/prbs_id_2A.h5
 DIAG_RECS := $(REC)/prbs_diag_3A.h5 $(REC)/prbs_diag_2A.h5
 CL_RECS := $(REC)/impulse_pd.h5 $(REC)/impulse_hinf.h5 $(REC)/sweep_pd.h5 $(REC)/sweep_hinf.h5
 TR_RECS := $(REC)/prbs.h5 $(REC)/impulse.h5 $(REC)/sweep.h5 $(BAL_RECS) $(ID_RECS) $(DIAG_RECS) \
@@ -16,7 +18,7 @@ TR_RECS := $(REC)/prbs.h5 $(REC)/impulse.h5 $(REC)/sweep.h5 $(BAL_RECS) $(ID_REC
 TR_RUNDOWNS := $(TR)/rundown_none.h5 $(TR)/rundown_pd.h5 $(TR)/rundown_hinf.h5
 TR_FIGS := $(TR)/prbs.png $(TR)/impulse.png $(TR)/sweep.png $(TR)/balance_trial_R5.png \
            $(TR)/pd.response.png $(TR)/hinf.response.png $(TR)/impulse_compare.png \
-           $(TR)/sweep_compare.png
+           $(TR)/sweep_compare.png $(TR_RUNDOWNS:.h5=_cascade.png)
 TR_OUT := $(TR)/model.h5 $(TR)/campbell.png $(TR)/reduced.h5 $(TR_RECS) $(TR)/balance.h5 \
           $(TR)/identified.h5 $(TR)/diagnosed.h5 $(TR)/pd.h5 $(TR)/hinf.h5 $(TR_RUNDOWNS) \
           $(TR)/metrics.json $(TR_FIGS)
@@ -45,6 +47,9 @@ $(REC)/sweep.h5: $(TRUTH) | $(STAMP)
 $(REC)/prbs_id.h5: $(TRUTH) | $(STAMP)
 	$(ROTOR) measure $< --test prbs --seed 21 --duration 2 --amplitude 0.02 \
 	  --sample-rate 4000 --control-rate 8000 -o $@
+$(REC)/prbs_id_2A.h5: $(TRUTH) | $(STAMP)
+	$(ROTOR) measure $< --test prbs --seed 24 --duration 2 --amplitude 0.02 \
+	  --sample-rate 4000 --control-rate 8000 --bias-current 2 -o $@
 $(REC)/prbs_diag_3A.h5: $(TRUTH) | $(STAMP)
 	$(ROTOR) measure $< --test prbs --seed 22 --duration 1.5 --amplitude 0.05 \
 	  --sample-rate 2000 -o $@
@@ -95,15 +100,20 @@ $(TR)/balance.h5: $(BAL_RECS) $(TR)/model.h5
 
 # controllers designed on the diagnosed model (Section 7.2): the identified model with the
 # effects diagnose found (sensor scale, actuator lag/delay, ...) and re-identified with them
+# with the thesis's own design values: Table 7.1's PD gains and Table 7.3's weights (other
+# rigs get gains and weights derived from their plant)
+TR_WEIGHTS := configs/thesis_rig_weights.yaml
 $(TR)/pd.h5: $(TR)/diagnosed.h5
-	set -o pipefail; $(ROTOR) synth pd $< -o $@ --json | tail -n 1 > $(TR)/pd.json
-$(TR)/hinf.h5: $(TR)/diagnosed.h5
-	set -o pipefail; $(ROTOR) synth hinf $< -o $@ --json | tail -n 1 > $(TR)/hinf.json
+	set -o pipefail; $(ROTOR) synth pd $< --kp "10 N/mm" --kd "0.012 N s/mm" \
+	  --derivative-corner-hz "1650 rad/s" -o $@ --json | tail -n 1 > $(TR)/pd.json
+$(TR)/hinf.h5: $(TR)/diagnosed.h5 $(TR_WEIGHTS)
+	set -o pipefail; $(ROTOR) synth hinf $< --weights $(TR_WEIGHTS) -o $@ --json \
+	  | tail -n 1 > $(TR)/hinf.json
 
 # run-downs (Section 7.3) on the "real" rig: spin up to 150 Hz or touchdown, then coast
 # down; the same unbalance (the truth's, scaled until the uncontrolled rotor touches down)
 $(TR)/rundown_none.h5: $(TR)/diagnosed.h5 $(TRUTH)
-	set -o pipefail; $(ROTOR) rundown $< --truth $(TRUTH) --controller none -o $@ --json \
+	set -o pipefail; $(ROTOR) rundown $< --truth $(TRUTH) -o $@ --json \
 	  | tail -n 1 > $(TR)/rundown_none.json
 $(TR)/rundown_%.h5: $(TR)/diagnosed.h5 $(TR)/%.h5 $(TRUTH)
 	set -o pipefail; $(ROTOR) rundown $< --truth $(TRUTH) --controller $(TR)/$*.h5 -o $@ \
@@ -111,3 +121,7 @@ $(TR)/rundown_%.h5: $(TR)/diagnosed.h5 $(TR)/%.h5 $(TRUTH)
 
 $(TR)/metrics.json: $(filter %.h5,$(TR_OUT))
 	$(ROTOR) metrics $(TR)
+
+# run-down analysis (cascade with order lines, 1x Bode and polar, orbits with the clearance)
+$(TR)/rundown_%_cascade.png: $(TR)/rundown_%.h5 $(TR)/model.h5
+	$(ROTOR) figures $< -d $(TR) --model $(TR)/model.h5

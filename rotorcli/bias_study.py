@@ -23,6 +23,17 @@ from .sim.truth import Truth
 
 THESIS_TABLE_6_3 = {0.0: (47.7, 114.8), 2.0: (47.0, 114.5), 3.0: (44.1, 111.9),
                     4.0: (41.0, 109.2), 5.0: (34.7, 108.5)}
+#: default bias currents as fractions of the rig's nominal bias (a 3 A bias: 0, 2, 3, 4, 5 A
+#: as Table 6.3), kept at or below the current limit
+DEFAULT_FRACTIONS = (0.0, 2 / 3, 1.0, 4 / 3, 5 / 3)
+
+
+def default_currents(model: Model) -> list[float]:
+    """Bias currents A of a study of ``model``: :data:`DEFAULT_FRACTIONS` of its nominal
+    bias, those above its smallest current limit left out."""
+    ib = float(np.max(model.bias_current)) if len(model.bias_current) else 0.0
+    lim = float(np.min(model.current_limit)) if len(model.current_limit) else 0.0
+    return [round(f * ib, 6) for f in DEFAULT_FRACTIONS if f * ib <= lim + 1e-12]
 
 
 @dataclass
@@ -66,9 +77,15 @@ def bias_study(rig: Rig, truth: Truth, model: Model, currents: list[float], *,
     return rows
 
 
-def summary(rows: list[BiasRow]) -> dict:
-    return {"table": [{"bias_current_a": r.bias_current_a,
-                       "rotor_hz": {"measured": r.measured_rotor_hz, "model": r.model_rotor_hz},
-                       "shaft_hz": {"measured": r.measured_shaft_hz, "model": r.model_shaft_hz},
-                       "thesis_hz": THESIS_TABLE_6_3.get(r.bias_current_a)}
-                      for r in rows]}
+def summary(rows: list[BiasRow], reference: str | None = None) -> dict:
+    """The `--json` object; Table 6.3's values beside each row only for the thesis rig
+    (``reference`` "thesis_ch6")."""
+    table = []
+    for r in rows:
+        row = {"bias_current_a": r.bias_current_a,
+               "rotor_hz": {"measured": r.measured_rotor_hz, "model": r.model_rotor_hz},
+               "shaft_hz": {"measured": r.measured_shaft_hz, "model": r.model_shaft_hz}}
+        if reference == "thesis_ch6":
+            row["thesis_hz"] = THESIS_TABLE_6_3.get(r.bias_current_a)
+        table.append(row)
+    return {"table": table}

@@ -210,6 +210,19 @@ def _distinct(freqs: np.ndarray, rtol: float = 1e-4) -> list[float]:
     return out
 
 
+def _distinct_damping(freqs: np.ndarray, zeta: np.ndarray, rtol: float = 1e-4) -> list[float]:
+    """The damping ratio of each of :func:`_distinct`'s frequencies (same order and length):
+    that of the first mode (in frequency order) at each distinct frequency."""
+    out: list[float] = []
+    last = None
+    for i in np.argsort(freqs, kind="stable"):
+        f = float(freqs[i])
+        if last is None or abs(f - last) > rtol * max(f, 1e-9):
+            out.append(round(float(zeta[i]), 5))
+            last = f
+    return out
+
+
 def oscillatory(m: Modes) -> np.ndarray:
     """Mask of the modes that have a natural frequency: underdamped or rigid-body (0 Hz);
     not overdamped nor growing ones (real eigenvalues: :attr:`Modes.oscillatory`)."""
@@ -226,7 +239,8 @@ def summary(result: BuildResult) -> dict:
             "natural_frequencies_hz": [round(v, 4) for v in _distinct(f)],
             "by_plane_hz": {p: [round(float(v), 4) for v, q in zip(f, planes, strict=True)
                                 if q == p] for p in ("x", "y", "xy") if p in planes},
-            "damping_ratio": [round(float(z), 5) for z in m.damping_ratio[ok]],
+            # one per natural frequency above (x/y pairs of one frequency: the first's)
+            "damping_ratio": _distinct_damping(f, m.damping_ratio[ok]),
         }
     out = {
         "states": result.states,
@@ -252,4 +266,18 @@ def summary(result: BuildResult) -> dict:
             name: {"speed_hz": round(float(result.response_speeds_hz[np.argmax(c.rms_rotor_m)]), 3),
                    "rms_rotor_m": float(c.rms_rotor_m.max())}
             for name, c in result.unbalance.items()}
+    out["api684"] = _api684(result)
     return out
+
+
+def _api684(result: BuildResult) -> list[dict]:
+    """API 684 AF and separation margin of each critical speed against the speed range
+    (:func:`rotorcli.api684.assess`; `rotor campbell --operating` takes another range)."""
+    from .api684 import assess, campbell_damping
+
+    c, sr = result.campbell, result.rig.speed_range
+    crit = c.critical_speeds()
+    ub = result.unbalance.get("declared")
+    return [a.as_json() for a in assess(crit, [campbell_damping(c, s) for s, _ in crit],
+                                        sr.min, sr.max, result.response_speeds_hz,
+                                        None if ub is None else ub.rms_rotor_m)]

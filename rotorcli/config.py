@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import re
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import (
     AfterValidator,
@@ -456,9 +456,17 @@ class Analysis(Strict):
     )
 
 
+#: the thesis rigs a config may declare itself to be (`reference:`): only such a rig's report
+#: and summaries show the thesis's numbers beside its own (rotorcli/thesis.py)
+REFERENCES = ("thesis_ch3", "thesis_ch6")
+
+
 class Rig(Strict):
     name: Name
     description: str = Field("", max_length=10_000)
+    reference: Literal["thesis_ch3", "thesis_ch6"] | None = Field(
+        None, description="this rig is the thesis's (Ch. 3 case study or Ch. 6 test rig): "
+        "its thesis reference values are shown and checked")
     materials: dict[str, Material] = Field(min_length=1)
     members: list[Member] = Field(min_length=1)
     discs: list[Disc] = []

@@ -6,11 +6,17 @@ nonlinear bearings, touchdown and sensor effects. Tests (Sections 6.3, 6.5, 7.3.
 
 - ``prbs``: PRBS current on every axis (or ``axes``), +/- amplitude (0.2 A), 0-400 Hz;
 - ``impulse``: a short current burst on every axis (or ``axes``);
-- ``sweep``: rotating force at 1, 5, ..., 30, 31, ..., 150 Hz, ``dwell_s`` per frequency, one
+- ``sweep``: rotating force at 1, 5, ... Hz up to ``sweep_max_hz``, ``dwell_s`` per frequency, one
   end at a time with the other end's bearing switched off (bias 0);
 - ``rundown``: speed falling linearly from ``start_speed_hz`` to ``end_speed_hz``;
-- ``balance``: steady run at ``speed_hz`` (39 Hz) with an optional trial mass, recorded after
+- ``balance``: steady run at ``speed_hz`` with an optional trial mass, recorded after
   ``settle_s`` of running.
+
+Defaults follow the rig, not the thesis: test current amplitudes are fractions of the rig's
+bias current (:data:`DEFAULT_AMPLITUDE_FRACTION`; for a 3 A bias 0.2 / 1.0 / 0.35 A), the
+sweep goes up to the rig's top speed, the balance speed is :data:`BALANCE_FRACTION` of the
+rig's first rotor mode at standstill (below its critical, as influence-coefficient balancing
+wants), capped at the top speed.
 
 Open loop by default; ``controller`` (a :class:`rotorcli.synth.LoadedController` from
 `rotor synth`) closes the loop in discrete time at the control rate, the recorded current then
@@ -35,7 +41,8 @@ TESTS = ("prbs", "impulse", "sweep", "rundown", "balance")
 DEFAULT_SAMPLE_RATE = {"prbs": 5000.0, "impulse": 5000.0, "sweep": 1000.0, "rundown": 2000.0,
                        "balance": 2000.0}
 DEFAULT_DURATION = {"prbs": 10.0, "impulse": 2.0, "rundown": 60.0, "balance": 5.0}
-DEFAULT_AMPLITUDE = {"prbs": 0.2, "impulse": 1.0, "sweep": 0.35}
+DEFAULT_AMPLITUDE_FRACTION = {"prbs": 1 / 15, "impulse": 1 / 3, "sweep": 0.35 / 3}  # x bias
+BALANCE_FRACTION = 0.85  # default balance speed / first rotor mode at standstill
 
 
 @dataclass
@@ -55,7 +62,7 @@ class MeasureOptions:
     prbs_clock_hz: float = 400.0
     dwell_s: float = 2.0
     sweep_min_hz: float = 1.0
-    sweep_max_hz: float = 150.0
+    sweep_max_hz: float | None = None  # None: the rig's speed_range.max
     ends: list[str] | None = None
     speed_hz: float | None = None
     start_speed_hz: float | None = None
@@ -79,11 +86,11 @@ def _check(rig: Rig, o: MeasureOptions, axes: list[str]) -> None:
         _bad("--test", f"unknown test {o.test!r}; tests: {', '.join(TESTS)}")
     for name, v, lo in (("--duration", o.duration_s, 0.0), ("--sample-rate", o.sample_rate_hz, 0.0),
                         ("--control-rate", o.control_rate_hz, 0.0), ("--dwell", o.dwell_s, 0.0),
-                        ("--f-max", o.f_max_hz, 0.0)):
+                        ("--cutoff-hz", o.f_max_hz, 0.0)):
         if v is not None and not (np.isfinite(v) and v > lo):
             _bad(name, f"{v!r} must be a finite number > {lo:g}")
     for name, v in (("--bias-current", o.bias_current_a), ("--amplitude", o.amplitude_a),
-                    ("--speed", o.speed_hz), ("--start-speed", o.start_speed_hz),
+                    ("--speed", o.speed_hz), ("--top-speed", o.start_speed_hz),
                     ("--end-speed", o.end_speed_hz), ("--trial-mass", o.trial_mass_kg),
                     ("--trial-radius", o.trial_radius_m), ("--settle", o.settle_s)):
         if v is not None and not (np.isfinite(v) and v >= 0):
@@ -113,14 +120,35 @@ def _check(rig: Rig, o: MeasureOptions, axes: list[str]) -> None:
         _bad("--sample-rate", f"{rate:g} Hz must divide the control rate {ctrl:g} Hz")
 
 
-def check_controller(ctrl, model, control_rate_hz: float) -> None:
-    """InputError unless ``ctrl`` fits the virtual rig's model: axes, states, control period.
-    (The config hash is not compared: the truth YAML is not the nominal config.)"""
+def default_balance_speed(rig: Rig) -> float:
+    """Hz: :data:`BALANCE_FRACTION` x the nominal model's first rotor-dominated mode at
+    standstill, at most the rig's top speed (the top speed if it has no rotor mode)."""
+    from .fe.assembly import assemble
+    from .fe.modal import coupled_modes
+
+    m = coupled_modes(assemble(rig), 0.0, 12)
+    rotor = m.frequency_hz[(m.rotor_fraction > 0.5) & (m.frequency_hz > 1e-3)]
+    top = float(rig.speed_range.max)
+    return min(BALANCE_FRACTION * float(rotor[0]), top) if len(rotor) else top
+
+
+def nominal_states(rig: Rig) -> int:
+    """States of the rig's nominal model (4 DOFs per node, 2 states per DOF): what a
+    controller designed for it was built on. The virtual rig may have more (a truth's base
+    plate is a member the nominal model does not have)."""
+    return 8 * sum(len(m.node_names()) for m in rig.members)
+
+
+def check_controller(ctrl, model, control_rate_hz: float, rig: Rig | None = None) -> None:
+    """InputError unless ``ctrl`` fits the virtual rig: axes, the nominal model's states
+    (``rig``'s if given, else ``model``'s), control period. (The config hash is not
+    compared: the truth YAML is not the nominal config.)"""
     if list(ctrl.axes) != list(model.axes):
         _bad("--controller", f"controller axes {ctrl.axes} are not the rig's {list(model.axes)}")
-    if ctrl.model_states != 2 * model.n_dof:
+    states = nominal_states(rig) if rig is not None else 2 * model.n_dof
+    if ctrl.model_states != states:
         _bad("--controller", f"controller built for a {ctrl.model_states}-state model, not "
-             f"this {2 * model.n_dof}-state rig")
+             f"this {states}-state rig")
     dt = float(ctrl.Kd.dt or 0.0)
     if not (dt > 0 and abs(dt * control_rate_hz - 1.0) < 1e-6):
         _bad("--control-rate", f"controller sample time {dt:g} s is not the control period "
@@ -137,14 +165,15 @@ def measure(rig: Rig, truth: Truth, o: MeasureOptions, controller=None) -> Recor
     _check(rig, o, axes)
     loop = None
     if controller is not None:
-        check_controller(controller, model, o.control_rate_hz)
+        check_controller(controller, model, o.control_rate_hz, rig)
         K = controller.Kd
         loop = Controller(K.A, K.B, K.C, K.D)
     a = len(axes)
     rate = o.sample_rate_hz or DEFAULT_SAMPLE_RATE[o.test]
     ctrl = o.control_rate_hz
-    amp = o.amplitude_a if o.amplitude_a is not None else DEFAULT_AMPLITUDE.get(o.test, 0.0)
     nominal_bias = model.bias_current.copy()
+    amp = (o.amplitude_a if o.amplitude_a is not None else
+           DEFAULT_AMPLITUDE_FRACTION.get(o.test, 0.0) * float(np.max(nominal_bias, initial=0)))
     bias_axis = np.full(a, o.bias_current_a) if o.bias_current_a is not None else nominal_bias
     bias_value = float(np.max(bias_axis)) if a else 0.0
     sel = [axes.index(x) for x in o.axes] if o.axes else list(range(a))
@@ -161,7 +190,8 @@ def measure(rig: Rig, truth: Truth, o: MeasureOptions, controller=None) -> Recor
     bias: np.ndarray = bias_axis
 
     if o.test == "sweep":
-        freqs = signals.sweep_frequencies(o.sweep_min_hz, o.sweep_max_hz)
+        top = o.sweep_max_hz if o.sweep_max_hz is not None else float(rig.speed_range.max)
+        freqs = signals.sweep_frequencies(o.sweep_min_hz, top)
         if len(freqs) == 0:
             _bad("--sweep-max", "no forcing frequency between the sweep limits")
         ends = o.ends or sorted({x[1:] for x in axes})
@@ -170,7 +200,7 @@ def measure(rig: Rig, truth: Truth, o: MeasureOptions, controller=None) -> Recor
         duration = o.duration_s or DEFAULT_DURATION[o.test]
     if o.test == "balance":
         settle = o.settle_s if o.settle_s is not None else 5.0
-        speed = float(o.speed_hz if o.speed_hz is not None else 39.0)
+        speed = float(o.speed_hz if o.speed_hz is not None else default_balance_speed(rig))
         trial = {"trial_mass_kg": float(o.trial_mass_kg), "trial_radius_m": float(o.trial_radius_m),
                  "trial_angle_deg": float(o.trial_angle_deg), "trial_plane": o.trial_plane or ""}
         if o.trial_mass_kg > 0:
@@ -245,4 +275,6 @@ def summary(rec: Record) -> dict:
     times = c.get("time_s", np.zeros(0))
     return {"kind": rec.kind, "samples": rec.n, "duration_s": rec.duration_s,
             "touchdown": bool(len(times) > 0),
-            "touchdown_time_s": float(times[0]) if len(times) else None}
+            "touchdown_time_s": float(times[0]) if len(times) else None,
+            "touchdown_speed_hz": (float(c["speed_hz"][0]) if len(times) and "speed_hz" in c
+                                   else None)}

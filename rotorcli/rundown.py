@@ -61,15 +61,6 @@ ORBIT_POINTS = 32
 NONLINEAR_STEP = 1.1  # default unbalance: scale step until the nonlinear spin-up touches down
 NONLINEAR_TRIES = 12
 
-# Thesis Section 7.3 outcomes the summary compares with.
-THESIS = {
-    "none": "uncontrolled: touchdown on spin-up near 52 Hz (Section 7.3.2)",
-    "pd": "PD: passes 52 Hz, touchdown near 62 Hz; current > 2 A near the critical "
-          "(Section 7.3.3/7.3.4)",
-    "hinf": "H-inf: reaches 150 Hz with no touchdown, max current <= 0.5 A (Section 7.3.4)",
-}
-
-
 @dataclass
 class RundownOptions:
     """Settings of one run (SI, Hz). ``to_hz`` None: the model's speed_max_hz; ``unbalance``
@@ -99,6 +90,7 @@ class Plan:
     sensors: Sensors
     pattern: list[tuple[str, float, float]]
     speed2_load: np.ndarray | None = None
+    pattern_source: str = "declared"  # where ``pattern`` came from, in words
 
 
 @dataclass
@@ -153,6 +145,8 @@ class RundownResult:
     bands: dict[str, Bands]
     info: dict = field(default_factory=dict)
     summary_text: str = ""
+    declared_unbalance: list[tuple[str, float, float]] = field(default_factory=list)
+    stiffness: dict = field(default_factory=dict)  # :func:`static_stiffness`
 
     @property
     def max_speed_reached_hz(self) -> float:
@@ -225,19 +219,19 @@ def check_options(o: RundownOptions, speed_max_hz: float) -> None:
     """InputError for bad numbers or a target speed above the rig's range."""
     for name, v, lo in (("--sample-rate", o.sample_rate_hz, 0.0),
                         ("--control-rate", o.control_rate_hz, 0.0),
-                        ("--margin", o.margin, 0.0), ("--f-max", o.f_max_hz, 0.0),
+                        ("--margin", o.margin, 0.0), ("--cutoff-hz", o.f_max_hz, 0.0),
                         ("--band", o.band_hz, 0.0)):
         if not (math.isfinite(v) and v > lo):
             raise InputError(f"{v!r} must be a finite number > {lo:g}", field=name)
     if o.to_hz is not None and not (math.isfinite(o.to_hz) and o.to_hz > 0):
-        raise InputError(f"{o.to_hz!r} Hz must be > 0", field="--to-hz")
+        raise InputError(f"{o.to_hz!r} Hz must be > 0", field="--top-speed")
     to = o.to_hz if o.to_hz is not None else speed_max_hz
     if to > speed_max_hz + 1e-9:
         raise InputError(f"{to:g} Hz is above the rig's speed range (speed_max_hz "
-                         f"{speed_max_hz:g} Hz)", field="--to-hz")
+                         f"{speed_max_hz:g} Hz)", field="--top-speed")
     if not (0 <= o.end_hz < to):
         raise InputError(f"{o.end_hz!r} Hz must be >= 0 and below the target {to:g} Hz",
-                         field="--end-hz")
+                         field="--end-speed")
     ratio = o.control_rate_hz / o.sample_rate_hz
     if o.sample_rate_hz > o.control_rate_hz or abs(ratio - round(ratio)) > 1e-9 * ratio:
         raise InputError(f"{o.sample_rate_hz:g} Hz must divide the control rate "
@@ -277,9 +271,11 @@ def plan_model(model: Model, config_text: str, f_max_hz: float,
     from .synth import config_unbalance
 
     pattern = config_unbalance(config_text)
+    source = "the model config's declared unbalance"
     if not pattern:
         rn = rotor_nodes(model)
         pattern = [(rn[len(rn) // 2], 1e-4, 0.0)]
+        source = "none declared: 1e-4 kg m at the middle rotor node"
     from .diagnose.augment import engine_effects
 
     eng = engine_effects(model, augmentation or {})  # {}: no offset, run-out or side load
@@ -288,7 +284,7 @@ def plan_model(model: Model, config_text: str, f_max_hz: float,
     return Plan(make_plant(model, f_max_hz=f_max_hz),
                 Bearings(law="nonlinear", offset_m=eng["offset_m"]),
                 Amplifier(model.amplifier_bandwidth_hz, model.loop_delay_s), Touchdown(),
-                sensors, pattern, eng["speed2_load"])
+                sensors, pattern, eng["speed2_load"], source)
 
 
 def plan_truth(vr, f_max_hz: float) -> Plan:
@@ -298,11 +294,13 @@ def plan_truth(vr, f_max_hz: float) -> Plan:
     bearings = Bearings(law="nonlinear", bearing_constant=b.bearing_constant,
                         offset_m=b.offset_m, loss_damping=b.loss_damping)
     pattern = list(vr.unbalance)
+    source = "the truth rig's actual unbalance"
     if not pattern:
         rn = rotor_nodes(vr.model)
         pattern = [(rn[len(rn) // 2], 1e-4, 0.0)]
+        source = "none declared: 1e-4 kg m at the middle rotor node"
     return Plan(plant, bearings, vr.amplifier, vr.touchdown, vr.sensors, pattern,
-                vr.speed2_load)
+                vr.speed2_load, source)
 
 
 def _radial_peak(d: np.ndarray, axes: list[str]) -> float:
@@ -417,12 +415,19 @@ def band_analysis(time: np.ndarray, speed: np.ndarray, theta: np.ndarray, extern
 
 
 def _run(plan: Plan, o: RundownOptions, duration: float, speed_fn, unbalance, ctrl,
-         record_rate: float, record_state: bool) -> SimResult:
+         record_rate: float, record_state: bool, progress=None) -> SimResult:
     return simulate(plan.plant, duration, control_rate_hz=o.control_rate_hz,
                     record_rate_hz=record_rate, speed_hz=speed_fn, unbalance=unbalance,
                     speed2_load=plan.speed2_load, bearings=plan.bearings,
                     amplifier=plan.amplifier, touchdown=plan.touchdown, sensors=plan.sensors,
-                    controller=ctrl, seed=o.seed, record_state=record_state)
+                    controller=ctrl, seed=o.seed, record_state=record_state,
+                    progress=progress)
+
+
+def _speed_progress(report, stage: str, speed_at):
+    """The engine's progress(done, total) periods -> report(stage, done, total, speed_hz=..)
+    with ``speed_at(k)`` the rotor speed Hz at control period k."""
+    return lambda done, total: report(stage, done, total, speed_hz=float(speed_at(done)))
 
 
 def run_rundown(plan: Plan, o: RundownOptions, speed_max_hz: float, controller=None,
@@ -430,7 +435,8 @@ def run_rundown(plan: Plan, o: RundownOptions, speed_max_hz: float, controller=N
     """Spin-up to the target or the first touchdown, then coast-down (module docstring).
 
     ``controller``: a checked :class:`rotorcli.synth.LoadedController` or None (open loop).
-    ``progress(stage, done, total)``: optional callback.
+    ``progress(stage, done, total, **info)``: optional callback (rotorcli/progress.py); the
+    two simulated passes report control periods and the rotor speed ``speed_hz``.
     """
     check_options(o, speed_max_hz)
     up = P.parse_spinup(o.profile)
@@ -442,18 +448,24 @@ def run_rundown(plan: Plan, o: RundownOptions, speed_max_hz: float, controller=N
     report = progress or (lambda *a: None)
 
     if o.unbalance is None:
-        report("unbalance calibration", 0, 3)
+        report("unbalance calibration", 0, 1)
         unbalance, calib = calibrate_unbalance(plan, o, up, drag, to_hz)
         source = "calibrated"
+        calib["declared_source"] = plan.pattern_source
     else:
         unbalance, calib, source = list(o.unbalance), {}, "given"
     ctrl = engine_controller(controller)
 
     # detection pass: the spin-up alone
-    report("spin-up (touchdown detection)", 1, 3)
     det_rate = 100.0 if o.control_rate_hz % 100.0 == 0 else o.control_rate_hz
+    dt = 1.0 / o.control_rate_hz
+
+    def up_speed(k):
+        return np.minimum(P.spinup_speed(np.atleast_1d(k * dt), up, drag), to_hz)[0]
+
     det = _run(plan, o, t_up, lambda t: np.minimum(P.spinup_speed(t, up, drag), to_hz),
-               unbalance, ctrl, det_rate, False)
+               unbalance, ctrl, det_rate, False,
+               _speed_progress(report, "spin-up (touchdown detection)", up_speed))
     if det.touchdown:
         cut = float(det.contacts["time_s"][0])
         td_speed: float | None = float(det.contacts["speed_hz"][0])
@@ -467,9 +479,10 @@ def run_rundown(plan: Plan, o: RundownOptions, speed_max_hz: float, controller=N
     n = int(round(total * o.control_rate_hz))
     tt = np.arange(n + 1) / o.control_rate_hz
     sp = np.minimum(P.run_profile(tt, up, drag, cut), to_hz)
-    report("spin-up and coast-down", 2, 3)
-    res = _run(plan, o, total, sp, unbalance, ctrl, o.sample_rate_hz, True)
-    report("analysis", 3, 3)
+    res = _run(plan, o, total, sp, unbalance, ctrl, o.sample_rate_hz, True,
+               _speed_progress(report, "spin-up and coast-down",
+                               lambda k: sp[min(int(k), len(sp) - 1)]))
+    report("analysis", 0, 1)
 
     theta = rotor_angle(sp, 1.0 / o.control_rate_hz)
     k_rec = int(round(o.control_rate_hz / o.sample_rate_hz)) * np.arange(len(res.time))
@@ -505,56 +518,107 @@ def run_rundown(plan: Plan, o: RundownOptions, speed_max_hz: float, controller=N
               "substeps_contact": res.substeps_contact, "to_hz": to_hz,
               "spinup_profile": up.spec, "drag": drag.spec,
               "detection_substeps": det.substeps,
-              "recorded_spinup_contacts": int(np.sum(phase == "spinup"))},
+              "recorded_spinup_contacts": int(np.sum(phase == "spinup")),
+              "current_limit_a": float(np.min(ilim))},
+        declared_unbalance=list(plan.pattern),
+        stiffness=static_stiffness(model, controller),
     )
     out.summary_text = summary_note(out)
+    report("analysis", 1, 1)
     return out
 
 
-def _current_near(res: RundownResult, lo: float, hi: float) -> float:
+def static_stiffness(model: Model, controller=None) -> dict:
+    """Static stiffness per bearing axis, N/m (a,): the bearings' negative stiffness
+    ``kn`` (-Ky at the bias) and what the controller adds, -Ki K(DC) with K(DC) the discrete
+    controller's DC gain (diagonal, A/m; positive feedback u = K y), and their net
+    (controller - kn: > 0 stiff, < 0 statically unstable). Empty lists without controller."""
+    kn = np.asarray(model.kn, float)
+    out = {"axes": list(model.axes), "kn_n_per_m": kn.tolist(), "controller_n_per_m": [],
+           "net_n_per_m": []}
+    if controller is None:
+        return out
+    K = controller.Kd
+    n = K.A.shape[0]
+    try:
+        dc = (K.C @ np.linalg.solve(np.eye(n) - K.A, K.B) + K.D) if n else np.asarray(K.D)
+    except np.linalg.LinAlgError:  # an integrator: infinite DC gain
+        return out
+    kc = -np.asarray(model.ki, float) * np.real(np.diag(dc))
+    out["controller_n_per_m"] = kc.tolist()
+    out["net_n_per_m"] = (kc - kn).tolist()
+    return out
+
+
+def _current_near(res: RundownResult, lo: float, hi: float) -> float | None:
+    """Largest |demand| A while the speed was in [lo, hi] Hz (None: never there)."""
     m = (res.speed_hz >= lo) & (res.speed_hz <= hi)
-    return float(np.max(np.abs(res.current[m]))) if np.any(m) and res.current.size else 0.0
+    if not np.any(m):
+        return None
+    return float(np.max(np.abs(res.current[m]))) if res.current.size else 0.0
+
+
+def _me(items) -> str:
+    return ", ".join(f"{me:.3g} kg m at {n} ({ph:g} deg)" for n, me, ph in items)
+
+
+def unbalance_note(res: RundownResult) -> str:
+    """The declared and the used unbalance, the factor between them and why (plain text)."""
+    if res.unbalance_source != "calibrated":
+        return f"unbalance: {_me(res.unbalance)} (given with --unbalance)"
+    c = res.calibration
+    why = (f"the linear uncontrolled spin-up response to the declared set peaks at "
+           f"{1e6 * c['pattern_peak_m']:.3g} um at {c['peak_speed_hz']:.1f} Hz; scaled to "
+           f"{c['margin']:g} x the {1e6 * c['clearance_m']:.3g} um clearance")
+    if c.get("nonlinear_steps"):
+        why += (f", then x {c['nonlinear_step']:g} {c['nonlinear_steps']} time(s) until the "
+                "nonlinear uncontrolled spin-up touched down")
+    return (f"unbalance: declared {_me(res.declared_unbalance)} "
+            f"({c.get('declared_source', 'declared')}); used x {c['scale']:.3g} = "
+            f"{_me(res.unbalance)}, calibrated so that the uncontrolled rotor touches down "
+            f"near its critical ({why}); --unbalance sets it instead")
 
 
 def summary_note(res: RundownResult) -> str:
-    """The comparison with the thesis targets for this controller kind (plain text)."""
+    """What the run did, every number from this run (plain text, one fact per line)."""
     k = res.controller
     td = res.touchdown_speed_hz
     got = (f"touchdown on spin-up at {td:.1f} Hz" if td is not None
            else f"no touchdown on spin-up (reached {res.cut_speed_hz:.1f} Hz)")
-    crit = res.calibration.get("peak_speed_hz")
     lines = [f"{k}: {got}; max speed {res.max_speed_reached_hz:.1f} Hz; max control current "
              f"{res.max_current_a:.3g} A; max rotor amplitude "
              f"{res.max_rotor_amplitude_m * 1e6:.0f} um; contacts {len(res.contacts['time_s'])}",
-             f"thesis: {THESIS.get(k, THESIS['hinf'])}"]
-    to_hz = res.info.get("to_hz", 0.0)
-    if k == "none":
-        ok = td is not None and abs(td - 52.0) <= 5.0
-        why = ("the model's coupled rotor mode at the 3 A bias is 43.4 Hz (the thesis rig's "
-               "touchdown near 52 Hz was above its 44.1 Hz measured mode), and the unbalance is "
-               "set to touch down just below this model's critical")
-    elif k == "pd":
-        ok = td is not None and abs(td - 62.0) <= 5.0
-        why = ("Table 7.1's kp = 1e4 N/m is below the bearings' negative stiffness 4.1e4 N/m, so "
-               "on this model the PD only shifts the rotor mode 43.4 -> 44.2 Hz and adds damping; "
-               "it cannot move the critical the way the thesis rig's PD did")
-    else:
-        ok = td is None and res.max_speed_reached_hz >= min(150.0, to_hz) - 0.5 and \
-            res.max_current_a <= 0.5
-        why = ("the controller's current follows the run-out and the unbalance response it "
-               "feeds back; see the current and orbit figures")
+             unbalance_note(res)]
+    up = res.bands["spinup"]
+    if len(up.speed_hz) and up.max_orbit_rotor_m.size:
+        peak = np.max(up.max_orbit_rotor_m, axis=1)
+        i = int(np.argmax(peak))
+        sp = float(up.speed_hz[i])
+        lines.append(f"largest rotor orbit on spin-up {1e6 * peak[i]:.0f} um in the "
+                     f"{sp:.1f} Hz band")
+        if k != "none":
+            near = _current_near(res, sp - 5.0, sp + 5.0)
+            if near is not None:
+                lines.append(f"current near it ({sp:.0f} +/- 5 Hz): {near:.3g} A (max "
+                             f"{res.max_current_a:.3g} A over the run)")
+    lim = res.info.get("current_limit_a")
+    if lim is not None and res.max_current_a > lim:
+        lines.append(f"the current demand {res.max_current_a:.3g} A exceeds the {lim:g} A "
+                     "current limit: the coil currents saturate there (clipped to [0, limit])")
+    st = res.stiffness
+    if st.get("net_n_per_m"):
+        kc, kn, net = (np.asarray(st[x]) for x in ("controller_n_per_m", "kn_n_per_m",
+                                                    "net_n_per_m"))
+        j = int(np.argmin(net))
+        verdict = ("the controller more than cancels the bearings' negative stiffness"
+                   if net[j] > 0 else "the controller does not cancel the bearings' negative "
+                   "stiffness: the bearing stays a net negative spring")
+        lines.append(f"static stiffness at {st['axes'][j]}: controller {kc[j]:.3g} N/m, "
+                     f"bearing {-kn[j]:.3g} N/m, net {net[j]:+.3g} N/m ({verdict})")
     down = res.contacts["phase"] == "coastdown"
     if np.any(down):
         lines.append(f"{int(np.sum(down))} contact events on the coast-down, the first at "
-                     f"{float(res.contacts['speed_hz'][down][0]):.1f} Hz (the coast-down "
-                     "decelerates more slowly through the critical than the spin-up rose, "
-                     "so the resonance builds up further)")
-    if k in ("pd", "hinf"):
-        lines.append(f"current near the critical ({(crit or 44):.0f} +/- 5 Hz): "
-                     f"{_current_near(res, (crit or 44) - 5, (crit or 44) + 5):.3g} A")
-    lines.append("agrees with the thesis" if ok else f"differs from the thesis: {why}")
-    if to_hz < 150.0 and k == "hinf":
-        lines.append(f"(the run's target was {to_hz:g} Hz, not the thesis's 150 Hz)")
+                     f"{float(res.contacts['speed_hz'][down][0]):.1f} Hz")
     return "\n".join(lines)
 
 
@@ -568,7 +632,12 @@ def summary(res: RundownResult) -> dict:
             "contacts": int(len(res.contacts["time_s"])),
             "unbalance": [{"node": n, "me_kg_m": me, "phase_deg": ph}
                           for n, me, ph in res.unbalance],
-            "unbalance_source": res.unbalance_source, "summary": res.summary_text}
+            "unbalance_source": res.unbalance_source,
+            "unbalance_declared": [{"node": n, "me_kg_m": me, "phase_deg": ph}
+                                   for n, me, ph in res.declared_unbalance],
+            "unbalance_scale": res.calibration.get("scale", 1.0),
+            "unbalance_note": unbalance_note(res),
+            "static_stiffness": res.stiffness, "summary": res.summary_text}
 
 
 def write_rundown(path, res: RundownResult, prov: dict, extra_attrs: dict | None = None) -> None:
@@ -598,6 +667,7 @@ def write_rundown(path, res: RundownResult, prov: dict, extra_attrs: dict | None
         at["max_rotor_amplitude_before_contact_m"] = res.max_rotor_amplitude_before_contact_m
         at["contacts_dropped"] = res.contacts_dropped
         at["unbalance_source"] = res.unbalance_source
+        at["unbalance_note"] = unbalance_note(res)
         at["summary"] = res.summary_text
         for k in ("end_hz", "margin", "seed", "sample_rate_hz", "control_rate_hz", "f_max_hz",
                   "band_hz"):

@@ -28,7 +28,14 @@ import numpy as np
 from .artifacts import Artifact, atomic_h5, sha256_file, write_array, write_text
 from .control import hinf as H
 from .control.pd import PDGains, pd_state_space, table_consistency
-from .control.verify import Verification, full_plant, reduced_plant, verify_controller
+from .control.verify import (
+    LoopCurves,
+    Verification,
+    full_plant,
+    loop_curves,
+    reduced_plant,
+    verify_controller,
+)
 from .control.weights import Weights
 from .errors import InputError
 from .fe.assembly import Model
@@ -65,6 +72,10 @@ class Controller:
     verification: Verification | None = None
     verified: bool = True
     reasons: list[str] = field(default_factory=list)
+    loops: LoopCurves | None = None  # S, KS, L per axis at the design speed and range ends
+    sigma: dict = field(default_factory=dict)  # hinf: weighted-channel singular values
+    sigma_freqs_hz: np.ndarray | None = None
+    gap_m: float = float("nan")  # nominal bearing air gap (smallest), m
 
     @property
     def order(self) -> int:
@@ -111,6 +122,11 @@ def _finish(ctrl: Controller, model: Model, speeds_hz: np.ndarray, max_zone: str
                           ctrl.design_speed_hz, max_zone=max_zone,
                           unbalance=unb, progress=progress)
     ctrl.verification = v
+    gap = np.asarray(getattr(model, "gap", np.nan), float)
+    ctrl.gap_m = float(np.min(gap)) if gap.size else float("nan")
+    sp = np.unique([float(ctrl.design_speed_hz), float(np.min(speeds_hz)),
+                    float(np.max(speeds_hz))])
+    ctrl.loops = loop_curves(model, (ctrl.Kd.A, ctrl.Kd.B, ctrl.Kd.C, ctrl.Kd.D), ctrl.dt, sp)
     imax = float(v.unb_current.max())
     lim = float(np.min(ctrl.current_limit))
     ctrl.notes.append(f"unbalance ({v.unbalance}): peak current demand {imax:.3g} A against "
@@ -127,6 +143,16 @@ def _finish(ctrl: Controller, model: Model, speeds_hz: np.ndarray, max_zone: str
     return ctrl
 
 
+def _reference(config_text: str) -> str:
+    """The rig's ``reference:`` (e.g. thesis_ch6), '' if none or unparsable."""
+    from .config import parse_rig
+
+    try:
+        return str(getattr(parse_rig(config_text), "reference", "") or "")
+    except Exception:  # noqa: BLE001 - the model's own text
+        return ""
+
+
 def _model_ids(model_path: str | Path | None, config_text: str) -> tuple[str, str]:
     from .artifacts import sha256_bytes
 
@@ -136,7 +162,7 @@ def _model_ids(model_path: str | Path | None, config_text: str) -> tuple[str, st
 
 def synth_pd(model: Model, config_text: str, gains: PDGains, speeds_hz: np.ndarray,
              sample_rate_hz: float = 1e4, discretisation: str = "tustin",
-             max_zone: str = "C", model_path: str | Path | None = None,
+             max_zone: str = "B", model_path: str | Path | None = None,
              unbalance_node: str | None = None, progress=None) -> Controller:
     """Per-axis PD (Table 7.1) controller, verified on the full model."""
     dt = _check_rate(sample_rate_hz)
@@ -158,7 +184,12 @@ def synth_pd(model: Model, config_text: str, gains: PDGains, speeds_hz: np.ndarr
             f"net static stiffness of {cons['net_n_per_m']:.4g} N/m at each bearing, i.e. it "
             "only partly cancels the bias's softening; cancelling it needs kp > "
             f"{cons['kn_n_per_m']:.4g} N/m")
-    if gains.kp == 1e4:
+    if gains.rule:
+        ctrl.notes.append(f"PD gains {gains.rule}")
+    ctrl.gains["derivative_corner_hz"] = gains.n / TWO_PI
+    ctrl.gains["integral_gain_per_s"] = gains.ki_int / gains.kp if gains.kp else 0.0
+    ctrl.gains["source"] = "plant" if gains.rule else "given"
+    if gains.kp == 1e4 and _reference(config_text) == "thesis_ch6":
         ctrl.notes.append(
             "Table 7.1 gives P = 10 N/mm (1e4 N/m) but the text of Section 7.2.1 chose P for "
             "'around 10 N in response to an error of 0.1 mm' = 100 N/mm (1e5 N/m): the two "
@@ -207,13 +238,73 @@ def rotor_mode_shift(model: Model, Kc: H.SS, speed_hz: float = 0.0) -> dict:
             "closed_pole_rad_s": [float(cur.real), float(cur.imag)]}
 
 
+#: derived weights (no --weights): the rotor target is relaxed by this factor per retry,
+#: at most this many times, while the design fails verification
+RELAX_FACTOR, RELAX_MAX = 2.0, 10
+
+
 def synth_hinf(model: Model, config_text: str, weights: Weights, speeds_hz: np.ndarray,
                design_speed_hz: float = 0.0, cutoff_hz: float = 1000.0,
                sample_rate_hz: float = 1e4, discretisation: str = "tustin",
                gamma_backoff: float = 0.1, gamma_rtol: float = 1e-2,
-               timeout_s: float = 120.0, max_zone: str = "C",
+               timeout_s: float = 120.0, max_zone: str = "B",
                model_path: str | Path | None = None, unbalance_node: str | None = None,
                progress=None) -> Controller:
+    """:func:`_synth_hinf_once`; with weights derived from the plant
+    (:func:`rotorcli.control.weights.plant_weights`) whose design fails verification, the
+    derivation's rotor-displacement target (its only demand the bearing may be unable to
+    meet: the rotor's own supports set the static compliance it is scaled on) is relaxed
+    by :data:`RELAX_FACTOR` and the design repeated, screened at the design speed and the
+    speed range's ends, up to :data:`RELAX_MAX` times; the first relaxed design that passes
+    is verified at every speed and returned. A given weights file is used as it is."""
+    args = (design_speed_hz, cutoff_hz, sample_rate_hz, discretisation, gamma_backoff,
+            gamma_rtol, timeout_s, max_zone, model_path, unbalance_node)
+    ctrl = _synth_hinf_once(model, config_text, weights, speeds_hz, *args, progress=progress)
+    from .control.weights import DERIVED_SOURCE, plant_weights
+
+    derived = weights.extra.get("derived_from_plant")
+    if (ctrl.verified or weights.source != DERIVED_SOURCE or not isinstance(derived, dict)
+            or not derived.get("rules")):
+        return ctrl
+
+    rules = dict(derived["rules"])
+    key = "rotor_target_dc_per_static"
+    first = rules[key]
+    screen = np.unique([float(design_speed_hz), float(np.min(speeds_hz)),
+                        float(np.max(speeds_hz))])
+    unb = config_unbalance(config_text)
+    for k in range(1, RELAX_MAX + 1):
+        rules[key] = first * RELAX_FACTOR**k
+        try:
+            w = plant_weights(model, unb, sample_rate_hz, rules)
+            c = _synth_hinf_once(model, config_text, w, screen, *args)
+        except Exception:  # noqa: BLE001 - a failed retry leaves the first design's result
+            continue
+        if c.verified:
+            c = _synth_hinf_once(model, config_text, w, speeds_hz, *args, progress=progress)
+        if c.verified:
+            c.notes.insert(0, (
+                f"weights derived from the plant: the first design (rotor target "
+                f"{first:g} x the static compliance) failed verification "
+                f"({ctrl.reasons[0] if ctrl.reasons else '?'}); the rotor target was "
+                f"relaxed {RELAX_FACTOR**k:g}x to {rules[key]:g} x the static compliance "
+                "(rotorcli.synth.synth_hinf)"))
+            c.info["weights_relaxed"] = {"rule": key, "first": first, "used": rules[key],
+                                         "factor": RELAX_FACTOR**k}
+            return c
+    ctrl.notes.append(f"weights derived from the plant: relaxing the rotor target up to "
+                      f"{RELAX_FACTOR**RELAX_MAX:g}x did not give a design that passes "
+                      "verification; give --weights FILE")
+    return ctrl
+
+
+def _synth_hinf_once(model: Model, config_text: str, weights: Weights, speeds_hz: np.ndarray,
+                     design_speed_hz: float = 0.0, cutoff_hz: float = 1000.0,
+                     sample_rate_hz: float = 1e4, discretisation: str = "tustin",
+                     gamma_backoff: float = 0.1, gamma_rtol: float = 1e-2,
+                     timeout_s: float = 120.0, max_zone: str = "B",
+                     model_path: str | Path | None = None, unbalance_node: str | None = None,
+                     progress=None) -> Controller:
     """H-inf controller 2 designed on the second-order reduced model at ``design_speed_hz``,
     post-processed (freqsep, eq. 7.13 high-pass), discretised, verified on the full model.
 
@@ -279,6 +370,8 @@ def synth_hinf(model: Model, config_text: str, weights: Weights, speeds_hz: np.n
         Kp = H.series_siso(Kp, weights.highpass)
         notes.append(f"multiplied by the high-pass {weights.highpass.describe()} (eq. 7.13)")
     gamma_post = H.hinf_norm(H.lft(aug, Kp))
+    f_sig = np.logspace(-1, np.log10(0.5 * sample_rate_hz), 500)
+    sigma = H.channel_sigma(aug, Kp, weights, gamma_post, f_sig)
     notes.append(f"H-inf norm with the post-processed controller on the design plant: "
                  f"{gamma_post:.5g}")
     Kd = H.discretise(Kp, dt, discretisation)
@@ -290,6 +383,7 @@ def synth_hinf(model: Model, config_text: str, weights: Weights, speeds_hz: np.n
                       weights_text=weights.text, notes=notes)
     ctrl.info["well_posedness"] = wp
     ctrl.info["bisection"] = [[float(g), float(n)] for g, n in bis.history]
+    ctrl.sigma, ctrl.sigma_freqs_hz = sigma, f_sig
     ctrl = _finish(ctrl, model, speeds_hz, max_zone, unbalance_node, progress,
                    config_text)
     ctrl.info["rotor_mode"] = rotor_mode_shift(model, Kp, design_speed_hz)
@@ -299,7 +393,7 @@ def synth_hinf(model: Model, config_text: str, weights: Weights, speeds_hz: np.n
 def synth_mixsyn(model: Model, config_text: str, weights_spec: dict | None,
                  speeds_hz: np.ndarray, design_speed_hz: float = 0.0, cutoff_hz: float = 1000.0,
                  sample_rate_hz: float = 1e4, discretisation: str = "tustin",
-                 observer_factor: float = 5.0, timeout_s: float = 120.0, max_zone: str = "C",
+                 observer_factor: float = 5.0, timeout_s: float = 120.0, max_zone: str = "B",
                  model_path: str | Path | None = None, unbalance_node: str | None = None,
                  progress=None) -> Controller:
     """H-inf "controller 1" (Section 7.2.3): mixed sensitivity on the absolute displacement
@@ -383,6 +477,8 @@ def write_controller(path: str | Path, ctrl: Controller, prov: dict) -> None:
         f.attrs["discretisation"] = ctrl.discretisation
         f.attrs["delay_samples"] = 1
         f.attrs["design_speed_hz"] = ctrl.design_speed_hz
+        if math.isfinite(ctrl.gap_m) and ctrl.gap_m > 0:
+            f.attrs["bearing_gap_m"] = ctrl.gap_m
         f.attrs["model_states"] = ctrl.model_states
         f.attrs["model_config_sha256"] = ctrl.model_config_sha256
         f.attrs["model_sha256"] = ctrl.model_sha256
@@ -406,6 +502,30 @@ def write_controller(path: str | Path, ctrl: Controller, prov: dict) -> None:
                 g.attrs[k] = val
         if v is not None:
             _write_verification(f.create_group("verification"), v)
+        if ctrl.loops is not None:
+            _write_loops(f.require_group("verification").create_group("loops"), ctrl.loops)
+        if ctrl.sigma:
+            g = f.create_group("design_sigma")
+            g.attrs["note"] = ("largest singular value of each unweighted closed-loop channel "
+                               "of Figure 7.6 (design plant, continuous post-processed "
+                               "controller) and its bound gamma_post / (|W_z| |W_w|)")
+            g.attrs["gamma"] = ctrl.gamma_post
+            write_array(g, "frequency_hz", ctrl.sigma_freqs_hz, "Hz")
+            for k, (sv, bound, label) in ctrl.sigma.items():
+                write_array(g, f"{k}_sigma", sv, "per unit", label=label)
+                write_array(g, f"{k}_bound", bound, "per unit", label=label)
+
+
+def _write_loops(g, lc: LoopCurves) -> None:
+    g.attrs["note"] = ("digital loop (one sample delay, ZOH) on the full model, direct "
+                       "channels per axis; S = S_ii, T = 1 - S_ii, KS = (K S)_ii current per "
+                       "displacement disturbance at the sensor, L = negative-feedback return "
+                       "ratio of each loop broken at its sensor, the others closed")
+    write_array(g, "speeds_hz", lc.speeds_hz, "Hz")
+    write_array(g, "frequency_hz", lc.freqs_hz, "Hz")
+    write_array(g, "S", lc.S, "1")
+    write_array(g, "KS", lc.KS, "A/m")
+    write_array(g, "L", lc.L, "1")
 
 
 def _jsonable(o):
@@ -562,6 +682,9 @@ def summary(ctrl: Controller) -> dict:
                                  zip(v.speeds_hz, v.stable_digital, strict=True)}
         out["sensitivity_peak"] = {ax: float(p) for ax, p in
                                    zip(ctrl.axes, v.sens_peak_axis, strict=True)}
+        kpk = np.argmax(v.sens_peak, axis=0)
+        out["sensitivity_peak_hz"] = {ax: float(v.sens_peak_hz[k, j]) for j, (ax, k) in
+                                      enumerate(zip(ctrl.axes, kpk, strict=True))}
         out["iso14839_zone"] = v.zone
         out["gain_margin_db"] = {ax: float(x) for ax, x in
                                  zip(ctrl.axes, v.gm_db.min(axis=0), strict=True)}
@@ -570,6 +693,7 @@ def summary(ctrl: Controller) -> dict:
                                        strict=True)}
         out["unbalance_peak_m"] = {"open": float(v.unb_open.max()),
                                    "closed": float(v.unb_closed.max())}
+        out["unbalance_reduction"] = float(v.unb_closed.max() / v.unb_open.max())
         out["unbalance_peak_current_a"] = float(v.unb_current.max())
         out["current_limit_a"] = float(np.min(ctrl.current_limit))
     return out

@@ -1,7 +1,12 @@
 """The thesis's reference numbers and the same quantities computed from a model.
 
-Each comparison row is (what, thesis value, this run, unit, note). The report shows them; the
-tests in tests/test_thesis_tables.py check the same quantities with stated tolerances.
+Each row is (what, thesis value, this run, unit, note). The "this run" column and every
+note that compares numbers are computed from the artifacts at hand. The thesis column is
+filled only for a rig that declares itself a thesis rig (``reference:`` in its YAML,
+:data:`rotorcli.config.REFERENCES`): ``thesis_ch3`` (the Section 3.2 case study) and
+``thesis_ch6`` (the Chapter 6/7 test rig); any other rig gets the same rows with the thesis
+column empty. The report shows them; tests/test_thesis_tables.py checks the thesis rig's
+against the tables with stated tolerances.
 """
 
 from __future__ import annotations
@@ -105,7 +110,17 @@ def thesis_rig_rows(rig: Rig, model: Model) -> list[Row]:
     return rows
 
 
-ROWS = {"case_study": case_study_rows, "thesis_rig": thesis_rig_rows}
+#: reference (the rig YAML's ``reference:``) -> the rows of its thesis tables
+ROWS = {"thesis_ch3": case_study_rows, "thesis_ch6": thesis_rig_rows}
+
+
+def rig_rows(rig: Rig, folder) -> list[Row]:
+    """Every row of a rig folder: the thesis tables of a reference rig, then the rows of
+    the artifacts in ``folder`` (the thesis column empty unless ``rig.reference`` is
+    ``thesis_ch6``)."""
+    ref = rig.reference
+    rows = ROWS[ref](rig, assemble(rig)) if ref in ROWS else []
+    return rows + artifact_rows(folder, ref) + rundown_rows(folder, ref)
 
 
 def _attrs(path, fmt: str) -> dict:
@@ -144,20 +159,56 @@ def _floor_note(validation) -> str:
             "structurally-zero channels, e.g. x -> y at standstill)")
 
 
-def artifact_rows(folder) -> list[Row]:
-    """Rows from the later stages' artifacts in a rig folder (reduce, synth, ...)."""
+def _pd_rows(d, ch6: bool) -> list[Row]:
+    """Gains of this run's PD (from pd.h5's /gains) and its effect on the rotor mode."""
+    from .artifacts import Artifact
+
+    a = _attrs(d / "pd.h5", "rotor-controller")
+    rows: list[Row] = []
+    with Artifact(d / "pd.h5", "rotor-controller") as art:
+        g = dict(art.f["gains"].attrs) if "gains" in art.f else {}
+    kp, kd = g.get("kp_n_per_m"), g.get("kd_n_s_per_m")
+    corner = g.get("derivative_corner_hz", g.get("corner_hz"))
+    if corner is None and g.get("n_rad_per_s") is not None:
+        corner = float(g["n_rad_per_s"]) / (2 * np.pi)
+    if kp is not None and kd is not None:
+        ours = f"{float(kp):.4g} N/m / {float(kd):.4g} N s/m" + (
+            f" / {float(corner):.4g} Hz" if corner is not None else "")
+        rows.append(Row("Table 7.1 PD gains P / D / derivative corner" if ch6 else
+                        "PD gains P / D / derivative corner",
+                        "10 N/mm / 0.012 Ns/mm / 1650 rad/s (263 Hz)" if ch6 else "", ours,
+                        unit="SI"))
+    rm = a["info"].get("rotor_mode", {})
+    pc = a["info"].get("pd_consistency", {})
+    if rm:
+        note = ""
+        kpn, knn = pc.get("kp_n_per_m"), pc.get("kn_n_per_m")
+        if isinstance(kpn, int | float) and isinstance(knn, int | float):
+            rel = "below" if kpn < knn else "above"
+            note = (f"P = {kpn:.4g} N/m is {rel} the bearing's negative stiffness "
+                    f"{knn:.4g} N/m (net {kpn - knn:+.4g} N/m)")
+        rows.append(Row("Section 7.3.3 PD: rotor mode shift" if ch6 else
+                        "PD: rotor mode shift", "about +10" if ch6 else "",
+                        f"{rm['open_hz']:.1f} -> {rm['closed_hz']:.1f} "
+                        f"({rm['closed_hz'] - rm['open_hz']:+.1f})", note=note))
+    return rows
+
+
+def artifact_rows(folder, reference: str | None = None) -> list[Row]:
+    """Rows from the later stages' artifacts in a rig folder (reduce, identify, synth);
+    ``reference`` "thesis_ch6" fills the thesis column."""
     from pathlib import Path
 
     d = Path(folder)
+    ch6 = reference == "thesis_ch6"
     rows: list[Row] = []
     if (d / "reduced.h5").exists():
         from .artifacts import Artifact
 
         a = _attrs(d / "reduced.h5", "rotor-reduced")
-        rows.append(Row("Section 6.2 reduced order (modes below 1 kHz)", "12",
-                        f"{a.get('states')} ({a.get('method')})", unit="states",
-                        note="12 modes below 1 kHz need 24 real states; the default adds 4 "
-                        "static-correction vectors (exact DC at every speed and bias)"))
+        rows.append(Row("Section 6.2 reduced order" if ch6 else "reduced order",
+                        "12" if ch6 else "", f"{a.get('states')} ({a.get('method')})",
+                        unit="states", note=str(a.get("notes", ""))[:300]))
         with Artifact(d / "reduced.h5", "rotor-reduced") as art:  # issue 23: shared reader
             f = art.f
             if "validation" in f:
@@ -166,56 +217,56 @@ def artifact_rows(folder) -> list[Row]:
                                 kind="real", allow_empty=False)
                 dc = art.array("validation/dc_gain_rel_error", (None,), kind="real",
                                allow_empty=False)
-                rows.append(Row("Figures 6.3-6.5: reduced vs full, max error 0-200 Hz",
-                                "nearly identical", " / ".join(
+                rows.append(Row("Figures 6.3-6.5: reduced vs full, max error over the band"
+                                if ch6 else "reduced vs full, max error over the band",
+                                "nearly identical" if ch6 else "", " / ".join(
                                     f"{100 * float(e.max()):.2f}% @ {s:g} Hz"
                                     for s, e in zip(sp, err, strict=True)), unit="",
                                 note="per channel: largest |H_r - H_f| over the band / the "
                                 f"channel's peak{_floor_note(f['validation'])}; DC error "
                                 f"{float(dc.max()):.1e}"))
     if (d / "identified.h5").exists():
-        from .artifacts import Artifact
-
-        with Artifact(d / "identified.h5", "rotor-model") as art:  # issue 23: shared reader
-            f = art.f
-            for name, (t1, t2) in (("rotor", ((46.8, 46.8), (366, 367))),
-                                   ("shaft_1", ((103, 129), (760, 805))),
-                                   ("shaft_2", ((114, 129), (774, 805)))):
-                key = f"modal/members/{name}"
-                if key not in f:
-                    continue
-                fr = art.array(f"{key}/frequency_hz", (None,), kind="real")
-                pl = list(art.array(f"{key}/plane", (len(fr),), kind="text"))
-                xs = [v for v, p in zip(fr, pl, strict=True) if p == "x" and v > 1][:2]
-                ys = [v for v, p in zip(fr, pl, strict=True) if p == "y" and v > 1][:2]
-                if len(xs) == 2 and len(ys) == 2:
-                    rows.append(Row(f"Table 6.2 identified {name}: w1x / w1y / w2x / w2y",
-                                    f"{t1[0]} / {t1[1]} / {t2[0]} / {t2[1]}",
-                                    f"{xs[0]:.1f} / {ys[0]:.1f} / {xs[1]:.0f} / {ys[1]:.0f}",
-                                    note="identified from virtual-rig PRBS records of "
-                                    "configs/thesis_rig_truth.yaml"))
+        rows += _identified_rows(d, ch6)
     if (d / "pd.h5").exists():
-        a = _attrs(d / "pd.h5", "rotor-controller")
-        rm = a["info"].get("rotor_mode", {})
-        rows.append(Row("Table 7.1 PD gains P / D / N", "10 N/mm / 0.012 Ns/mm / 1650 rad/s",
-                        "1e4 N/m / 12 N s/m / 1650 rad/s", unit="SI"))
-        if rm:
-            rows.append(Row("Section 7.3.3 PD: rotor mode shift", "about +10",
-                            f"{rm['closed_hz'] - rm['open_hz']:+.1f}",
-                            note="P = 10 N/mm is below the bearing's negative stiffness "
-                            "(4.1e4 N/m); the text's '10 N at 0.1 mm' (100 N/mm) disagrees "
-                            "with the table"))
+        rows += _pd_rows(d, ch6)
     if (d / "hinf.h5").exists():
         a = _attrs(d / "hinf.h5", "rotor-controller")
         rm = a["info"].get("rotor_mode", {})
         if rm:
-            rows.append(Row("Section 7.3.4 H-inf: rotor mode (Hz) / damping ratio",
-                            "lowered peak, no shift",
+            rows.append(Row("Section 7.3.4 H-inf: rotor mode (Hz) / damping ratio" if ch6 else
+                            "H-inf: rotor mode (Hz) / damping ratio",
+                            "lowered peak, no shift" if ch6 else "",
                             f"{rm['open_hz']:.1f} -> {rm['closed_hz']:.1f} / "
                             f"{rm['open_zeta']:.3f} -> {rm['closed_zeta']:.3f}", unit="Hz / 1"))
-        rows.append(Row("H-inf achieved gamma / order", "-",
+        rows.append(Row("H-inf achieved gamma / order", "",
                         f"{float(a['gamma']):.3g} / {int(a['order'])}", unit="1 / states",
                         note=f"ISO 14839-3 zone {a.get('iso14839_zone')}"))
+    return rows
+
+
+def _identified_rows(d, ch6: bool) -> list[Row]:
+    """The identified model's first two natural frequencies per member and plane."""
+    from .artifacts import Artifact
+
+    table = {"rotor": ((46.8, 46.8), (366, 367)), "shaft_1": ((103, 129), (760, 805)),
+             "shaft_2": ((114, 129), (774, 805))}
+    rows: list[Row] = []
+    with Artifact(d / "identified.h5", "rotor-model") as art:  # issue 23: shared reader
+        f = art.f
+        names = sorted(f["modal/members"]) if "modal/members" in f else []
+        for name in names:
+            key = f"modal/members/{name}"
+            fr = art.array(f"{key}/frequency_hz", (None,), kind="real")
+            pl = list(art.array(f"{key}/plane", (len(fr),), kind="text"))
+            xs = [v for v, p in zip(fr, pl, strict=True) if p == "x" and v > 1][:2]
+            ys = [v for v, p in zip(fr, pl, strict=True) if p == "y" and v > 1][:2]
+            if len(xs) == 2 and len(ys) == 2:
+                t1, t2 = table.get(name, (None, None)) if ch6 else (None, None)
+                rows.append(Row(f"{'Table 6.2 ' if ch6 else ''}identified {name}: "
+                                "w1x / w1y / w2x / w2y",
+                                f"{t1[0]} / {t1[1]} / {t2[0]} / {t2[1]}" if t1 else "",
+                                f"{xs[0]:.1f} / {ys[0]:.1f} / {xs[1]:.0f} / {ys[1]:.0f}",
+                                note="identified from this rig folder's records"))
     return rows
 
 
@@ -226,24 +277,48 @@ RUNDOWN_THESIS = {  # Section 7.3.2-7.3.4
 }
 
 
-def rundown_rows(folder) -> list[Row]:
-    """Touchdown speed, top speed and maximum current of each run-down in a rig folder."""
+def _groups(path) -> list[str]:
+    from .artifacts import Artifact
+
+    with Artifact(path, "rotor-rundown") as art:
+        return list(art.f)
+
+
+def _calibration_scale(path) -> float:
+    from .artifacts import Artifact
+
+    with Artifact(path, "rotor-rundown") as art:
+        try:
+            return float(art.f["calibration"].attrs.get("scale", float("nan")))
+        except (TypeError, ValueError):
+            return float("nan")
+
+
+def rundown_rows(folder, reference: str | None = None) -> list[Row]:
+    """Touchdown speed, top speed and maximum current of each run-down in a rig folder
+    (``rundown_<kind>.h5``); ``reference`` "thesis_ch6" fills the thesis column."""
     from pathlib import Path
 
     rows = []
-    for kind in ("none", "pd", "hinf"):
-        p = Path(folder) / f"rundown_{kind}.h5"
-        if not p.exists():
+    for p in sorted(Path(folder).glob("rundown_*.h5")):
+        from .artifacts import is_failed
+
+        if is_failed(p):
             continue
         a = _attrs(p, "rotor-rundown")
+        kind = str(a.get("controller", p.stem.removeprefix("rundown_")))
         td = float(a["touchdown_speed_hz"])
         ours = (f"touchdown {td:.1f} Hz" if np.isfinite(td) else "no touchdown") + (
             f"; top {float(a['max_speed_reached_hz']):.0f} Hz; max current "
             f"{float(a['max_current_a']):.2f} A; max orbit "
             f"{1e6 * float(a['max_rotor_amplitude_m']):.0f} um")
-        note = " ".join(str(a.get("summary", "")).splitlines()[2:])[:300]
-        rows.append(Row(f"Run-down, controller {kind}", RUNDOWN_THESIS[kind], ours, unit="",
-                        note=note))
+        lines = [x for x in str(a.get("summary", "")).splitlines()[1:]
+                 if not x.startswith("unbalance:")]  # the long unbalance note: its factor
+        if a.get("unbalance_source") == "calibrated" and "calibration" in _groups(p):
+            lines.insert(0, f"unbalance calibrated x {_calibration_scale(p):.3g}")
+        note = "; ".join(lines)[:400]
+        thesis = RUNDOWN_THESIS.get(kind, "") if reference == "thesis_ch6" else ""
+        rows.append(Row(f"Run-down, controller {kind}", thesis, ours, unit="", note=note))
     return rows
 
 
@@ -290,9 +365,12 @@ def diagnosis_table(folder) -> str:
         for rec in sorted(g["errors_before"]):
             b, a = g[f"errors_before/{rec}"], g[f"errors_after/{rec}"]
             chans = [c.decode() if isinstance(c, bytes) else str(c) for c in b["channels"][()]]
+            src = b.attrs.get("path", rec)  # the record's file name, not record_0 (issue 17)
+            label = Path(src.decode(errors="replace") if isinstance(src, bytes)
+                         else str(src)).name or rec
             for c, nb, na, pb, pa in zip(chans, b["nrmse"][()], a["nrmse"][()],
                                          b["peak_m"][()], a["peak_m"][()], strict=True):
-                rows.append((rec, c, nb, na, pb, pa))
+                rows.append((label, c, nb, na, pb, pa))
     out = ["<h3>Diagnosis: error before and after</h3>",
            f"<p>chosen: {html.escape(', '.join(summary.get('chosen', [])) or 'none')}; "
            f"overall NRMSE {summary.get('error_before', float('nan')):.3g} &rarr; "
@@ -302,7 +380,7 @@ def diagnosis_table(folder) -> str:
            "<table><tr><th>record</th><th>channel</th><th>NRMSE before</th><th>after</th>"
            "<th>peak error before (um)</th><th>after (um)</th></tr>"]
     for rec, c, nb, na, pb, pa in rows:
-        out.append(f"<tr><td>{rec}</td><td>{html.escape(c)}</td><td>{nb:.3g}</td>"
+        out.append(f"<tr><td>{html.escape(rec)}</td><td>{html.escape(c)}</td><td>{nb:.3g}</td>"
                    f"<td>{na:.3g}</td><td>{1e6 * pb:.3g}</td><td>{1e6 * pa:.3g}</td></tr>")
     out.append("</table><table><tr><th>candidate</th><th>score (delta BIC)</th>"
                "<th>error after</th><th>added parameters</th></tr>")

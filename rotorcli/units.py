@@ -126,3 +126,17 @@ class Range:
         else:
             problem = "out of range"
         raise ValueError(f"{problem}; allowed: {self}")
+
+
+def parse_option(text: object, dimension: str) -> float:
+    """A command-line option's value in SI units of ``dimension``, through the same table as
+    the YAML (:func:`parse_quantity`): ``"3000 rpm"``, ``"10 N/mm"``, or a bare number, which
+    is already SI (``SI_UNIT[dimension]``). ValueError naming the allowed units."""
+    return parse_quantity(text.strip() if isinstance(text, str) else text, dimension)
+
+
+def unit_hint(dimension: str) -> str:
+    """"Hz, or e.g. '3000 rpm'"-style help text: the SI unit and the other spellings."""
+    others = [u for u in UNITS[dimension] if u and u != SI_UNIT[dimension]]
+    si = SI_UNIT[dimension] or "a plain number"
+    return si + (f" (or with a unit: {', '.join(others)})" if others else "")

@@ -17,7 +17,7 @@ from typer.testing import CliRunner
 from rotorcli.cli import app
 from rotorcli.config import MAX_BUILD_FLOP, MAX_NODES, load_rig, parse_rig
 from rotorcli.errors import InputError
-from rotorcli.identify_params import load_params
+from rotorcli.identify.params import load_params
 from rotorcli.yaml_safe import MAX_ALIAS_NODES, MAX_DEPTH, MAX_FILE_BYTES
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"

@@ -57,6 +57,21 @@ def rotating_records(rig, truth: dict):
             for k, sp in enumerate(SPEEDS)]
 
 
+# effects that show in the static offsets, which the error (identify's definition, offset-free)
+# leaves out: their error reduction is in offset_error_*
+STATIC = {"bearing_eccentricity", "sensor_offset", "aero_load"}
+
+
+def halved(s, names) -> bool:
+    """The error of each kind the effects act on (dynamic and/or static) at least halved."""
+    ok = True
+    if set(names) & STATIC:
+        ok &= s["offset_error_after"] <= 0.5 * s["offset_error_before"]
+    if set(names) - STATIC:
+        ok &= s["error_after"] <= 0.5 * s["error_before"]
+    return ok
+
+
 def params(d, name):
     c = next(c for c in d.chosen if c["name"] == name)
     return {k: v["value"] for k, v in c["params"].items()}
@@ -115,7 +130,7 @@ def test_one_undeclared_effect_found(nominal, name):
     got = params(d, name)
     for k, v in expect.items():
         assert got[k] == pytest.approx(v, rel=0.10), (k, got[k], v)
-    assert s["error_after"] <= 0.5 * s["error_before"]
+    assert halved(s, [name])
     assert d.reasons[name]
 
 
@@ -142,7 +157,7 @@ def test_two_undeclared_effects_found(nominal, pair):
         got = params(d, name)
         for k, v in single[name][1].items():
             assert got[k] == pytest.approx(v, rel=0.10), (name, k, got[k], v)
-    assert s["error_after"] <= 0.5 * s["error_before"]
+    assert halved(s, names)
 
 
 @pytest.mark.parametrize("kind", ["prbs", "rotating"])

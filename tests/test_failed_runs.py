@@ -131,16 +131,18 @@ def test_synth_pd_destabilising_gains(work, tmp_path):
 
 @pytest.mark.slow
 def test_synth_hinf_too_slow_a_sample_rate_and_a_timeout(work, tmp_path):
-    """At 1 kHz the controller's one-sample delay destabilises the sampled loop (the
-    continuous design is fine): a result that fails verification. A 0.05 s timeout stops
-    the gamma search before any controller exists: no result."""
+    """At 1 kHz the thesis design's one-sample delay destabilises the sampled loop (the
+    continuous design is fine): a result that fails verification (the thesis's weights:
+    the default ones, derived from the plant, move freqsep with the sample rate and pass).
+    A 0.05 s timeout stops the gamma search before any controller exists: no result."""
     out = tmp_path / "hinf.h5"
     good = _good(["synth", "hinf", work / "model.h5", "-o", out, *STEP], [out])
     r = _run(["synth", "hinf", work / "model.h5", "-o", out, "--timeout", "0.05", *STEP])
     _assert_no_result(r, good)
     assert "did not finish within 0.05 s" in r.output
 
-    r = _run(["synth", "hinf", work / "model.h5", "-o", out, "--sample-rate", "1000", *STEP])
+    r = _run(["synth", "hinf", work / "model.h5", "-o", out, "--sample-rate", "1000", *STEP,
+              "--weights", CONFIGS / "thesis_rig_weights.yaml"])
     _assert_failed_kept(r, good)
     bad = failed_path(out)
     c = _controller(bad)
@@ -154,7 +156,7 @@ def test_synth_hinf_too_slow_a_sample_rate_and_a_timeout(work, tmp_path):
 @pytest.mark.slow
 def test_synth_mixsyn_sensitivity_beyond_the_accepted_zone(work, tmp_path):
     """Controller 1's sensitivity peak is in ISO 14839-3 zone D: accepted with --max-zone D,
-    a failed verification at the default zone C."""
+    a failed verification at the default zone B."""
     out = tmp_path / "mixsyn.h5"
     good = _good(["synth", "mixsyn", work / "model.h5", "-o", out, "--max-zone", "D", *STEP],
                  [out])
@@ -164,7 +166,7 @@ def test_synth_mixsyn_sensitivity_beyond_the_accepted_zone(work, tmp_path):
     c = _controller(bad)
     assert c.kind == "mixsyn" and not c.verified and _controller(out).verified
     with h5py.File(bad, "r") as f:
-        assert "zone D, worse than the accepted zone C" in str(f.attrs["reasons"])
+        assert "zone D, worse than the accepted zone B" in str(f.attrs["reasons"])
 
 
 # ------------------------------------------------------------------------------------------
@@ -311,12 +313,12 @@ def test_diagnose_reidentification_not_converged(work, tmp_path):
 def _diverge(monkeypatch) -> None:
     from rotorcli.sim import kernel
 
-    monkeypatch.setattr(kernel, "run", lambda *args: 10)
+    monkeypatch.setattr(kernel, "run", lambda *args, **kwargs: 10)
 
 
 SIM_STAGES = {
     "measure": ["measure", TRUTH, "--test", "impulse", "--duration", "0.2"],
-    "rundown": ["rundown", "{model}", "--controller", "none", "--to-hz", "20", "--end-hz",
+    "rundown": ["rundown", "{model}", "--top-speed", "20", "--end-speed",
                 "10", "--profile", "ramp:20", "--sample-rate", "1000", "--no-figures",
                 "--unbalance", "R5:0.001:0.04:0"],
     "bias-study": ["bias-study", TRUTH, "--currents", "3", "--duration", "0.5"],

@@ -58,3 +58,97 @@ def test_compare_open_and_closed_loop_impulse(tmp_path):
     res = runner.invoke(app, ["compare", str(tmp_path / "impulse_open.h5"), "-o", str(out),
                               "--labels", "a,b"])
     assert res.exit_code == 2 and "labels" in res.output
+
+
+def _unit_labels(fig) -> list[str]:
+    """The axis labels of a figure's visible panels (x, y and, in 3-D, z); each panel has
+    a y label, a panel sharing x with the one below may leave its x label to it."""
+    out = []
+    for ax in fig.axes:
+        if not ax.get_visible() or ax.get_label() == "<colorbar>":
+            continue
+        labs = [ax.get_xlabel(), ax.get_ylabel()]
+        if hasattr(ax, "get_zlabel"):
+            labs.append(ax.get_zlabel())
+        assert ax.get_ylabel(), ax.get_title()
+        out += [lab for lab in labs if lab]
+    return out
+
+
+def test_model_figures_have_axes_with_units(tmp_path):
+    """Every model figure kind (Campbell with operating range and AF marks, unbalance
+    response, probe amplitude and phase, mode shapes 2-D and 3-D) labels its axes with a
+    unit, and uses um for displacements (issue 19); on a rig that is not the thesis's."""
+    import matplotlib.pyplot as plt
+
+    from rotorcli.artifacts import Artifact
+    from rotorcli.fe.modal import Campbell, coupled_modes
+    from rotorcli.fe.model_io import load_model
+    from rotorcli.figures_model import (
+        _rest_modes_figure,
+        api684_of_model,
+        mode_shape_data,
+        probe_figure,
+    )
+    from rotorcli.plots import campbell_figure, mode_orbits_3d_figure, unbalance_figure
+    from tests.test_api684 import DAMPED
+
+    cfg = tmp_path / "rig.yaml"
+    cfg.write_text(DAMPED)
+    m = tmp_path / "m.h5"
+    assert runner.invoke(app, ["build", str(cfg), "-o", str(m)]).exit_code == 0
+    with Artifact(m, "rotor-model") as art:
+        model = load_model(art)
+        c = Campbell(art.array("campbell/speeds_hz"), art.array("campbell/frequency_hz"),
+                     art.array("campbell/damping_ratio"),
+                     art.array("campbell/whirl").astype(str),
+                     art.array("campbell/rotor_fraction"))
+        crit, op = api684_of_model(art, c)
+        figs = {"campbell": campbell_figure(c, operating=op, criticals=crit),
+                "unbalance": unbalance_figure(art.array("unbalance/speeds_hz"),
+                                              {"declared": art.array(
+                                                  "unbalance/declared/rms_rotor_m")}),
+                "probes": probe_figure(model, art, crit),
+                "modes": _rest_modes_figure(model, art),
+                "modes_3d": mode_orbits_3d_figure(
+                    mode_shape_data(model, coupled_modes(model, 30.0, 4), [1, 2]), 30.0)}
+    for name, fig in figs.items():
+        labels = _unit_labels(fig)
+        assert labels and all("(" in lab and ")" in lab for lab in labels), (name, labels)
+        motion = [lab for lab in labels if any(w in lab for w in ("amplitude", "orbit",
+                                                                  "displacement"))]
+        assert all("(um)" in lab for lab in motion), (name, motion)
+        plt.close(fig)
+    # the Campbell diagram marks each critical with its AF and shades the operating range
+    texts = [t.get_text() for t in figs["campbell"].axes[0].texts]
+    assert len(texts) == len(crit) and all("AF" in t for t in texts)
+    assert any("operating range" in t.get_text()
+               for t in figs["campbell"].axes[0].get_legend().get_texts())
+
+
+def test_balance_figure_draws_the_residual_not_two_identical_curves():
+    """Issue 19: where the correction's response equals the as-is one (the estimated
+    unbalance lies in the planes) it is one curve, and the influence-coefficient residual
+    after correction is drawn at the balance speed with its 2-norm in um."""
+    import matplotlib.pyplot as plt
+
+    from rotorcli.plots import balance_prediction_figure
+
+    sp = np.linspace(0, 100, 201)
+    before = 1e-4 * sp / (1 + np.abs(50 - sp))
+    fig = balance_prediction_figure(sp, before, before.copy(), 39.0,
+                                    asis=np.array([3e-5 + 4e-5j, 0]),
+                                    residual=np.array([3e-7, 4e-7j]))
+    ax = fig.axes[0]
+    curves = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
+    assert len(curves) == 1 and "= correction masses alone" in curves[0].get_label()
+    marks = {ln.get_label(): float(ln.get_ydata()[0]) for ln in ax.get_lines()
+             if len(ln.get_xdata()) == 1 and not ln.get_label().startswith("_")}
+    assert np.isclose(marks["measured as is at the balance speed"], 50.0)
+    (res,) = [v for k, v in marks.items() if k.startswith("predicted residual")]
+    assert np.isclose(res, 0.5)
+    assert ax.get_ylabel() == "1x amplitude (um)"
+    plt.close(fig)
+    fig = balance_prediction_figure(sp, before, 0.5 * before, 39.0)
+    assert len([ln for ln in fig.axes[0].get_lines() if len(ln.get_xdata()) > 2]) == 2
+    plt.close(fig)

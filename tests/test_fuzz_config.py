@@ -38,7 +38,7 @@ from rotorcli.cli import app
 from rotorcli.config import load_rig
 from rotorcli.errors import InputError
 from rotorcli.fe.assembly import assemble
-from rotorcli.identify_params import check_against, load_params
+from rotorcli.identify.params import check_against, load_params
 from rotorcli.sim.truth import parse_truth, virtual_rig
 from rotorcli.units import UNITS
 from rotorcli.yaml_safe import MAX_ALIAS_NODES, MAX_DEPTH

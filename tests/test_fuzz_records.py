@@ -92,7 +92,7 @@ def base(tmp_path_factory):
         ["build", CONFIGS / "thesis_rig.yaml", "-o", d / "model.h5"],
         ["reduce", d / "model.h5", "-o", d / "reduced.h5", "--cutoff-hz", "300"],
         ["synth", "pd", d / "model.h5", "-o", d / "pd.h5", "--speed-step", "200"],
-        ["rundown", d / "model.h5", "--controller", "none", "--to-hz", "5", "-o",
+        ["rundown", d / "model.h5", "--top-speed", "5", "-o",
          d / "rundown_none.h5", "--no-figures"],
         ["measure", TRUTH, "--test", "prbs", "--duration", "1.6", "--amplitude", "0.02",
          "--seed", "21", "-o", d / "prbs.h5"],
@@ -577,7 +577,7 @@ def _commands(b, family: str, p: Path, src: str, out: Path) -> list[tuple[str, l
                 ("inspect", ["inspect", p, "--json"]), *slow]
     if family == "controller":
         slow = [("rundown", ["rundown", d / "model.h5", "--controller", p, "--force",
-                             "--to-hz", "5", "--no-figures", "-o", out])] if SLOW else []
+                             "--top-speed", "5", "--no-figures", "-o", out])] if SLOW else []
         return [("measure", ["measure", TRUTH, "--test", "impulse", "--duration", "0.05",
                              "--controller", p, "--force", "-o", out]),
                 ("inspect", ["inspect", p]), *slow]

@@ -23,7 +23,7 @@ from rotorcli.cli import app
 from rotorcli.config import load_rig, parse_rig
 from rotorcli.fe.assembly import assemble
 from rotorcli.identify import identify, natural_frequencies
-from rotorcli.identify_params import parse_params
+from rotorcli.identify.params import parse_params
 from rotorcli.measure import MeasureOptions, measure
 from rotorcli.records import write_record
 from rotorcli.sim.truth import parse_truth, virtual_rig
@@ -116,9 +116,12 @@ def test_identify_15_parameters_from_deviated_rig(work):
     assert s["fit_before"]["overall"] / s["fit_after"]["overall"] >= 5.0
     for name, p in s["parameters"].items():
         assert {"value", "nominal", "stderr", "at_bound"} <= set(p)
-        if p["factor_stderr"] < 0.02:  # identifiable
+        if p["identifiable"] and p["factor_stderr"] < 0.02:
             assert p["factor"] == pytest.approx(TRUE_15[name], rel=0.05), name
-    ident_count = sum(p["factor_stderr"] < 0.02 for p in s["parameters"].values())
+        if p["at_bound"]:  # issue 16: a bound is not an estimate
+            assert p["factor_stderr"] is None
+    ident_count = sum(p["identifiable"] and p["factor_stderr"] < 0.02
+                      for p in s["parameters"].values())
     assert ident_count >= 10
     trig = parse_rig(truth_text(True))
     f_true = natural_frequencies(virtual_rig(trig, parse_truth(trig)).model)
@@ -195,7 +198,7 @@ def test_prbs_edges_between_samples_are_simulated_at_their_time():
     sample before the recorded step. The nominal model must fit it as well as a 4 kHz one
     (whose edges are on the grid) instead of doubling the NRMSE floor."""
     from rotorcli.identify import fit_table, param_system, prbs_edges, prepare, reduced_system
-    from rotorcli.identify_params import load_params
+    from rotorcli.identify.params import load_params
 
     rig, _ = load_rig(RIG)
     model = assemble(rig)
@@ -225,7 +228,7 @@ def test_nrmse_of_dead_and_roundoff_channels():
     ~1e-10 while the x channels keep their own, unchanged. A dead sensor where the model
     predicts motion still reads as large as it is (>= its error / the largest channel's RMS)."""
     from rotorcli.identify import fit_table, nrmse, param_system, prepare, reduced_system
-    from rotorcli.identify_params import load_params
+    from rotorcli.identify.params import load_params
 
     rig, _ = load_rig(RIG)
     model = assemble(rig)
@@ -330,7 +333,7 @@ def test_no_convergence_exits_1_and_writes_only_failed_outputs(work):
 
 
 def test_bundled_params_parse_against_the_thesis_rig():
-    from rotorcli.identify_params import check_against, load_params
+    from rotorcli.identify.params import check_against, load_params
 
     rig, _ = load_rig(RIG)
     p, _ = load_params(ROOT / "configs" / "thesis_rig_params.yaml")

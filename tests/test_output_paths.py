@@ -168,7 +168,7 @@ STAGES = {
     "campbell": ["campbell", "m.h5", "-o", "{out}.png"],
     "reduce": ["reduce", "m.h5", "-o", "{out}.h5"],
     "measure": ["measure", "t.yaml", "--test", "prbs", "-o", "{out}.h5"],
-    "import-csv": ["import-csv", "log.csv", "--kind", "prbs", "-o", "{out}.h5"],
+    "import-csv": ["import-csv", "log.csv", "--test", "prbs", "-o", "{out}.h5"],
     "identify": ["identify", "m.h5", "r.h5", "-o", "{out}.h5"],
     "bias-study": ["bias-study", "t.yaml", "-o", "{out}.h5"],
     "balance": ["balance", "r.h5", "-o", "{out}.h5"],

@@ -148,7 +148,7 @@ def _csv(path: Path, n: int = 100, fs: float = 2000.0, external: bool = True,
 def test_import_csv(tmp_path):
     src = _csv(tmp_path / "log.csv", speed=True)
     out = tmp_path / "rec.h5"
-    r = runner.invoke(app, ["import-csv", str(src), "--kind", "balance", "--rig", "thesis_rig",
+    r = runner.invoke(app, ["import-csv", str(src), "--test", "balance", "--rig", "thesis_rig",
                             "--bias-current", "3", "-o", str(out), "--json"])
     assert r.exit_code == 0, r.output
     js = json.loads(r.output.strip().splitlines()[-1])
@@ -178,7 +178,7 @@ def test_import_csv_refuses_bad_files(tmp_path, edit, needle):
     edit(lines)
     src.write_text("\n".join(lines) + "\n")
     out = tmp_path / "rec.h5"
-    r = runner.invoke(app, ["import-csv", str(src), "--kind", "impulse", "-o", str(out)])
+    r = runner.invoke(app, ["import-csv", str(src), "--test", "impulse", "-o", str(out)])
     assert r.exit_code == 2, r.output
     assert needle in r.output
     assert not out.exists()
@@ -192,7 +192,8 @@ def test_measure_cli_writes_valid_record(tmp_path):
                             "--seed", "2", "-o", str(out), "--json"])
     assert r.exit_code == 0, r.output
     js = json.loads(r.output.strip().splitlines()[-1])
-    assert set(js) == {"kind", "samples", "duration_s", "touchdown", "touchdown_time_s"}
+    assert set(js) == {"kind", "samples", "duration_s", "touchdown", "touchdown_time_s",
+                       "touchdown_speed_hz"}
     assert js["kind"] == "impulse" and js["samples"] == 1500 and js["touchdown"] is False
     rec = read_record(out)
     check_axes(rec, AXES)
@@ -203,8 +204,9 @@ def test_measure_cli_writes_valid_record(tmp_path):
 def test_measure_balance_cli_records_trial(tmp_path):
     out = tmp_path / "bal.h5"
     r = runner.invoke(app, ["measure", str(TRUTH), "--test", "balance", "--duration", "0.5",
-                            "--settle", "0.5", "--trial-mass", "0.005", "--trial-radius",
-                            "0.04", "--trial-angle", "90", "--trial-plane", "R5", "-o", str(out)])
+                            "--settle", "0.5", "--trial-mass", "5 g", "--trial-radius",
+                            "40 mm", "--trial-angle", "90", "--trial-plane", "R5",
+                            "--speed", "2340 rpm", "-o", str(out)])
     assert r.exit_code == 0, r.output
     rec = read_record(out)
     assert rec.trial == {"trial_mass_kg": 0.005, "trial_radius_m": 0.04,

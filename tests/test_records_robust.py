@@ -158,7 +158,7 @@ def test_non_record_files_are_refused(tmp_path):
 def test_csv_import_refuses_a_binary_file(tmp_path):
     src = tmp_path / "log.csv"
     src.write_bytes(b"time,current_x1\n\xff\xfe\x00\x81binary")
-    line = _error_line(_cli("import-csv", src, "--kind", "impulse", "-o", tmp_path / "r.h5"))
+    line = _error_line(_cli("import-csv", src, "--test", "impulse", "-o", tmp_path / "r.h5"))
     assert str(src) in line and "not UTF-8" in line
     assert not (tmp_path / "r.h5").exists()
 
@@ -224,11 +224,19 @@ def test_modes_bounds_n(model, n):
     assert "-n" in line and f"{n}; expected a number of modes 1..500" in line
 
 
-@pytest.mark.parametrize("speed", ["nan", "inf", "-1", "1e9"])
-def test_modes_refuses_a_speed_that_is_not_finite_or_out_of_range(model, speed):
-    """`rotor modes --speed nan` reached LAPACK."""
+@pytest.mark.parametrize("speed", ["-1", "1e9"])
+def test_modes_refuses_a_speed_out_of_range(model, speed):
     line = _error_line(_cli("modes", model, "--speed", speed))
     assert "--speed" in line and "expected a finite rotor speed 0..100000 Hz" in line
+
+
+@pytest.mark.parametrize("speed", ["nan", "inf", "-inf", "NaN Hz"])
+def test_modes_refuses_a_speed_that_is_not_finite(model, speed):
+    """`rotor modes --speed nan` reached LAPACK; now the option's unit parser refuses it as a
+    usage error (exit 2) naming the option, the value and that it must be finite."""
+    r = _cli("modes", model, "--speed", speed)
+    assert r.exit_code == 2 and "Traceback" not in r.output, r.output
+    assert "'--speed'" in r.output and repr(speed) in r.output and "finite" in r.output
 
 
 def test_modes_accepts_the_bounds(model):

@@ -75,3 +75,48 @@ def test_report_renders_in_headless_chromium(tmp_path: Path):
     rgb = img[..., :3]
     coloured = np.abs(rgb[..., 0] - rgb[..., 2]) > 0.2
     assert coloured.mean() > 0.002
+
+
+@pytest.mark.slow
+def test_report_contents_sections_captions_and_names(tmp_path: Path):
+    """Issue 19/17: a contents list, sections in pipeline order (model before records),
+    captions that say what a figure shows and which thesis figure it reproduces, the API
+    684 table, record figures under their file names, inputs with a format (not None),
+    and one copy of a figure written twice under two names; on a rig that is not the
+    thesis's (a damped beam) with a run-down record imported from a logger's CSV."""
+    import shutil
+
+    import yaml
+
+    from tests.test_api684 import DAMPED
+    from tests.test_import import mapping, raw_channels, truth, write_csv
+
+    rig = tmp_path / "results" / "beam"
+    (rig / "records").mkdir(parents=True)
+    cfg = tmp_path / "beam.yaml"
+    cfg.write_text(DAMPED)
+    assert runner.invoke(app, ["build", str(cfg), "-o", str(rig / "model.h5")]).exit_code == 0
+    assert runner.invoke(app, ["figures", str(rig / "model.h5"), "-d", str(rig)]).exit_code == 0
+    shutil.copy(rig / "campbell.png", rig / "model.campbell.png")  # issue 17: shown once
+    rec = rig / "records" / "coast_down_3A.h5"
+    log = tmp_path / "logger.csv"
+    write_csv(log, raw_channels(truth()))
+    (tmp_path / "map.yaml").write_text(yaml.safe_dump(mapping()))
+    res = runner.invoke(app, ["import", str(log), "--map", str(tmp_path / "map.yaml"), "-o",
+                              str(rec)])
+    assert res.exit_code == 0, res.output
+    assert runner.invoke(app, ["figures", str(rec), "-d", str(rig)]).exit_code == 0
+    out = tmp_path / "report.html"
+    res = runner.invoke(app, ["report", str(tmp_path / "results"), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    page = out.read_text()
+    nav = page[page.index("<nav>"):page.index("</nav>")]
+    for anchor in ("#beam-api684", "#beam-model", "#beam-records", "#beam-provenance"):
+        assert anchor in nav and f'id="{anchor[1:]}"' in page, anchor
+    assert page.index('id="beam-model"') < page.index('id="beam-records"')
+    assert "thesis Figure 3.8" in page and "Campbell diagram: damped natural" in page
+    assert "Run-down cascade (waterfall)" in page and "records/coast_down_3A.h5" in page
+    assert "(None)" not in page and "(CSV)" in page and "(YAML)" in page  # import's inputs
+    assert "AF half-power" in page
+    images = re.findall(r'src="data:image/png;base64,([^"]+)"', page)
+    assert len(images) == len(list(rig.glob("*.png"))) - 1  # the duplicate left out

@@ -45,7 +45,7 @@ def built(tmp_path_factory):
 def uncontrolled(built):
     d, model, _, _ = built
     out = d / "none.h5"
-    r = _run(["rundown", model, "--controller", "none", "--to-hz", 100, "--end-hz", 30, *FAST,
+    r = _run(["rundown", model, "--top-speed", 100, "--end-speed", 30, *FAST,
               "-o", out, "--json"])
     assert r.exit_code == 0, r.output
     return out, _json(r)
@@ -106,7 +106,8 @@ def test_hinf_same_unbalance_passes_without_touchdown(built, uncontrolled):
     d, model, _, hinf = built
     _, s0 = uncontrolled
     unb = [f"{u['node']}:{u['me_kg_m']}:1:{u['phase_deg']}" for u in s0["unbalance"]]
-    r = _run(["rundown", model, "--controller", hinf, "--to-hz", 150, "--end-hz", 140, *FAST,
+    r = _run(["rundown", model, "--controller", hinf, "--top-speed", 150, "--end-speed", 140,
+              *FAST,
               "--no-figures", *sum((["--unbalance", u] for u in unb), []), "-o", d / "h.h5",
               "--json"])
     assert r.exit_code == 0, r.output
@@ -116,7 +117,46 @@ def test_hinf_same_unbalance_passes_without_touchdown(built, uncontrolled):
     assert s["max_speed_reached_hz"] == pytest.approx(150.0)
     assert 0.0 < s["max_current_a"] <= 0.5  # Section 7.3.4: <= 0.5 A
     assert s["max_rotor_amplitude_m"] < 0.2 * s0["max_rotor_amplitude_m"]
-    assert "agrees with the thesis" in s["summary"]
+    # issue 17: the summary states this run's numbers, no thesis text
+    assert "no touchdown on spin-up" in s["summary"] and "thesis" not in s["summary"]
+    assert f"{s['max_current_a']:.3g} A" in s["summary"]
+
+
+def test_unbalance_declared_used_and_why(uncontrolled):
+    """Issue 17 item 3: the calibrated unbalance is the declared one times a stated factor,
+    and the summary (printed and stored) says so, with the factor and why."""
+    out, s = uncontrolled
+    assert s["unbalance_source"] == "calibrated"
+    declared = {u["node"]: u["me_kg_m"] for u in s["unbalance_declared"]}
+    for u in s["unbalance"]:
+        assert u["me_kg_m"] == pytest.approx(declared[u["node"]] * s["unbalance_scale"],
+                                             rel=1e-12)
+    note = s["unbalance_note"]
+    assert f"x {s['unbalance_scale']:.3g}" in note and "declared" in note
+    assert "clearance" in note and "--unbalance" in note
+    assert note in s["summary"].splitlines()
+    with h5py.File(out) as f:
+        assert f.attrs["unbalance_note"] == note
+        assert f["calibration"].attrs["scale"] == pytest.approx(s["unbalance_scale"])
+
+
+def test_static_stiffness_of_the_pd_is_its_kp(built):
+    """-Ki K(DC) of the synthesised PD on its own model is its proportional gain kp (the PD
+    is u = -(kp/ki) y at DC); the net against the bearing's negative stiffness is kp - kn."""
+    from rotorcli.artifacts import Artifact
+    from rotorcli.fe.model_io import load_model
+    from rotorcli.rundown import static_stiffness
+    from rotorcli.synth import load_controller
+
+    _, model, pd, _ = built
+    with Artifact(model, "rotor-model") as art:
+        m = load_model(art)
+    with h5py.File(pd) as f:
+        kp = float(f["gains"].attrs["kp_n_per_m"])
+    st = static_stiffness(m, load_controller(pd))
+    assert st["controller_n_per_m"] == pytest.approx([kp] * len(m.axes), rel=1e-6)
+    assert st["net_n_per_m"] == pytest.approx(list(kp - m.kn), rel=1e-6)
+    assert static_stiffness(m)["net_n_per_m"] == []
 
 
 def _copy_with(src: Path, dst: Path, attrs: dict | None = None, axes=None) -> Path:
@@ -140,7 +180,7 @@ def test_bad_inputs_exit_2_and_write_nothing(built):
     for extra, msg in (([ "--controller", other], "12-state"),
                        (["--controller", failed], "failed verification"),
                        (["--controller", axes], "axes"),
-                       (["--to-hz", 200], "speed range"),
+                       (["--top-speed", 200], "speed range"),
                        (["--profile", "ramp:x"], "--profile"),
                        (["--unbalance", "S3:0.001:0.04:0"], "rotor node")):
         r = runner.invoke(app, [str(a) for a in ["rundown", model, *extra, "-o", out]])
@@ -148,8 +188,9 @@ def test_bad_inputs_exit_2_and_write_nothing(built):
         assert msg in r.output, (msg, r.output)
         assert not out.exists()
     # --force accepts the failed controller (short run)
-    r = _run(["rundown", model, "--controller", failed, "--force", "--to-hz", 10, "--end-hz", 8,
-              "--unbalance", "R5:0.001:0.04:0", *FAST, "--no-figures", "-o", out, "--json"])
+    r = _run(["rundown", model, "--controller", failed, "--force", "--top-speed", 10,
+              "--end-speed", 8, "--unbalance", "R5:0.001:0.04:0", *FAST, "--no-figures",
+              "-o", out, "--json"])
     assert r.exit_code == 0, r.output
     assert _json(r)["controller"] == "pd" and out.exists()
 

@@ -44,7 +44,8 @@ def model(model_path):
 @pytest.fixture(scope="module")
 def hinf_run(model_path):
     out = model_path.parent / "hinf.h5"
-    r = runner.invoke(app, ["synth", "hinf", str(model_path), "-o", str(out), "--json"])
+    r = runner.invoke(app, ["synth", "hinf", str(model_path), "-o", str(out), "--json",
+                            "--weights", str(CONFIGS / "thesis_rig_weights.yaml")])
     assert r.exit_code == 0, r.output
     return out, _json(r)
 
@@ -52,7 +53,9 @@ def hinf_run(model_path):
 @pytest.fixture(scope="module")
 def pd_run(model_path):
     out = model_path.parent / "pd.h5"
-    r = runner.invoke(app, ["synth", "pd", str(model_path), "-o", str(out), "--json"])
+    r = runner.invoke(app, ["synth", "pd", str(model_path), "-o", str(out), "--json",
+                            "--kp", "10 N/mm", "--kd", "0.012 N s/mm",
+                            "--derivative-corner-hz", "1650 rad/s"])  # Table 7.1, with units
     assert r.exit_code == 0, r.output
     return out, _json(r)
 
@@ -120,7 +123,10 @@ def test_pd_cli(pd_run, model):
     rm = s["rotor_mode"]
     assert rm["open_hz"] == pytest.approx(43.38, abs=0.05)
     assert 0.3 < rm["closed_hz"] - rm["open_hz"] < 1.5  # far from the thesis's ~10 Hz
-    assert any("inconsistent" in n for n in s["notes"])
+    assert any("inconsistent" in n for n in s["notes"])  # the thesis rig only
+    assert s["gains"]["kp_n_per_m"] == pytest.approx(1e4, rel=1e-12)
+    assert s["gains"]["derivative_corner_hz"] == pytest.approx(1650 / (2 * np.pi), rel=1e-12)
+    assert s["gains"]["source"] == "given"
     c = load_controller(out)
     assert c.kind == "pd" and c.verified
     np.testing.assert_allclose(c.current_limit, model.current_limit)
@@ -299,3 +305,86 @@ def test_freqsep_and_zeros():
     z = H.invariant_zeros(np.array([[-1.0, 0], [0, -3]]), np.array([[1.0], [1.0]]),
                           np.array([[0.5, 0.5]]), np.zeros((1, 1)))
     np.testing.assert_allclose(z, [-2.0], atol=1e-9)
+
+
+# ------------------------------------------------------------------------------------------
+# defaults from the plant (issue 17): a rig that is not the thesis's
+
+
+@pytest.fixture(scope="module")
+def stiff(tmp_path_factory):
+    from test_control_interop import stiff_rig_text
+
+    d = tmp_path_factory.mktemp("stiff")
+    (d / "rig.yaml").write_text(stiff_rig_text())
+    r = runner.invoke(app, ["build", str(d / "rig.yaml"), "-o", str(d / "m.h5")])
+    assert r.exit_code == 0, r.output
+    from rotorcli.fe.model_io import read_model_artifact
+
+    return d / "m.h5", read_model_artifact(d / "m.h5")[0]
+
+
+def test_plant_pd_gains_damp_the_rotor_mode(stiff):
+    """On a rig whose rotor mode is ~3x the thesis's, the plant-derived PD cancels the
+    negative stiffness (kp > kn, computed) and damps the rotor mode more than the open
+    loop (by half again at least) and more than Table 7.1's gains on the same rig (measured
+    when written: zeta 0.028 against 0.015 with Table 7.1, 0.0145 open loop)."""
+    from rotorcli.control import hinf as H
+    from rotorcli.control.pd import PDGains, pd_state_space, plant_pd_gains
+    from rotorcli.control.verify import rotor_mode
+    from rotorcli.synth import rotor_mode_shift
+
+    _, m = stiff
+    assert rotor_mode(m).hz > 120  # the thesis rig's is ~43 Hz
+    g = plant_pd_gains(m)
+    assert g.kp == pytest.approx(1.2 * float(np.max(m.kn)), rel=1e-12) and g.kp > m.kn.max()
+    assert "from the plant" in g.rule and f"{g.kp:.4g}" in g.rule
+    z = {}
+    for name, gains in (("plant", g), ("table", PDGains())):
+        K = H.SS(*pd_state_space(gains, m.ki))
+        z[name] = rotor_mode_shift(m, K)["closed_zeta"]
+    open_z = rotor_mode_shift(m, H.SS(*pd_state_space(PDGains(0.0, 0.0, 1000.0), m.ki)))
+    assert z["plant"] > 1.5 * open_z["open_zeta"]
+    assert z["plant"] > z["table"]
+
+
+def test_no_authority_fails_verification(stiff, tmp_path):
+    """A PD a thousand times too weak changes neither |S| nor the unbalance response: exit
+    1 with a message that says so, nothing at the output path."""
+    path, _ = stiff
+    out = tmp_path / "weak.h5"
+    r = runner.invoke(app, ["synth", "pd", str(path), "-o", str(out), "--kp", "10",
+                            "--kd", "0.01", "--derivative-corner-hz", "300",
+                            "--speed-step", "150", "--json"])
+    assert r.exit_code == 1, r.output
+    assert "no authority" in r.output and not out.exists()
+    s = _json(r)
+    assert s["unbalance_peak_m"]["closed"] > 0.95 * s["unbalance_peak_m"]["open"]
+
+
+def test_hinf_sigma_and_figures(hinf_run, tmp_path):
+    """The stored weighted-channel singular values respect the design's bound
+    (|W_z| sigma |W_w| <= gamma_post on every channel) and the largest channel carries at
+    least gamma_post / sqrt(6) (||H|| <= sqrt(sum of the six block norms^2)); the sigma
+    figure draws them (the other loop figures: tests/test_controller_figures.py)."""
+    out, s = hinf_run
+    with h5py.File(out) as f:
+        g = f["design_sigma"]
+        keys = [k[:-6] for k in g if k.endswith("_sigma")]
+        assert len(keys) == 6
+        gam = float(g.attrs["gamma"])
+        worst = 0.0
+        for k in keys:
+            ratio = g[f"{k}_sigma"][()] / g[f"{k}_bound"][()]  # = weighted sigma / gamma
+            assert np.nanmax(ratio) <= 1 + 1e-6
+            worst = max(worst, float(np.nanmax(ratio)))
+    assert gam == pytest.approx(s["gamma_post"], rel=1e-12)
+    assert worst >= 1 / np.sqrt(6) * 0.98  # 2 % for the frequency grid
+    from rotorcli.figures_controller import sigma_figure
+    from rotorcli.plots import save_png
+
+    with h5py.File(out) as f:
+        g = f["design_sigma"]
+        ch = {k: (g[f"{k}_sigma"][()], g[f"{k}_bound"][()], k) for k in keys}
+        png = save_png(sigma_figure(g["frequency_hz"][()], ch, gam), tmp_path / "s.png")
+    assert png.stat().st_size > 10_000

@@ -93,7 +93,8 @@ def balance(
         png = save_png(balance_prediction_figure(extra["prediction_speeds"],
                                                  extra["prediction_asis"],
                                                  extra["prediction_correction"],
-                                                 result.speed_hz),
+                                                 result.speed_hz, result.asis,
+                                                 result.predicted_residual),
                        output.with_suffix(".png"))
         typer.echo(f"written {png}")
     planes = [{"plane": p, "correction_mass_kg": float(mk), "correction_angle_deg": float(a)}

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import os
 import signal
-import sys
 import threading
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -27,6 +27,32 @@ def output_path(value: str) -> Path:
         raise typer.BadParameter(f"{value!r} names a folder (or is empty); give a file path, "
                                  "e.g. a file inside it")
     return Path(value)
+
+
+def quantity(dimension: str) -> Callable[[Any], float]:
+    """Parser of an option with a physical unit: a bare number is SI, or the number with a
+    unit the rig YAML accepts for that dimension (rotorcli/units.py), e.g. ``--speed "3000
+    rpm"``, ``--kp "10 N/mm"``. A bad value is a usage error (exit 2) naming the allowed
+    units."""
+
+    def parse(value: Any) -> float:
+        from ..units import SI_UNIT, parse_option
+
+        try:
+            if isinstance(value, str) and value.split() and not math.isfinite(
+                    float(value.split()[0])):
+                raise ValueError("not a finite number; give a finite value")
+        except ValueError as exc:
+            if "finite" in str(exc):
+                raise typer.BadParameter(f"{value!r}: {exc}") from None
+        try:
+            return parse_option(value, dimension)
+        except ValueError as exc:
+            unit = SI_UNIT[dimension] or "a plain number"
+            raise typer.BadParameter(f"{value!r}: {exc} (a bare number is in {unit})") from None
+
+    parse.__name__ = f"{dimension}_quantity"
+    return parse
 
 
 JSON_OPTION = typer.Option(False, "--json", help="print one JSON object as the last stdout line")
@@ -196,19 +222,10 @@ def exit_failed_check(failure: str, output: Path, written: Sequence[Path],
 
 
 @contextmanager
-def progress_bar(description: str) -> Iterator[Callable[[str, int, int], None]]:
-    """A rich progress display on stderr; yields a callback (stage, done, total)."""
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+def progress_bar(description: str) -> Iterator[Callable[..., None]]:
+    """Progress on stderr (rotorcli/progress.py: a rich bar in a terminal, a status line every
+    few seconds otherwise); yields a callback ``(stage, done, total, **info)``."""
+    from ..progress import progress
 
-    console = Console(stderr=True)
-    with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
-                  console=console, transient=True, disable=not sys.stderr.isatty()) as prog:
-        tasks: dict[str, Any] = {}
-
-        def update(stage: str, done: int, total: int) -> None:
-            if stage not in tasks:
-                tasks[stage] = prog.add_task(f"{description}: {stage}", total=total)
-            prog.update(tasks[stage], completed=done, total=total)
-
+    with progress(description) as update:
         yield update

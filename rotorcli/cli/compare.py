@@ -13,13 +13,15 @@ from .common import check_output, handle_errors, output_path
 @app.command()
 @handle_errors
 def compare(
-    records: list[Path] = typer.Argument(..., help="records of one impulse or sweep test"),
+    records: list[Path] = typer.Argument(..., help="records of one impulse or sweep test, "
+                                         "or controller artifacts of one plant"),
     labels: str = typer.Option(None, "--labels", help="comma-separated, one per record"),
     signal: str = typer.Option("external", "--signal", help="external or internal sensors"),
     output: Path = typer.Option(..., "-o", "--output", help="PNG to write",
                                 parser=output_path),
 ) -> None:
-    """Figures 7.18/7.25 (impulse spectra) and 7.19/7.26 (sweep gains) of several records."""
+    """Figures 7.18/7.25 (impulse spectra) and 7.19/7.26 (sweep gains) of several records;
+    or, given controllers, their |S|, current demand and predicted unbalance response."""
     from ..errors import InputError
     from ..figures_record import compare_figure
     from ..plots import save_png
@@ -31,6 +33,21 @@ def compare(
         raise InputError(f"{len(names)} labels for {len(records)} records", field="--labels")
     if signal not in ("external", "internal"):
         raise InputError(f"{signal!r}: expected external or internal", field="--signal")
+    from ..artifacts import artifact_format
+
+    kinds = {artifact_format(p) for p in records}
+    if "rotor-controller" in kinds:
+        if kinds != {"rotor-controller"}:
+            raise InputError("give either records or controllers, not both",
+                             file=", ".join(map(str, records)))
+        from ..figures_controller import compare_controllers_figure
+
+        try:
+            fig = compare_controllers_figure(records, names)
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        typer.echo(f"written {save_png(fig, output)}")
+        return
     recs = {n: read_record(p) for n, p in zip(names, records, strict=True)}
     try:
         fig = compare_figure(recs, signal)

@@ -38,7 +38,7 @@ def diagnose(
     from ..artifacts import Artifact, provenance
     from ..diagnose.stage import run, summary, write_diagnosis
     from ..fe.model_io import load_model
-    from ..identify_params import load_params, parse_params
+    from ..identify.params import load_params, parse_params
     from ..records import read_record
 
     inputs = [model, *records]
@@ -66,11 +66,13 @@ def diagnose(
 
         write_figures(d, output)
     s = summary(d)
-    typer.echo(f"error before {s['error_before']:.4g}, after {s['error_after']:.4g}: "
-               f"{s['verdict']}")
+    typer.echo(f"error (NRMSE, identify's definition) before {s['error_before']:.4g}, after "
+               f"{s['error_after']:.4g}; static offsets {s['offset_error_before']:.3g} -> "
+               f"{s['offset_error_after']:.3g}: {s['verdict']}")
     for c in d.chosen:
-        ps = ", ".join(f"{k} = {v['value']:.4g} +/- {v['sd'] or float('nan'):.2g} {v['units']}"
-                       for k, v in c["params"].items())
+        ps = ", ".join(f"{k} = {v['value']:.4g} +/- {v['sd'] or float('nan'):.2g}"
+                       + ("" if str(v["units"]) in ("1", "") else f" {v['units']}")
+                       for k, v in c["params"].items())  # dimensionless: no unit "1"
         typer.echo(f"  {c['name']}: {ps}")
     ri = d.reidentification
     if ri is not None:
@@ -83,5 +85,12 @@ def diagnose(
             typer.echo(f"  not re-identified: {ri.get('reason', '')}")
     for u in d.unexplained:
         typer.echo(f"  unexplained: {u['signature']}")
+    for u in d.mode_findings:
+        typer.echo(f"  finding: {u['signature']}")
+    for c in s["candidates"]:
+        if c["rejected_because"] and c["name"] not in s["chosen"]:
+            typer.echo(f"  ruled out {c['name']}: {'; '.join(c['rejected_because'])}")
+    for t in s["next_tests"]:
+        typer.echo(f"  to settle the rest: {t}")
     if json_out:
         emit_json(s)

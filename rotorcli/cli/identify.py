@@ -14,20 +14,25 @@ from .common import (
     emit_json,
     exit_failed_check,
     handle_errors,
+    output_path,
     progress_bar,
 )
-
-PARAMS_DEFAULT = Path(__file__).resolve().parents[2] / "configs" / "thesis_rig_params.yaml"
 
 
 @app.command()
 @handle_errors
 def identify(
     model: Path = typer.Argument(..., help="model artifact from `rotor build`"),
-    records: list[Path] = typer.Argument(..., help="PRBS test records (HDF5)"),
-    params: Path = typer.Option(PARAMS_DEFAULT, "--params",
-                                help="parameters file (configs/thesis_rig_params.yaml)"),
-    output: Path = OUT_OPTION,
+    records: list[Path] = typer.Argument(None, help="PRBS test records (HDF5), at one or "
+                                         "several bias currents"),
+    params: Path | None = typer.Option(
+        None, "--params", help="parameters file (docs/params.md); default: derived from the "
+        "model (every bearing axis, member damping, support group), see --write-params"),
+    write_params: Path | None = typer.Option(
+        None, "--write-params", help="write the parameters derived from the model to this "
+        "YAML file for editing, and stop (no records needed)"),
+    output: Path = typer.Option(None, "-o", "--output", parser=output_path,
+                                help="artifact to write (HDF5); needed unless --write-params"),
     cutoff_hz: float = typer.Option(1000.0, "--cutoff-hz",
                                     help="cut-off of the sibling reduced model, Hz"),
     json_out: bool = JSON_OPTION,
@@ -39,11 +44,16 @@ def identify(
     into place together at the end, and the two HDF5 files carry one run_id (readers refuse
     a pair from different runs).
 
-    --json keys: parameters {name: {value, nominal, stderr, at_bound, ...}}, fit_before,
-    fit_after {channel: NRMSE}, natural_frequencies_hz {member: {1x, 1y, 2x, 2y}}.
+    Records at several bias currents are fitted jointly (kn ~ ib^2, ki ~ ib, eq. 5.12).
+
+    --json keys: parameters {name: {value, nominal, stderr, factor, factor_stderr, status,
+    at_bound, bound, identifiable, reason, ...}} (stderr null when not estimated),
+    fit_before, fit_after {channel: NRMSE, overall}, natural_frequencies_hz {member: {1x, 1y,
+    2x, 2y}}, not_identifiable, at_bound, params_source.
     """
     from ..artifacts import (
         Artifact,
+        atomic_path,
         atomic_paths,
         checked_path,
         checked_provenance,
@@ -52,6 +62,7 @@ def identify(
         run_set_attrs,
     )
     from ..config import parse_rig
+    from ..errors import InputError
     from ..fe.model_io import load_model
     from ..identify import (
         build_identified,
@@ -63,21 +74,57 @@ def identify(
         summary,
         write_identified,
     )
-    from ..identify_figures import fit_figure
-    from ..identify_params import load_params
+    from ..identify.artifact import parameter_line
+    from ..identify.defaults import default_params
+    from ..identify.figures import fit_figure
+    from ..identify.params import check_against, load_params
     from ..plots import save_png
     from ..records import read_record
     from ..reduce import reduce, write_reduced
 
-    stem = output.with_suffix("")
-    check_output(output, [model, *records, params], failed=True,
-                 siblings=[Path(f"{stem}.reduced.h5"), Path(f"{stem}.fit.png")])
+    records = list(records or [])
+    if write_params is not None:
+        check_output(write_params, [model], option="--write-params")
+    else:
+        if output is None:
+            raise InputError("missing option -o / --output (the identified model's path)",
+                             field="--output")
+        stem = output.with_suffix("")
+        check_output(output, [model, *records, *([params] if params else [])], failed=True,
+                     siblings=[Path(f"{stem}.reduced.h5"), Path(f"{stem}.fit.png")])
     with Artifact(model, "rotor-model") as art:
         m = load_model(art)
         config_text = art.text("config")
     rig = parse_rig(config_text, f"{model}:/config")
-    prm, params_text = load_params(params)
+    if write_params is not None:
+        band = _band([read_record(r) for r in records], m) if records else None
+        d = default_params(m, rig, str(model), band)
+        with atomic_path(write_params) as tmp:
+            Path(tmp).write_text(d.text)
+        typer.echo(f"{m.name}: {len(d.params.parameters)} parameters derived from {model}, "
+                   f"written {write_params}")
+        for note in d.notes:
+            typer.echo(f"  note: {note}")
+        if json_out:
+            emit_json({"params": str(write_params), "parameters":
+                       [p.name for p in d.params.parameters], "notes": d.notes})
+        return
+    if params is not None:
+        prm, params_text = load_params(params)
+        check_against(prm, rig, list(m.axes), str(params))
+        source = str(params)
+    if not records:
+        raise InputError("no record given: identify needs at least one PRBS record",
+                         field="RECORDS")
     recs = [(str(r), read_record(r)) for r in records]
+    if params is None:
+        d = default_params(m, rig, str(model), _band([r for _, r in recs], m))
+        prm, params_text = d.params, d.text
+        source = "derived from the model (no --params; `--write-params FILE` writes it)"
+        typer.echo(f"{m.name}: no --params given: {len(prm.parameters)} parameters derived "
+                   "from the model (bearing kn, ki per axis, member damping, support groups "
+                   "per member end); `rotor identify --write-params params.yaml MODEL` "
+                   "writes them for editing")
     with progress_bar("identify") as prog:
         ident = identify(m, rig, prm, recs, progress=prog, require_convergence=False)
         ps = param_system(m, rig, prm)
@@ -86,7 +133,7 @@ def identify(
         red = reduce(m_id, "second-order", cutoff_hz)
     freqs = natural_frequencies(m_id)
     prov = provenance(config_text + "\n---\n" + params_text,
-                      inputs=[model, *records, params])
+                      inputs=[model, *records, *([params] if params else [])])
     prov = checked_provenance(prov, ident.failure)
     out, red_path, fig_path = (checked_path(p, not ident.failure) for p in
                                (output, Path(f"{stem}.reduced.h5"), Path(f"{stem}.fit.png")))
@@ -99,15 +146,17 @@ def identify(
                             ident.sim_before[0], ident.sim_after[0], ident.output_labels,
                             ident.fit_before, ident.fit_after), tmp_fig)
     s = summary(ident, m, ps, freqs)
-    typer.echo(f"{m.name}: {len(ident.names)} parameters from {len(recs)} record(s) in "
-               f"{ident.seconds:.1f} s; overall NRMSE {ident.fit_before['overall']:.4f} -> "
-               f"{ident.fit_after['overall']:.4f}")
-    for name, p in s["parameters"].items():
-        flag = "  (at bound)" if p["at_bound"] else ""
-        typer.echo(f"  {name:24s} x {p['factor']:.4f} +- {p['factor_stderr']:.4f}{flag}")
+    s["params_source"] = source
+    biases = sorted({float(r.bias_current_a) for _, r in recs})
+    typer.echo(f"{m.name}: {len(ident.names)} parameters from {len(recs)} record(s) at bias "
+               + ", ".join(f"{b:g}" for b in biases)
+               + f" A in {ident.seconds:.1f} s; overall NRMSE "
+               f"{ident.fit_before['overall']:.4f} -> {ident.fit_after['overall']:.4f}")
+    for i, name in enumerate(ident.names):
+        typer.echo(f"  {name:28s} {parameter_line(ident, i)}")
     for note in explain_correlations(ident):
         typer.echo(f"  note: {note}")
-    typer.echo("  natural frequencies (Table 6.2), Hz:")
+    typer.echo("  natural frequencies of each member alone, Hz:")
     for member, row in freqs.items():
         typer.echo(f"    {member:10s} " + "  ".join(f"{k} {v:.1f}" for k, v in row.items()))
     typer.echo(f"  written {out}, {red_path}, {fig_path}")
@@ -118,6 +167,18 @@ def identify(
         exit_failed_check(ident.failure, output, [out, red_path, fig_path], s, json_out)
     if json_out:
         emit_json(s)
+
+
+def _band(recs, model) -> dict[str, float]:
+    """The frequency stages' band of the derived parameters from the records (the lowest
+    rate, the shortest duration, the PRBS clock)."""
+    from ..identify.defaults import frequency_band
+
+    fs = min(float(r.sample_rate_hz) for r in recs)
+    dur = min(r.n / float(r.sample_rate_hz) for r in recs)
+    clocks = [float(r.attrs.get("prbs_clock_hz", 0) or 0) for r in recs]
+    clock = min([c for c in clocks if c > 0], default=0.0)
+    return frequency_band(fs, dur, clock or None, len(model.axes))
 
 
 def ident_data_y(rec, model):
@@ -133,7 +194,8 @@ def ident_data_y(rec, model):
 def bias_study(
     source: Path = typer.Argument(..., help="rig YAML with a truth: section, or a model "
                                   "artifact (its config is the virtual rig)"),
-    currents: str = typer.Option("0,2,3,4,5", "--currents", help="bias currents, A"),
+    currents: str = typer.Option(None, "--currents", help="bias currents, A (default: 0, "
+                                 "2/3, 1, 4/3, 5/3 x the rig's bias, up to its current limit)"),
     output: Path = OUT_OPTION,
     duration: float = typer.Option(2.0, "--duration", help="impulse record length, s"),
     json_out: bool = JSON_OPTION,
@@ -152,11 +214,11 @@ def bias_study(
     from ..sim.truth import parse_truth
 
     try:
-        cur = [float(c) for c in currents.split(",") if c.strip()]
+        cur = [float(c) for c in currents.split(",") if c.strip()] if currents else []
     except ValueError:
         raise InputError(f"{currents!r}: expected comma-separated numbers",
                          field="--currents") from None
-    if not cur or any(not np.isfinite(c) or c < 0 for c in cur):
+    if currents is not None and (not cur or any(not np.isfinite(c) or c < 0 for c in cur)):
         raise InputError(f"{currents!r}: currents must be finite and >= 0 A", field="--currents")
     check_output(output, [source])
     if source.suffix in (".h5", ".hdf5"):
@@ -168,17 +230,22 @@ def bias_study(
         rig, text = load_rig(source)
         model = assemble(rig)
     truth = parse_truth(rig, str(source))
+    if currents is None:
+        from ..bias_study import default_currents
+
+        cur = default_currents(model)
     rows = run(rig, truth, model, cur, duration_s=duration)
     with atomic_h5(output, "rotor-bias-study", 1, provenance(text, inputs=[source])) as f:
         for name in ("bias_current_a", "model_rotor_hz", "model_shaft_hz",
                      "measured_rotor_hz", "measured_shaft_hz"):
             write_array(f, name, np.array([getattr(r, name) for r in rows]),
                         "A" if name.startswith("bias") else "Hz")
-    typer.echo(f"{rig.name}: bias study (Table 6.3), written {output}")
+    typer.echo(f"{rig.name}: bias study{' (Table 6.3)' if rig.reference == 'thesis_ch6' else ''}, "
+               f"written {output}")
     typer.echo("  bias A   rotor Hz (measured / model)   shaft Hz (measured / model)")
     for r in rows:
         typer.echo(f"  {r.bias_current_a:6.2f}   {r.measured_rotor_hz:8.2f} / "
                    f"{r.model_rotor_hz:8.2f}          {r.measured_shaft_hz:8.2f} / "
                    f"{r.model_shaft_hz:8.2f}")
     if json_out:
-        emit_json(summary(rows))
+        emit_json(summary(rows, rig.reference))

@@ -7,7 +7,9 @@ from pathlib import Path
 import typer
 
 from . import app
-from .common import JSON_OPTION, OUT_OPTION, check_output, emit_json, handle_errors
+from .common import JSON_OPTION, OUT_OPTION, check_output, emit_json, handle_errors, quantity
+
+HZ = quantity("frequency")
 
 
 def _list(value: str | None) -> list[str] | None:
@@ -22,28 +24,40 @@ def measure(
     output: Path = OUT_OPTION,
     seed: int = typer.Option(0, "--seed", help="noise and PRBS seed (deterministic)"),
     duration: float = typer.Option(None, "--duration", help="recorded duration, s"),
-    bias_current: float = typer.Option(None, "--bias-current", help="bias current, A "
-                                       "(default: the rig's)"),
-    sample_rate: float = typer.Option(None, "--sample-rate", help="record rate, Hz; divides "
-                                      "the control rate (default per test)"),
-    control_rate: float = typer.Option(10_000.0, "--control-rate", help="control rate, Hz"),
-    amplitude: float = typer.Option(None, "--amplitude", help="test current amplitude, A "
-                                    "(prbs 0.2, impulse 1.0, sweep 0.35)"),
+    bias_current: float = typer.Option(None, "--bias-current", parser=quantity("current"),
+                                       help="bias current, A (default: the rig's)"),
+    sample_rate: float = typer.Option(None, "--sample-rate", parser=HZ, help="record rate, Hz; "
+                                      "divides the control rate (default per test)"),
+    control_rate: float = typer.Option(10_000.0, "--control-rate", parser=HZ,
+                                       help="control rate, Hz"),
+    amplitude: float = typer.Option(None, "--amplitude", parser=quantity("current"),
+                                    help="test current amplitude, A (prbs 0.2, impulse 1.0, "
+                                    "sweep 0.35)"),
     axes: str = typer.Option(None, "--axes", help="prbs/impulse axes, e.g. x1,y1 (default all)"),
-    impulse_width: float = typer.Option(0.005, "--impulse-width", help="burst length, s"),
-    dwell: float = typer.Option(2.0, "--dwell", help="sweep: time per frequency, s"),
-    sweep_max: float = typer.Option(150.0, "--sweep-max", help="sweep: top frequency, Hz"),
+    impulse_width: float = typer.Option(0.005, "--impulse-width", parser=quantity("time"),
+                                        help="burst length, s"),
+    dwell: float = typer.Option(2.0, "--dwell", parser=quantity("time"),
+                                help="sweep: time per frequency, s"),
+    sweep_max: float = typer.Option(None, "--sweep-max", parser=HZ,
+                                    help="sweep: top frequency, Hz (default: the rig's top "
+                                    "speed)"),
     ends: str = typer.Option(None, "--ends", help="sweep: ends in turn, e.g. 1,2"),
-    speed: float = typer.Option(None, "--speed", help="rotor speed, Hz (balance: 39)"),
-    start_speed: float = typer.Option(None, "--start-speed", help="rundown start, Hz "
-                                      "(default: speed_range.max)"),
-    end_speed: float = typer.Option(0.0, "--end-speed", help="rundown end, Hz"),
-    settle: float = typer.Option(None, "--settle", help="balance: unrecorded run-in, s (5)"),
-    trial_mass: float = typer.Option(0.0, "--trial-mass", help="balance: trial mass, kg"),
-    trial_radius: float = typer.Option(0.0, "--trial-radius", help="balance: its radius, m"),
-    trial_angle: float = typer.Option(0.0, "--trial-angle", help="balance: its angle, deg"),
+    speed: float = typer.Option(None, "--speed", parser=HZ, help="rotor speed, Hz or e.g. "
+                                "'2340 rpm' (balance: the rig's speed range midpoint)"),
+    top_speed: float = typer.Option(None, "--top-speed", parser=HZ, help="rundown: the speed "
+                                    "the coast-down starts from, Hz (default: speed_range.max)"),
+    end_speed: float = typer.Option(0.0, "--end-speed", parser=HZ, help="rundown end, Hz"),
+    settle: float = typer.Option(None, "--settle", parser=quantity("time"),
+                                 help="balance: unrecorded run-in, s (5)"),
+    trial_mass: float = typer.Option(0.0, "--trial-mass", parser=quantity("mass"),
+                                     help="balance: trial mass, kg or e.g. '2 g'"),
+    trial_radius: float = typer.Option(0.0, "--trial-radius", parser=quantity("length"),
+                                       help="balance: its radius, m or e.g. '40 mm'"),
+    trial_angle: float = typer.Option(0.0, "--trial-angle", parser=quantity("angle"),
+                                      help="balance: its angle, deg"),
     trial_plane: str = typer.Option(None, "--trial-plane", help="balance: its rotor node"),
-    f_max: float = typer.Option(3000.0, "--f-max", help="modal basis cut-off, Hz"),
+    cutoff_hz: float = typer.Option(3000.0, "--cutoff-hz", parser=HZ,
+                                    help="modal basis cut-off, Hz"),
     description: str = typer.Option("", "--description", help="free text for the record"),
     controller: Path = typer.Option(None, "--controller", help="controller artifact from "
                                     "`rotor synth`: run the test closed loop"),
@@ -66,9 +80,9 @@ def measure(
         test=test, seed=seed, duration_s=duration, bias_current_a=bias_current,
         sample_rate_hz=sample_rate, control_rate_hz=control_rate, amplitude_a=amplitude,
         axes=_list(axes), impulse_width_s=impulse_width, dwell_s=dwell, sweep_max_hz=sweep_max,
-        ends=_list(ends), speed_hz=speed, start_speed_hz=start_speed, end_speed_hz=end_speed,
+        ends=_list(ends), speed_hz=speed, start_speed_hz=top_speed, end_speed_hz=end_speed,
         settle_s=settle, trial_mass_kg=trial_mass, trial_radius_m=trial_radius,
-        trial_angle_deg=trial_angle, trial_plane=trial_plane, f_max_hz=f_max,
+        trial_angle_deg=trial_angle, trial_plane=trial_plane, f_max_hz=cutoff_hz,
         description=description,
     )
     ctrl = None
@@ -79,7 +93,11 @@ def measure(
     rec = run_measure(rig, tr, opts, controller=ctrl)
     write_record(output, rec, provenance(text, inputs=[controller] if ctrl else []))
     s = summary(rec)
-    td = f", touchdown at {s['touchdown_time_s']:.3f} s" if s["touchdown"] else ""
+    td = ""
+    if s["touchdown"]:
+        at = s.get("touchdown_speed_hz")
+        td = (f", touchdown at {at:.1f} Hz ({s['touchdown_time_s']:.3f} s)"
+              if at is not None else f", touchdown at {s['touchdown_time_s']:.3f} s")
     typer.echo(f"{rig.name}: {test} record, {s['samples']} samples, {s['duration_s']:.2f} s"
                f"{td}; written {output}")
     if json_out:
@@ -91,15 +109,19 @@ def measure(
 def import_csv(
     csv_file: Path = typer.Argument(..., help="CSV log: time, current_x1.., internal_x1.., "
                                     "[external_x1..], [speed], [forcing_hz], SI units"),
-    kind: str = typer.Option(..., "--kind", help="prbs | impulse | sweep | rundown | balance | "
-                             "static"),
+    kind: str = typer.Option(..., "--test", help="prbs | impulse | sweep | rundown | balance | "
+                             "static (the test the log is of, as `rotor measure --test`)"),
     output: Path = OUT_OPTION,
     rig: str = typer.Option("", "--rig", help="rig name"),
-    bias_current: float = typer.Option(0.0, "--bias-current", help="bias current, A"),
+    bias_current: float = typer.Option(0.0, "--bias-current", parser=quantity("current"),
+                                       help="bias current, A"),
     description: str = typer.Option("", "--description"),
-    trial_mass: float = typer.Option(0.0, "--trial-mass", help="balance: trial mass, kg"),
-    trial_radius: float = typer.Option(0.0, "--trial-radius", help="balance: radius, m"),
-    trial_angle: float = typer.Option(0.0, "--trial-angle", help="balance: angle, deg"),
+    trial_mass: float = typer.Option(0.0, "--trial-mass", parser=quantity("mass"),
+                                     help="balance: trial mass, kg"),
+    trial_radius: float = typer.Option(0.0, "--trial-radius", parser=quantity("length"),
+                                       help="balance: radius, m"),
+    trial_angle: float = typer.Option(0.0, "--trial-angle", parser=quantity("angle"),
+                                      help="balance: angle, deg"),
     trial_plane: str = typer.Option("", "--trial-plane", help="balance: rotor node"),
     json_out: bool = JSON_OPTION,
 ) -> None:

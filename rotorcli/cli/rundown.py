@@ -14,6 +14,7 @@ from .common import (
     emit_json,
     handle_errors,
     progress_bar,
+    quantity,
 )
 
 
@@ -24,16 +25,18 @@ def rundown(
                                  "identify`, or a diagnosis (`rotor diagnose`): its "
                                  "augmented model and effects"),
     output: Path = OUT_OPTION,
-    controller: str = typer.Option("none", "--controller", help="controller artifact from "
-                                   "`rotor synth`, or none (open loop)"),
+    controller: Path = typer.Option(None, "--controller", help="controller artifact from "
+                                    "`rotor synth` (omit it: open loop)"),
     truth: Path = typer.Option(None, "--truth", help="rig YAML with a truth: section: run on "
                                "the virtual rig instead of the model itself"),
     unbalance: list[str] = typer.Option(None, "--unbalance", help="NODE:KG:M:DEG (repeat); "
                                         "default: calibrated to touch down uncontrolled near "
                                         "the critical"),
-    to_hz: float = typer.Option(None, "--to-hz", help="spin-up target, Hz (default: the "
-                                "model's speed_max_hz)"),
-    end_hz: float = typer.Option(0.0, "--end-hz", help="coast-down ends at this speed, Hz"),
+    top_speed: float = typer.Option(None, "--top-speed", parser=quantity("frequency"),
+                                    help="spin-up target, Hz or e.g. '6000 rpm' (default: "
+                                    "the model's speed_max_hz)"),
+    end_speed: float = typer.Option(0.0, "--end-speed", parser=quantity("frequency"),
+                                    help="coast-down ends at this speed, Hz or e.g. '600 rpm'"),
     profile: str = typer.Option("ramp:2", "--profile", help="spin-up: ramp:RATE_HZ_PER_S or "
                                 "turbine:A0_HZ_PER_S:FREE_HZ"),
     drag: str = typer.Option("30:0.78", "--drag", help="coast-down drag TAU_S:D0_HZ_PER_S "
@@ -41,16 +44,19 @@ def rundown(
     margin: float = typer.Option(1.25, "--margin", help="default unbalance: linear peak / "
                                  "clearance"),
     seed: int = typer.Option(0, "--seed", help="noise seed (deterministic)"),
-    sample_rate: float = typer.Option(2000.0, "--sample-rate", help="record rate, Hz"),
-    control_rate: float = typer.Option(10_000.0, "--control-rate", help="control rate, Hz"),
-    f_max: float = typer.Option(3000.0, "--f-max", help="modal basis cut-off, Hz"),
+    sample_rate: float = typer.Option(2000.0, "--sample-rate", parser=quantity("frequency"),
+                                      help="record rate, Hz"),
+    control_rate: float = typer.Option(10_000.0, "--control-rate",
+                                       parser=quantity("frequency"), help="control rate, Hz"),
+    cutoff_hz: float = typer.Option(3000.0, "--cutoff-hz", parser=quantity("frequency"),
+                                    help="modal basis cut-off, Hz"),
     force: bool = typer.Option(False, "--force", help="use a controller that failed "
                                "verification"),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="write the PNGs beside "
                                  "the artifact"),
     json_out: bool = JSON_OPTION,
 ) -> None:
-    """Spin the unbalanced rotor up (to --to-hz or the first touchdown), cut the drive and let
+    """Spin the unbalanced rotor up (to --top-speed or the first touchdown), cut the drive and let
     it coast down; with or without a controller -> run-down artifact and figures."""
     from ..artifacts import Artifact, provenance, sha256_bytes
     from ..errors import InputError
@@ -68,7 +74,7 @@ def rundown(
     )
 
     stem = output.with_suffix("")
-    check_output(output, [model, truth, None if controller.lower() == "none" else controller],
+    check_output(output, [model, truth, controller],
                  siblings=[Path(f"{stem}_waterfall.png"), Path(f"{stem}_phase.png")]
                  if figures else [])
     augmentation = None
@@ -93,13 +99,13 @@ def rundown(
     except (TypeError, ValueError):
         raise InputError("attribute speed_max_hz is missing or not a number",
                          file=str(model)) from None
-    opts = RundownOptions(to_hz=to_hz, end_hz=end_hz, profile=profile, drag=drag,
+    opts = RundownOptions(to_hz=top_speed, end_hz=end_speed, profile=profile, drag=drag,
                           unbalance=parse_unbalance(unbalance, m) if unbalance else None,
                           margin=margin, seed=seed, sample_rate_hz=sample_rate,
-                          control_rate_hz=control_rate, f_max_hz=f_max)
+                          control_rate_hz=control_rate, f_max_hz=cutoff_hz)
     check_options(opts, smax)
     ctrl, kind, inputs = None, "none", [model]
-    if controller.lower() != "none":
+    if controller is not None:
         from ..synth import load_controller
 
         ctrl = load_controller(controller, force=force)
@@ -113,16 +119,19 @@ def rundown(
 
         rig, prov_text = load_rig(truth)
         vr = virtual_rig(rig, parse_truth(rig, str(truth)))
-        if list(vr.model.axes) != list(m.axes) or vr.model.n_dof != m.n_dof:
-            raise InputError(f"the truth rig ({vr.model.n_dof} DOFs, axes {vr.model.axes}) is "
+        from ..measure import nominal_states
+
+        n_dof = nominal_states(rig) // 2  # its nominal DOFs: a truth's base plate is extra
+        if list(vr.model.axes) != list(m.axes) or n_dof != m.n_dof:
+            raise InputError(f"the truth rig ({n_dof} nominal DOFs, axes {vr.model.axes}) is "
                              f"not the model's ({m.n_dof} DOFs, axes {m.axes})", file=str(truth))
-        plan = plan_truth(vr, f_max)
+        plan = plan_truth(vr, cutoff_hz)
         inputs.append(truth)
     else:
-        plan = plan_model(m, text, f_max, augmentation)
+        plan = plan_model(m, text, cutoff_hz, augmentation)
     with progress_bar("rundown") as prog:
         res = run_rundown(plan, opts, smax, ctrl, kind, progress=prog)
-    extra = {"model": str(model), "controller_path": "" if ctrl is None else controller,
+    extra = {"model": str(model), "controller_path": "" if ctrl is None else str(controller),
              "truth": "" if truth is None else str(truth)}
     write_rundown(output, res, provenance(prov_text, inputs=inputs), extra)
     pngs = write_figures(res, output) if figures else []

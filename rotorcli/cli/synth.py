@@ -15,6 +15,7 @@ from .common import (
     exit_failed_check,
     handle_errors,
     progress_bar,
+    quantity,
 )
 
 synth_app = typer.Typer(help="Controller synthesis (Section 7.2): pd (Table 7.1), hinf "
@@ -23,16 +24,22 @@ synth_app = typer.Typer(help="Controller synthesis (Section 7.2): pd (Table 7.1)
 app.add_typer(synth_app, name="synth")
 
 MODEL_ARG = typer.Argument(..., help="model artifact from `rotor build`")
-RATE = typer.Option(10000.0, "--sample-rate", help="control sample rate, Hz")
+RATE = typer.Option(10000.0, "--sample-rate", parser=quantity("frequency"),
+                    help="control sample rate, Hz (or e.g. '10 kHz')")
 DISC = typer.Option("tustin", "--discretisation", help="tustin | zoh")
-ZONE = typer.Option("C", "--max-zone",
-                    help="worst accepted ISO 14839-3 zone of the sensitivity peak (A-D)")
-STEP = typer.Option(25.0, "--speed-step", help="verification speed step, Hz")
+ZONE = typer.Option("B", "--max-zone",
+                    help="worst accepted ISO 14839-3 zone of the sensitivity peak (A-D; "
+                    "default B: C is restricted operation and passes only when asked)")
+STEP = typer.Option(25.0, "--speed-step", parser=quantity("frequency"),
+                    help="verification speed step, Hz")
 UNB = typer.Option(None, "--unbalance-node", help="rotor node of the unbalance (default: "
                    "the middle rotor node)")
-DESIGN_SPEED = typer.Option(0.0, "--design-speed", help="design rotor speed, Hz")
-CUTOFF = typer.Option(1000.0, "--cutoff-hz", help="design model cut-off, Hz")
-TIMEOUT = typer.Option(120.0, "--timeout", help="synthesis time limit, s")
+DESIGN_SPEED = typer.Option(0.0, "--design-speed", parser=quantity("frequency"),
+                            help="design rotor speed, Hz (or e.g. '3000 rpm')")
+CUTOFF = typer.Option(1000.0, "--cutoff-hz", parser=quantity("frequency"),
+                      help="design model cut-off, Hz")
+TIMEOUT = typer.Option(120.0, "--timeout", parser=quantity("time"),
+                       help="synthesis time limit, s")
 
 
 def _zone(z: str) -> str:
@@ -73,7 +80,10 @@ def _report(ctrl, output: Path, written: Path, json_out: bool) -> None:
             typer.echo(f"  speed {sp:6.1f} Hz: continuous {'stable' if c else 'UNSTABLE'}, "
                        f"digital {'stable' if d else 'UNSTABLE'} (|z|max {rho:.5f})")
         for j, ax in enumerate(ctrl.axes):
-            typer.echo(f"  {ax}: |S| peak {v.sens_peak[:, j].max():.3f} "
+            k = int(v.sens_peak[:, j].argmax())  # the speed of the largest peak
+            at = (f" at {v.sens_peak_hz[k, j]:.1f} Hz (speed {v.speeds_hz[k]:g} Hz)"
+                  if getattr(v, "sens_peak_hz", None) is not None else "")
+            typer.echo(f"  {ax}: |S| peak {v.sens_peak[:, j].max():.3f}{at} "
                        f"({20 * __import__('math').log10(v.sens_peak[:, j].max()):.1f} dB), "
                        f"GM {v.gm_db[:, j].min():.1f} dB, PM {abs(v.pm_deg[:, j]).min():.1f} deg")
         typer.echo(f"  ISO 14839-3 zone {v.zone}; unbalance response peak "
@@ -92,11 +102,18 @@ def _report(ctrl, output: Path, written: Path, json_out: bool) -> None:
 def pd_cmd(
     model: Path = MODEL_ARG,
     output: Path = OUT_OPTION,
-    kp: float = typer.Option(1.0e4, "--kp", help="proportional gain, N/m (Table 7.1: 10 N/mm)"),
-    kd: float = typer.Option(12.0, "--kd", help="derivative gain, N s/m (Table 7.1: "
-                             "0.012 N s/mm)"),
-    n: float = typer.Option(1650.0, "--n", help="derivative filter corner, rad/s (Table 7.1)"),
-    ki_int: float = typer.Option(0.0, "--ki", help="integral gain, N/(m s) (thesis: none)"),
+    kp: float = typer.Option(None, "--kp", parser=quantity("stiffness"),
+                             help="proportional gain, N/m or e.g. '10 N/mm' (default: from "
+                             "the plant, rotorcli.control.pd.plant_pd_gains)"),
+    kd: float = typer.Option(None, "--kd", parser=quantity("damping"),
+                             help="derivative gain, N s/m or e.g. '0.012 N s/mm' (default: "
+                             "from the plant)"),
+    corner: float = typer.Option(None, "--derivative-corner-hz", parser=quantity("frequency"),
+                                 help="derivative filter corner, Hz or e.g. '1650 rad/s' "
+                                 "(default: from the plant)"),
+    integral: float = typer.Option(0.0, "--integral-gain", parser=quantity("rate"),
+                                   help="integral gain as a multiple of kp, 1/s (the force "
+                                   "kp * this / s; thesis: none)"),
     sample_rate: float = RATE,
     discretisation: str = DISC,
     max_zone: str = ZONE,
@@ -106,14 +123,21 @@ def pd_cmd(
 ) -> None:
     """Per-axis PD with a filtered derivative (Table 7.1), force demand -> current via Ki."""
     from ..artifacts import provenance
-    from ..control.pd import PDGains
+    from ..control.pd import PDGains, plant_pd_gains
     from ..fe.model_io import read_model_artifact
     from ..synth import synth_pd, verification_speeds
 
     check_output(output, [model], failed=True)
     m, text, smin, smax = read_model_artifact(model)
+    auto = plant_pd_gains(m, sample_rate)
+    given = (kp, kd, corner)
+    gains = PDGains(auto.kp if kp is None else kp, auto.kd if kd is None else kd,
+                    auto.n if corner is None else 2 * __import__("math").pi * corner,
+                    integral * (auto.kp if kp is None else kp))
+    if None in given:
+        gains.rule = auto.rule
     with progress_bar("synth pd") as prog:
-        ctrl = synth_pd(m, text, PDGains(kp, kd, n, ki_int),
+        ctrl = synth_pd(m, text, gains,
                         verification_speeds(smin, smax, speed_step), sample_rate,
                         discretisation, _zone(max_zone), model_path=model,
                         unbalance_node=unbalance_node, progress=prog)
@@ -125,8 +149,9 @@ def pd_cmd(
 def hinf_cmd(
     model: Path = MODEL_ARG,
     output: Path = OUT_OPTION,
-    weights: Path = typer.Option(None, "--weights", help="weights YAML (default: the thesis's "
-                                 "controller 2, rotorcli/control/weights_default.yaml)"),
+    weights: Path = typer.Option(None, "--weights", help="weights YAML (default: derived "
+                                 "from the plant, rotorcli.control.weights.plant_weights; "
+                                 "the thesis's controller 2 is configs/thesis_rig_weights.yaml)"),
     design_speed: float = DESIGN_SPEED,
     cutoff_hz: float = CUTOFF,
     gamma_backoff: float = typer.Option(0.1, "--gamma-backoff",
@@ -148,7 +173,13 @@ def hinf_cmd(
 
     check_output(output, [model, weights], failed=True)
     m, text, smin, smax = read_model_artifact(model)
-    w = load_weights(weights)
+    if weights is not None:
+        w = load_weights(weights)
+    else:
+        from ..control.weights import plant_weights
+        from ..synth import config_unbalance
+
+        w = plant_weights(m, config_unbalance(text), sample_rate)
     with progress_bar("synth hinf") as prog:
         ctrl = synth_hinf(m, text, w, verification_speeds(smin, smax, speed_step),
                           design_speed, cutoff_hz, sample_rate, discretisation, gamma_backoff,

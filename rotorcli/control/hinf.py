@@ -33,9 +33,9 @@ import multiprocessing as mp
 import time
 from dataclasses import dataclass, field
 
+import control
 import numpy as np
 import scipy.linalg as sla
-from scipy.signal import cont2discrete
 
 from ..errors import CheckFailed, InputError
 from .verify import Plant
@@ -44,29 +44,39 @@ from .weights import TF, Weights, diag_ss
 Y_SCALE = 1e3  # the design works with y in mm
 
 
-@dataclass
-class SS:
-    """A continuous (or discrete, with ``dt``) state-space system (A, B, C, D)."""
+class SS(control.StateSpace):
+    """``control.StateSpace`` with the constructor and the ``n`` this package uses.
 
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    dt: float | None = None
+    Not a second state-space class: a thin adapter so that every controller and plant is a
+    python-control object (continuous when ``dt`` is None or 0, discrete with ``dt`` s).
+    ``SS(A, B, C, D, dt=None, **names)``; ``n`` = ``nstates``; picklable (the synthesis
+    runs in a child process). Everything else (``dcgain``, ``poles``, ``feedback``,
+    ``lft``, ``c2d``, ``balred``, named signals) is python-control's.
+    """
+
+    def __init__(self, A, B, C, D, dt: float | None = None, **kw) -> None:
+        A, B, C, D = (np.asarray(x, dtype=float) for x in (A, B, C, D))
+        n = A.shape[0] if A.ndim == 2 else 0
+        super().__init__(A.reshape(n, n), B.reshape(n, D.shape[1]),
+                         C.reshape(D.shape[0], n), D, 0 if dt is None else dt, **kw)
+
+    @classmethod
+    def of(cls, sys: control.StateSpace) -> SS:
+        """The adapter of a python-control state space (its A, B, C, D, dt and names)."""
+        return cls(sys.A, sys.B, sys.C, sys.D, sys.dt, inputs=sys.input_labels,
+                   outputs=sys.output_labels)
 
     @property
     def n(self) -> int:
-        return self.A.shape[0]
+        return self.nstates
 
-    def dcgain(self) -> np.ndarray:
-        if self.n == 0:
-            return self.D.copy()
-        if self.dt:
-            return self.C @ np.linalg.solve(np.eye(self.n) - self.A, self.B) + self.D
-        return -self.C @ np.linalg.solve(self.A, self.B) + self.D
+    def __reduce__(self):
+        return (_rebuild, (self.A, self.B, self.C, self.D, self.dt, self.input_labels,
+                           self.output_labels))
 
-    def poles(self) -> np.ndarray:
-        return np.linalg.eigvals(self.A) if self.n else np.zeros(0, complex)
+
+def _rebuild(A, B, C, D, dt, inputs, outputs) -> SS:
+    return SS(A, B, C, D, dt, inputs=inputs, outputs=outputs)
 
 
 @dataclass
@@ -280,14 +290,11 @@ def check_well_posed(aug: Augmented, axis_tol: float = 1e-7) -> dict:
 
 
 def lft(aug: Augmented, K: SS) -> SS:
-    """Lower LFT F_l(P, K) with u = K y (D22 = 0 required)."""
-    A, B1, B2, C1, C2, D11, D12, D21, D22 = aug.parts()
-    Ak, Bk, Ck, Dk = K.A, K.B, K.C, K.D
-    Acl = np.block([[A + B2 @ Dk @ C2, B2 @ Ck], [Bk @ C2, Ak]])
-    Bcl = np.vstack([B1 + B2 @ Dk @ D21, Bk @ D21])
-    Ccl = np.hstack([C1 + D12 @ Dk @ C2, D12 @ Ck])
-    Dcl = D11 + D12 @ Dk @ D21
-    return SS(Acl, Bcl, Ccl, Dcl)
+    """Lower LFT F_l(P, K) with u = K y (python-control's ``StateSpace.lft``, whose
+    convention F_l = P11 + P12 K (I - P22 K)^-1 P21 is this package's positive feedback)."""
+    if np.any(aug.P.D[aug.nz:, aug.nw:] != 0):
+        raise ValueError("lft needs D22 = 0")
+    return SS.of(aug.P.lft(K, nu=aug.nu, ny=aug.ny))
 
 
 def hinf_norm(sys: SS, sweep: int = 400) -> float:
@@ -513,11 +520,46 @@ def series_siso(K: SS, tf: TF) -> SS:
 
 
 def discretise(K: SS, dt: float, method: str = "tustin") -> SS:
-    """Discrete controller at sample time ``dt`` s (``tustin`` or ``zoh``)."""
+    """Discrete controller at sample time ``dt`` s (``tustin`` or ``zoh``), by
+    python-control's ``c2d``."""
     if method not in ("tustin", "zoh"):
         raise InputError(f"{method!r}: expected tustin or zoh", field="--discretisation")
-    m = "bilinear" if method == "tustin" else "zoh"
     if K.n == 0:
-        return SS(K.A, K.B, K.C, K.D, dt)
-    Ad, Bd, Cd, Dd, _ = cont2discrete((K.A, K.B, K.C, K.D), dt, method=m)
-    return SS(Ad, Bd, Cd, Dd, dt)
+        return SS(K.A, K.B, K.C, K.D, dt, inputs=K.input_labels, outputs=K.output_labels)
+    return SS.of(control.c2d(K, dt, method=method))
+
+
+# --------------------------------------------------------------------------------------------
+# singular values of the weighted channels (MATLAB-style sigma plots)
+
+#: (error block, its weight, unit) and (exogenous block, its weight, unit) of Figure 7.6
+SIGMA_Z = (("e1", "sensor", "m (relative)"), ("e2", "rotor", "m (absolute)"),
+           ("e3", "actuator", "A"))
+SIGMA_W = (("d1", "unbalance", "N"), ("d2", "noise", "m"))
+
+
+def channel_sigma(aug: Augmented, K: SS, weights: Weights, gamma: float,
+                  freqs_hz: np.ndarray) -> dict:
+    """Largest singular value of each unweighted closed-loop channel z <- w of Figure 7.6
+    with controller ``K`` on the design plant, and the bound the design imposes on it,
+    gamma / (|W_z(jw)| |W_w(jw)|) (the weights are scalar x I, so sigma(W_z T W_w) =
+    |W_z| |W_w| sigma(T)). Returns {"e1_d1": (sigma (f,), bound (f,), label), ...}."""
+    from .verify import ss_frf
+
+    cl = lft(aug, K)
+    w = 2 * np.pi * np.asarray(freqs_hz, float)
+    H = ss_frf(cl.A, cl.B, cl.C, cl.D, 1j * w)
+    a = aug.nu
+    e = aug.nz - 2 * a
+    zsl = {"e1": slice(0, a), "e2": slice(a, a + e), "e3": slice(a + e, aug.nz)}
+    wsl = {"d1": slice(0, a), "d2": slice(a, 2 * a)}
+    out = {}
+    for z, wz, uz in SIGMA_Z:
+        for d, wd, ud in SIGMA_W:
+            blk = H[:, zsl[z], wsl[d]]
+            sv = np.linalg.svd(blk, compute_uv=False)[:, 0]
+            scale = np.abs(weights.tfs[wz](1j * w)) * np.abs(weights.tfs[wd](1j * w))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                out[f"{z}_{d}"] = (sv / scale, gamma / scale,
+                                   f"{z} ({wz}) <- {d} ({wd}), {uz}/{ud}")
+    return out

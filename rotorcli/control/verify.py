@@ -192,8 +192,19 @@ def iso_zone(peak: float) -> str:
 
 def closed_loop_matrix(pl: Plant, Ak: np.ndarray, Bk: np.ndarray, Ck: np.ndarray,
                        Dk: np.ndarray) -> np.ndarray:
-    """State matrix of plant + continuous controller ``u = K y``, states [x; xk]."""
-    return np.block([[pl.A + pl.Bu @ Dk @ pl.Crel, pl.Bu @ Ck], [Bk @ pl.Crel, Ak]])
+    """State matrix of plant + continuous controller ``u = K y``, states [x; xk]:
+    python-control's ``feedback(G, K, sign=+1)`` (the sign convention:
+    :mod:`rotorcli.control.interop`), i.e. [[A + Bu Dk Crel, Bu Ck], [Bk Crel, Ak]]."""
+    import control
+
+    from .interop import FEEDBACK_SIGN
+
+    a = pl.Bu.shape[1]
+    G = control.ss(pl.A, pl.Bu, pl.Crel, np.zeros((a, a)))
+    nk = np.asarray(Ak).shape[0] if np.ndim(Ak) == 2 else 0
+    K = control.ss(np.reshape(Ak, (nk, nk)), np.reshape(Bk, (nk, a)), np.reshape(Ck, (a, nk)),
+                   Dk)
+    return control.feedback(G, K, sign=FEEDBACK_SIGN).A
 
 
 def digital_loop_matrix(pl: Plant, dt: float, Ad: np.ndarray, Bd: np.ndarray, Cd: np.ndarray,
@@ -230,12 +241,47 @@ def digital_frf(Ad: np.ndarray, Bd: np.ndarray, Cd: np.ndarray, Dd: np.ndarray, 
 
 def loop_margins(L: np.ndarray, freqs_hz: np.ndarray) -> dict:
     """Gain and phase margins of one SISO negative-feedback return ratio L (f,) sampled at
-    ``freqs_hz``: crossings found by linear interpolation between samples.
+    ``freqs_hz``: python-control's ``stability_margins`` on the FRD data (crossings found
+    on its smoothed interpolation of the samples, ``returnall=True``).
 
     ``gm_db``: smallest gain increase to instability (-20 log10 |L| at a -180 deg crossing
     with |L| < 1; inf if none); ``gm_lower_db``: the smallest gain decrease (crossings with
-    |L| > 1; -inf if none); ``pm_deg``: smallest phase margin at |L| = 1 (inf if none).
+    |L| > 1; -inf if none); ``pm_deg``: smallest phase margin at |L| = 1 (inf if none),
+    ``phase(L) mod 360 - 180``; ``gm_freq_hz``/``pm_freq_hz``: where.
     """
+    import warnings
+
+    import control
+
+    L = np.asarray(L, complex)
+    f = np.asarray(freqs_hz, float)
+    gm, gml, pm = np.inf, -np.inf, np.inf
+    f_gm = f_pm = float("nan")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            g, p, _, wpc, wgc, _ = control.stability_margins(control.frd(L, TWO_PI * f),
+                                                             returnall=True)
+    except (RuntimeError, ValueError):  # its root bracketing fails on some sharp peaks
+        return _margins_interp(L, f)
+    for gk, wk in zip(np.atleast_1d(g), np.atleast_1d(wpc), strict=True):
+        if not (np.isfinite(gk) and gk > 0):
+            continue
+        gdb = 20 * np.log10(gk)
+        if 0 < gdb < gm:
+            gm, f_gm = float(gdb), float(wk / TWO_PI)
+        elif gdb <= 0 and gdb > gml:
+            gml = float(gdb)
+    for pk, wk in zip(np.atleast_1d(p), np.atleast_1d(wgc), strict=True):
+        if np.isfinite(pk) and abs(pk) < abs(pm):
+            pm, f_pm = float(pk), float(wk / TWO_PI)
+    return {"gm_db": float(gm), "gm_lower_db": float(gml), "pm_deg": float(pm),
+            "gm_freq_hz": f_gm, "pm_freq_hz": f_pm}
+
+
+def _margins_interp(L: np.ndarray, freqs_hz: np.ndarray) -> dict:
+    """:func:`loop_margins` by linear interpolation between samples (the fallback when
+    python-control's smoothed-FRD root finding fails)."""
     gm, gml, pm = np.inf, -np.inf, np.inf
     f_gm = f_pm = float("nan")
     im, re, mag = L.imag, L.real, np.abs(L)
@@ -245,14 +291,14 @@ def loop_margins(L: np.ndarray, freqs_hz: np.ndarray) -> dict:
             r = re[k] + t * (re[k + 1] - re[k])
             if r < 0:
                 g = -20 * np.log10(abs(r))
-                if g > 0 and g < gm:
+                if 0 < g < gm:
                     gm, f_gm = g, freqs_hz[k] + t * (freqs_hz[k + 1] - freqs_hz[k])
                 elif g <= 0 and g > gml:
                     gml = g
         if (mag[k] - 1) * (mag[k + 1] - 1) < 0:
             t = (1 - mag[k]) / (mag[k + 1] - mag[k])
             Li = L[k] + t * (L[k + 1] - L[k])
-            p = (np.degrees(np.angle(Li)) + 180.0 + 180.0) % 360.0 - 180.0
+            p = (np.degrees(np.angle(Li)) + 360.0) % 360.0 - 180.0
             if abs(p) < abs(pm):
                 pm, f_pm = p, freqs_hz[k] + t * (freqs_hz[k + 1] - freqs_hz[k])
     return {"gm_db": float(gm), "gm_lower_db": float(gml), "pm_deg": float(pm),
@@ -352,11 +398,21 @@ def _modes(lam: np.ndarray, count: int = 16, fmin_hz: float = 1.0) -> tuple[np.n
     return f[order], -lam[order].real / np.abs(lam[order])
 
 
+def _at_speeds(speeds_hz: np.ndarray, idx: np.ndarray) -> str:
+    """'every verification speed (0-200 Hz, 9 speeds)' or '0, 25 Hz (2 of 9 speeds)'."""
+    n = len(speeds_hz)
+    if len(idx) == n and n > 1:
+        return (f"every verification speed ({float(speeds_hz.min()):g}-"
+                f"{float(speeds_hz.max()):g} Hz, {n} speeds)")
+    return (", ".join(f"{float(speeds_hz[k]):g}" for k in idx) + " Hz"
+            + (f" ({len(idx)} of {n} verification speeds)" if n > 1 else ""))
+
+
 def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: np.ndarray,
                       design_speed_hz: float = 0.0, max_zone: str = "C",
                       unbalance: list[tuple[str, float, float]] | None = None,
                       n_freq: int = 700, unb_points: int = 151,
-                      progress=None) -> Verification:
+                      progress=None, min_authority: float = 0.05) -> Verification:
     """Check controller ``Kc`` = (A, B, C, D) (continuous, u [A] = K y_rel [m]) and its
     discrete form ``Kd`` (sample time ``dt`` s) on the full model at every speed in
     ``speeds_hz``: closed-loop stability (continuous; sampled with a zero-order hold and one
@@ -364,7 +420,12 @@ def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: 
     (digital) loop, ISO 14839-3 zone; at the design speed the responses of Figures 7.7/7.20;
     the synchronous response to the rotating unbalance ``unbalance`` = [(rotor node, m e
     kg m, phase deg), ...] (default 1e-4 kg m at the rotor's middle node) over the speed
-    range, open loop against closed loop."""
+    range, open loop against closed loop.
+
+    ``min_authority``: the verification fails when the controller has no authority, i.e.
+    |S - 1| < min_authority at every frequency, speed and axis (the loop changes nothing)
+    and the closed-loop unbalance peak is above (1 - min_authority) x the open-loop one;
+    0 disables the check."""
     Ak, Bk, Ck, Dk = (np.asarray(x, float) for x in Kc)
     Ad, Bd, Cd, Dd = (np.asarray(x, float) for x in Kd)
     speeds_hz = np.asarray(speeds_hz, float)
@@ -376,31 +437,56 @@ def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: 
     gm, gml, pm = (np.zeros((s_n, a)) for _ in range(3))
     peak, peak_f = np.zeros((s_n, a)), np.zeros((s_n, a))
     base = np.logspace(0, np.log10(0.98 * fnyq), n_freq)
+    s_dev = 0.0  # max |S_ii - 1| over speeds, axes, frequencies
+    z_all: list[complex] = []  # the sampled loop's largest pole per speed
     for i, sp in enumerate(speeds_hz):
         if progress:
             progress("verify", i, s_n)
         pl = full_plant(model, sp)
         lam = np.linalg.eigvals(closed_loop_matrix(pl, Ak, Bk, Ck, Dk))
         maxre[i] = lam.real.max()
-        rho[i] = np.abs(np.linalg.eigvals(digital_loop_matrix(pl, dt, Ad, Bd, Cd, Dd))).max()
+        zd = np.linalg.eigvals(digital_loop_matrix(pl, dt, Ad, Bd, Cd, Dd))
+        rho[i] = np.abs(zd).max()
+        z_worst = complex(zd[np.argmax(np.abs(zd))])
         lam_ol = np.linalg.eigvals(pl.A)
         extra = np.abs(np.concatenate([lam.imag, lam_ol.imag])) / TWO_PI
         f = np.unique(np.concatenate([base, extra[(extra > 1) & (extra < 0.98 * fnyq)]]))
         fr = full_frf(model, f, sp)
         K = digital_frf(Ad, Bd, Cd, Dd, dt, f)
         cl = closed_loop_responses(fr, K)
-        Sd = np.abs(np.einsum("fii->fi", cl["S"]))
+        Sc = np.einsum("fii->fi", cl["S"])
+        s_dev = max(s_dev, float(np.abs(Sc - 1).max()))
+        Sd = np.abs(Sc)
         for j in range(a):
             mg = loop_margins(cl["L"][:, j], f)
             gm[i, j], gml[i, j], pm[i, j] = mg["gm_db"], mg["gm_lower_db"], mg["pm_deg"]
             k = int(np.argmax(Sd[:, j]))
             peak[i, j], peak_f[i, j] = Sd[k, j], f[k]
-        if maxre[i] >= 0:
-            reasons.append(f"continuous closed loop unstable at {sp:g} Hz "
-                           f"(max Re lambda = {maxre[i]:.4g} 1/s)")
-        if rho[i] >= 1:
-            reasons.append(f"sampled loop (ZOH, dt = {dt:g} s, one sample delay) unstable at "
-                           f"{sp:g} Hz (spectral radius {rho[i]:.6f})")
+        z_all.append(z_worst)
+    # one reason per failure kind, naming the speeds where it holds (not one per speed)
+    bad_c = np.nonzero(maxre >= 0)[0]
+    if len(bad_c):
+        lo, hi = float(maxre[bad_c].min()), float(maxre[bad_c].max())
+        reasons.append(f"continuous closed loop unstable at {_at_speeds(speeds_hz, bad_c)}: "
+                       f"max Re lambda = {lo:.4g}" + (f" to {hi:.4g}" if hi > lo * (1 + 1e-3)
+                                                      else "") + " 1/s")
+    bad_d = np.nonzero(rho >= 1)[0]
+    if len(bad_d):
+        i = int(bad_d[np.argmax(rho[bad_d])])
+        z_worst = z_all[i]
+        fz = abs(np.angle(z_worst)) / (TWO_PI * dt)
+        why = ("at the Nyquist frequency: a sample-to-sample alternation the controller's "
+               "own gain at high frequency drives" if fz > 0.9 * fnyq else
+               "the continuous loop is stable there, so the sampling (zero-order hold) "
+               "and the one sample of delay, a phase lag of "
+               f"{360 * fz * 1.5 * dt:.0f} deg at that frequency, cause it"
+               if maxre[i] < 0 else "the continuous loop is unstable too")
+        reasons.append(f"sampled loop (ZOH, dt = {dt:g} s, one sample delay) unstable at "
+                       f"{_at_speeds(speeds_hz, bad_d)}: largest spectral radius "
+                       f"{rho[i]:.6f} (at {speeds_hz[i]:g} Hz), pole z = "
+                       f"{abs(z_worst):.6f} at {np.degrees(np.angle(z_worst)):.2f} deg, a "
+                       f"{fz:.1f} Hz mode growing at {np.log(abs(z_worst)) / dt:.4g} 1/s "
+                       f"(Nyquist {fnyq:g} Hz); {why}")
     zones = "ABCD"
     if max_zone not in zones:
         raise ValueError(f"max_zone {max_zone!r}")
@@ -435,6 +521,13 @@ def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: 
                                  np.linspace(max(smin, 1.0), max(smax, 1.0), unb_points))
     if progress:
         progress("verify", s_n, s_n)
+    uo_pk, uc_pk = float(uo.max()), float(uc.max())
+    if min_authority > 0 and s_dev < min_authority and uc_pk > (1 - min_authority) * uo_pk:
+        reasons.append(
+            f"the controller has no authority on this plant: |S - 1| <= {s_dev:.3g} at every "
+            f"frequency, speed and axis (|S| essentially 1) and the unbalance response peak "
+            f"is {1e6 * uc_pk:.4g} um closed loop against {1e6 * uo_pk:.4g} um open loop "
+            f"(ratio {uc_pk / uo_pk:.3f}); its weights or gains do not fit this plant")
     return Verification(
         speeds_hz=speeds_hz, max_real_continuous=maxre, spectral_radius_digital=rho,
         gm_db=gm, gm_lower_db=gml, pm_deg=pm, sens_peak=peak, sens_peak_hz=peak_f,
@@ -482,3 +575,103 @@ def unbalance_sweep(model: Model, Fu: np.ndarray, me: float, Ad: np.ndarray, Bd:
     order = np.argsort(sp)
     return (np.asarray(sp)[order], np.array([res[i][0] for i in order]),
             np.array([res[i][1] for i in order]), np.array([res[i][2] for i in order]))
+
+
+@dataclass
+class LoopCurves:
+    """Per-axis loop frequency responses of the implemented (digital) loop on the full model
+    (shapes: s speeds, f frequencies, a axes), u = +K y:
+
+    ``S`` (s, f, a) complex, S_ii of the output sensitivity (I - G K)^-1; T_ii = 1 - S_ii;
+    ``KS`` (s, f, a) complex, (K S)_ii, current demand per unit displacement disturbance at
+    the sensor (A/m); ``L`` (s, f, a) complex, the negative-feedback return ratio of each
+    loop broken at its sensor with the others closed (S_ii = 1 / (1 + L_i))."""
+
+    speeds_hz: np.ndarray
+    freqs_hz: np.ndarray
+    S: np.ndarray
+    KS: np.ndarray
+    L: np.ndarray
+
+
+def loop_curves(model: Model, Kd: tuple, dt: float, speeds_hz, n_freq: int = 600,
+                refine: int = 4) -> LoopCurves:
+    """:class:`LoopCurves` at each speed of ``speeds_hz`` on one frequency grid (log-spaced
+    from 1 Hz to 0.98 x Nyquist plus the open-loop mode frequencies of every speed, refined
+    to +-4 % (densest at the mode) around those below 0.06 x Nyquist), then ``refine``
+    times bisected where the return ratio jumps by more than 5 % (of 1 + |L|) between
+    samples, so that the Nyquist and Bode curves resolve the lightly damped modes."""
+    Ad, Bd, Cd, Dd = (np.asarray(x, float) for x in Kd)
+    speeds_hz = np.asarray(speeds_hz, float)
+    fny = 0.5 / dt
+    extra = []
+    for sp in speeds_hz:
+        lam = np.linalg.eigvals(full_plant(model, sp).A)
+        extra.append(np.abs(lam.imag) / TWO_PI)
+    ex = np.concatenate(extra) if extra else np.zeros(0)
+    ex = np.unique(np.round(ex[(ex > 1) & (ex < 0.98 * fny)], 3))
+    low = ex[ex < 0.06 * fny]  # the lightly damped modes: refined for Bode/Nyquist curves
+    dense = (low[:, None] * (1 + 0.04 * np.linspace(-1, 1, 25)[None] ** 3)).ravel()
+    f = np.unique(np.concatenate([np.logspace(0, np.log10(0.98 * fny), n_freq), ex,
+                                  dense[(dense > 1) & (dense < 0.98 * fny)]]))
+    def curves(fq: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        K = digital_frf(Ad, Bd, Cd, Dd, dt, fq)
+        S, KS, L = (np.zeros((len(speeds_hz), len(fq), len(model.axes)), complex)
+                    for _ in range(3))
+        for i, sp in enumerate(speeds_hz):
+            cl = closed_loop_responses(full_frf(model, fq, sp), K)
+            S[i] = np.einsum("fii->fi", cl["S"])
+            KS[i] = np.einsum("fii->fi", K @ cl["S"])
+            L[i] = cl["L"]
+        return S, KS, L
+
+    S, KS, L = curves(f)
+    for _ in range(refine):  # bisect the intervals where the Nyquist curve jumps
+        jump = np.abs(np.diff(L, axis=1)) / (1 + np.abs(L[:, 1:]))
+        bad = np.nonzero(jump.max(axis=(0, 2)) > 0.05)[0][:400]
+        if not len(bad):
+            break
+        fn = 0.5 * (f[bad] + f[bad + 1])
+        S2, KS2, L2 = curves(fn)
+        f = np.concatenate([f, fn])
+        order = np.argsort(f)
+        f = f[order]
+        S, KS, L = (np.concatenate([x, y], axis=1)[:, order]
+                    for x, y in ((S, S2), (KS, KS2), (L, L2)))
+    return LoopCurves(speeds_hz, f, S, KS, L)
+
+
+@dataclass
+class RotorMode:
+    """The rotor's first flexible/rigid mode of the coupled, biased, open-loop model (no
+    damping, no gyroscopics): frequency ``hz``, mass-normalised shape ``q`` (n,) (q^T M q
+    = 1), relative displacement at the bearings ``bearing`` (a,) = Bf^T q and at the
+    internal sensors ``sensor`` (a,) = C_internal q, m per sqrt(kg)."""
+
+    hz: float
+    q: np.ndarray
+    bearing: np.ndarray
+    sensor: np.ndarray
+
+
+def rotor_mode(model: Model) -> RotorMode:
+    """:class:`RotorMode`: the lowest mode of (K - Bf kn Bf^T, M) with most of its kinetic
+    energy in the rotor (falls back on the lowest mode)."""
+    import scipy.linalg as sla
+
+    from ..reduce import mechanical_matrices
+
+    M, _, _, K = mechanical_matrices(model)
+    Kb = K - model.Bf @ np.diag(model.kn) @ model.Bf.T
+    w2, V = sla.eigh(Kb, M)
+    rot = model.rotor.dofs
+    pick = 0
+    for k in range(len(w2)):
+        q = V[:, k]
+        mq = M @ q
+        if abs(q[rot] @ mq[rot]) > 0.5 * abs(q @ mq):
+            pick = k
+            break
+    q = V[:, pick] / np.sqrt(V[:, pick] @ M @ V[:, pick])
+    return RotorMode(float(np.sqrt(max(w2[pick], 0.0)) / TWO_PI), q, model.Bf.T @ q,
+                     model.C_internal @ q)

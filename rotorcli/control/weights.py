@@ -239,3 +239,116 @@ def diag_ss(tf: TF, a: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndar
     A, B, C, D = tf.ss()
     eye = np.eye(a)
     return np.kron(eye, A), np.kron(eye, B), np.kron(eye, C), np.kron(eye, D)
+
+
+#: :attr:`Weights.source` of the weights :func:`plant_weights` returns
+DERIVED_SOURCE = "weights derived from the plant"
+
+#: the plant-relative design rules of :func:`plant_weights` (dimensionless)
+PLANT_RULES = {
+    "unbalance_corner_per_rotor_mode": 0.37,  # W_UNBAL saturates above this x w_r
+    "unbalance_response_per_clearance": 0.325,  # design force: open-loop peak -> this x c
+    "unbalance_force_per_bearing_capacity": 0.25,  # ... but at most this x ki i_max
+    "noise_per_clearance": 1.0 / 40.0,  # sensor noise + run-out level, x clearance
+    "sensor_motion_per_clearance": 0.675,  # permitted relative motion, x clearance
+    "rotor_target_dc_per_static": 1.2,  # eq. 7.12-type target at DC, x open-loop compliance
+    "rotor_target_corner_per_rotor_mode": 0.22,  # target rolls off from here ...
+    "rotor_target_reduction": 15.0,  # ... by this factor
+    "actuator_hf_gain_x_current_limit": 600.0,  # W_ACT at high frequency = this / i_max
+    "actuator_zero_per_rotor_mode": 0.026,
+    "actuator_pole_per_rotor_mode": 25.6,
+    "freqsep_per_sample_rate": 0.16,  # freqsep |pole| limit, x 2 pi fs
+    "highpass_zero_per_rotor_mode": 0.18,
+    "highpass_pole_per_rotor_mode": 0.29,
+    "highpass_gain": 0.7,
+}
+
+
+def plant_weights(model, unbalance: list | None = None, sample_rate_hz: float = 1e4,
+                  rules: dict | None = None) -> Weights:
+    """H-infinity weights (controller 2's structure, Figure 7.6) derived from the plant:
+    every corner frequency is placed relative to the plant's rotor mode w_r
+    (:func:`rotorcli.control.verify.rotor_mode`) or its sample rate, every level from the
+    plant's touchdown clearance c, current limit i_max and its own open-loop compliance
+    (rotor force -> absolute rotor displacement, axis 1: g_s static, g_p at the rotor mode).
+    With r = :data:`PLANT_RULES`:
+
+    W_UNBAL = m e s^2 / (s / w_u + 1)^2, w_u = r * w_r, m e the design unbalance whose
+    saturated force m e w_u^2 drives the uncontrolled rotor mode to r * c (g_p m e w_u^2 =
+    r c); the rig's own unbalance (``unbalance``) is recorded beside it, not used: the
+    weight is a design disturbance, and a larger one asks for an aggressive controller;
+    W_NOISE = n / (s / w_s + 1) + n, n = r * c, w_s = 2 pi fs;
+    W_SENS = 1 / (r * c);
+    W_ROTOR = 1 / target, target = g_t (1 + s / (R w_x)) / (1 + s / w_x), g_t = r * g_s,
+    w_x = r * w_r, R the demanded reduction;
+    W_ACT = (r / i_max) (s + w_1) / (s + w_2), w_1, w_2 = r * w_r;
+    post: freqsep at r * 2 pi fs, high-pass k (s + w_3) / (s + w_4), w_3, w_4 = r * w_r.
+
+    The ratios are those of the thesis's Table 7.3 design to its own rig, so the thesis
+    rig's weights file (configs/thesis_rig_weights.yaml) is this rule's instance there;
+    the YAML text of the derived weights is stored with the controller."""
+    from .verify import full_frf, rotor_mode
+
+    r = dict(PLANT_RULES, **(rules or {}))
+    wr = 2 * math.pi * rotor_mode(model).hz
+    c = float(np.min(model.clearance)) if np.size(model.clearance) else 0.0
+    imax = float(np.min(model.current_limit)) if np.size(model.current_limit) else 0.0
+    ki = float(np.min(np.abs(model.ki))) if np.size(model.ki) else 0.0
+    rig_me = float(sum(abs(u[1]) for u in unbalance)) if unbalance else None
+    bad = [what for what, v in (
+        ("rotor mode", wr), ("touchdown clearance", c), ("current limit", imax),
+        ("current gain ki", ki)) if not (math.isfinite(v) and v > 0)]
+    if wr > 0 and math.isfinite(wr):
+        fr = full_frf(model, np.array([0.0, wr / (2 * math.pi)]), 0.0)
+        gs, gp = (float(np.abs(fr.abs_d[i, 0, 0])) for i in (0, 1))
+        bad += [what for what, v in (("static compliance", gs), ("rotor-mode compliance", gp))
+                if not (math.isfinite(v) and v > 0)]
+    else:
+        gs = gp = 0.0
+    if bad:
+        why = (" (a rotor mode at 0 Hz: the bias's negative stiffness is not held by the "
+               "rotor's own supports, so no open-loop rotor mode exists to place the "
+               "corners at)" if "rotor mode" in bad else "")
+        raise InputError(
+            f"cannot derive H-infinity weights from this plant: {', '.join(bad)} zero or "
+            f"undefined{why} (rotor mode {wr / (2 * math.pi):g} Hz, clearance {c:g} m, "
+            f"current limit {imax:g} A, ki {ki:g} N/A, static compliance {gs:g} m/N, "
+            f"rotor-mode compliance {gp:g} m/N): give --weights FILE",
+            field="--weights")
+    wu = r["unbalance_corner_per_rotor_mode"] * wr
+    # the design force: the one driving the rotor mode to r * c open loop, but at most a
+    # fraction of the bearing's force capacity ki i_max (a larger disturbance cannot be
+    # rejected within the current limit: the problem then has no robust solution)
+    f_cap = r["unbalance_force_per_bearing_capacity"] * ki * imax
+    me = min(r["unbalance_response_per_clearance"] * c / gp, f_cap) / wu**2
+    n = r["noise_per_clearance"] * c
+    ws = 2 * math.pi * sample_rate_hz
+    wx = r["rotor_target_corner_per_rotor_mode"] * wr
+    gt = r["rotor_target_dc_per_static"] * gs
+    R = r["rotor_target_reduction"]
+    ka = r["actuator_hf_gain_x_current_limit"] / imax
+    w1, w2 = r["actuator_zero_per_rotor_mode"] * wr, r["actuator_pole_per_rotor_mode"] * wr
+    w3, w4 = r["highpass_zero_per_rotor_mode"] * wr, r["highpass_pole_per_rotor_mode"] * wr
+    k = r["highpass_gain"]
+    g = float
+    spec = {
+        "kind": "hinf",
+        "derived_from_plant": {
+            "rotor_mode_hz": g(wr / (2 * math.pi)), "clearance_m": c, "current_limit_a": imax,
+            "design_unbalance_kg_m": me, "rig_unbalance_kg_m": rig_me,
+            "static_compliance_m_per_n": gs, "rotor_mode_compliance_m_per_n": gp,
+            "sample_rate_hz": g(sample_rate_hz), "rules": r},
+        "weights": {
+            "unbalance": {"num": [me, 0.0, 0.0], "den": [g(1 / wu**2), g(2 / wu), 1.0]},
+            "noise": {"sum": [{"num": [g(n * ws)], "den": [1.0, g(ws)]}, {"gain": n}]},
+            "sensor": {"gain": g(1 / (r["sensor_motion_per_clearance"] * c))},
+            "rotor": {"inverse_of": {"num": [g(gt / (R * wx)), g(gt)],
+                                     "den": [g(1 / wx), 1.0]}},
+            "actuator": {"num": [ka, g(ka * w1)], "den": [1.0, g(w2)]},
+        },
+        "post": {"freqsep_rad_s": g(r["freqsep_per_sample_rate"] * ws),
+                 "highpass": {"num": [k, g(k * w3)], "den": [1.0, g(w4)]}},
+    }
+    text = ("# H-infinity weights derived from the plant (rotorcli.control.weights."
+            "plant_weights)\n" + yaml.safe_dump(spec, sort_keys=False))
+    return parse_weights(text, DERIVED_SOURCE)

@@ -24,6 +24,9 @@ Library:
   Needs the rig YAML in the model artifact (``/config``).
 - ``rotor_runout`` (rotating records): a synchronous 1x component of constant amplitude and
   phase per end, seen by both sensor sets, r cos(theta + p) (y 90 degrees behind x).
+- ``unbalance`` (rotating records): m e and angle per balancing plane through the model's
+  synchronous response at each speed (grows with speed^2, turns at criticals; run-out does
+  not).
 - ``aero_load`` (rotating records): a static side force c speed^2 at an angle on one rotor
   node (chosen by a linear scan of the DC offsets against each node's static compliance); DC
   offsets growing with speed squared.
@@ -55,6 +58,7 @@ from .residual import (
     predict,
     rotor_angle,
     static_compliance,
+    unbalance_response,
 )
 
 AXES_DEFAULT = ("x1", "y1", "x2", "y2")
@@ -85,6 +89,11 @@ class Effect:
 
     def to_phys(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(x, float)
+
+    def null(self, ctx: Context) -> np.ndarray | None:
+        """Internal coordinates of "no effect" (NaN for a parameter without one, e.g. a
+        phase), or None if the effect has no such point inside its range."""
+        return None
 
     def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
         raise NotImplementedError
@@ -132,6 +141,9 @@ class SensorScale(Effect):
         n = len(self._axes(ctx))
         return np.full(n, 0.2), np.full(n, 5.0)
 
+    def null(self, ctx: Context) -> np.ndarray:
+        return np.ones(len(self._axes(ctx)))
+
     def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
         ny = len(ctx.model.axes) + len(ctx.model.external_axes)
         g = spec.gain.copy() if spec.gain is not None else np.ones(ny)
@@ -170,6 +182,9 @@ class AmplifierLag(Effect):
     def to_phys(self, x: np.ndarray) -> np.ndarray:
         return np.exp(np.asarray(x, float))
 
+    def null(self, ctx: Context) -> np.ndarray:
+        return self.bounds(ctx)[1]  # the widest bandwidth: no lag
+
     def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
         spec.bandwidth_hz = float(p[0])
 
@@ -200,6 +215,9 @@ class LoopDelay(Effect):
 
     def to_phys(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(x, float) * 1e-3
+
+    def null(self, ctx: Context) -> np.ndarray:
+        return np.zeros(len(self.param_names(ctx)))
 
     def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
         spec.delay_s = float(p[0])
@@ -233,6 +251,9 @@ class Eccentricity(Effect):
 
     def to_phys(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(x, float) * 1e-6
+
+    def null(self, ctx: Context) -> np.ndarray:
+        return np.zeros(len(self.param_names(ctx)))
 
     def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
         e = spec.force_offset_m.copy() if spec.force_offset_m is not None else np.zeros(len(p))
@@ -284,6 +305,9 @@ class SensorOffset(Effect):
     def to_phys(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(x, float) * 1e-6
 
+    def null(self, ctx: Context) -> np.ndarray:
+        return np.zeros(len(self.param_names(ctx)))
+
     def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
         spec.extra = {**spec.extra, "offset": np.asarray(p, float)}
 
@@ -296,12 +320,20 @@ class SensorOffset(Effect):
         return {}  # a constant reading: no part of the dynamics or of the virtual rig
 
 
-def transplant(ctx: Context, new: Model) -> Model:
+def transplant(ctx: Context, new: Model, moved: dict[str, str] | None = None) -> Model:
     """``new`` (re-assembled from the rig YAML with an effect) plus what the model under
     diagnosis has that the YAML's nominal assembly has not (the identified stiffness,
     damping and bearing values), on the DOFs the two share (an added member's DOFs come
-    last). A nominal model passes through unchanged. Supports moved onto a base plate keep
-    their identified change as a spring at their node (first order)."""
+    last). A nominal model passes through unchanged.
+
+    ``moved``: {support node: node it now stands on} (a base plate): the identified change
+    of such a support goes into the spring between the node and the plate, where the
+    support now is. The support's part of the change at a lateral DOF is the change's row
+    sum over the DOFs of that direction (a member's or coupling's stiffness and damping give
+    no force under a rigid translation; a support to ground does). Left as a spring to ground
+    (as before issue 15), an identified softening of a stiff clamp (factor 0.8 of 1e8 N/m)
+    became a -2e7 N/m spring to ground under a plate mounted at 2e6 N/m: an unstable
+    structure, every plate refused (score -inf) on any identified model."""
     from ..config import parse_rig
 
     if ctx.rig is None:
@@ -322,6 +354,18 @@ def transplant(ctx: Context, new: Model) -> Model:
         X = getattr(new, k).copy()
         X[:, :n] += getattr(m0, k) - getattr(base, k)
         upd[k] = X
+    labels = list(base.dof_labels)
+    lateral = [np.array([i for i, lab in enumerate(labels) if lab.endswith(f".{p}")])
+               for p in ("x", "y")]
+    for node, onto in (moved or {}).items():
+        j, q = new.node_index[node], new.node_index[onto]
+        for k in ("K", "C"):
+            X, dX = upd[k], getattr(m0, k) - getattr(base, k)
+            for a in (0, 1):  # x, y
+                d = float(dX[j + a, lateral[a]].sum())
+                X[j + a, q + a] -= d
+                X[q + a, j + a] -= d
+                X[q + a, q + a] += d
     for k in ("kn", "ki", "bearing_constant"):
         upd[k] = getattr(m0, k).copy()
     return dataclasses.replace(new, **upd)
@@ -340,7 +384,8 @@ def _plate_builder(ctx: Context, model: Model, params: tuple) -> Model:
     ip = m.node_index[PLATE_NODES[0]]
     for r, ax in enumerate(m.external_axes):
         m.C_external[r, ip + (0 if ax[0] == "x" else 1)] -= 1.0
-    return transplant(ctx, m)
+    moved = {sp.node: PLATE_NODES[0] for sp in rig.supports if sp.name}
+    return transplant(ctx, m, moved)
 
 
 @dataclass(frozen=True)
@@ -462,6 +507,9 @@ class RotorRunout(Effect):
         p[1::2] = _wrap_deg(p[1::2])
         return p
 
+    def null(self, ctx: Context) -> np.ndarray:
+        return np.tile([0.0, np.nan], len(_ends(ctx)))
+
     def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
         spec.extra = {**spec.extra, "runout": {
             e: (float(p[2 * k]), math.radians(float(p[2 * k + 1])))
@@ -476,6 +524,98 @@ class RotorRunout(Effect):
     def truth(self, ctx: Context, p: np.ndarray) -> dict[str, Any]:
         return {"runout": [{"end": int(e), "amplitude": float(p[2 * k]),
                             "phase": float(p[2 * k + 1])} for k, e in enumerate(_ends(ctx))]}
+
+
+def balancing_planes(ctx: Context) -> list[str]:
+    """Rotor nodes that carry an unbalance: the rig's declared unbalance nodes (its
+    balancing planes), else its rotor discs (the two heaviest), else the rotor's middle
+    node."""
+    if "balancing_planes" not in ctx.extra:
+        nodes = _rotor_nodes(ctx)
+        planes: list[str] = []
+        if ctx.rig_text:
+            from ..config import parse_rig
+
+            if ctx.rig is None:
+                ctx.rig = parse_rig(ctx.rig_text)
+            planes = list(dict.fromkeys(u.node for u in ctx.rig.unbalance if u.node in nodes))
+            if not planes:
+                discs = sorted((d for d in ctx.rig.discs if d.node in nodes),
+                               key=lambda d: -d.mass)[:2]
+                planes = [d.node for d in discs]
+        ctx.extra["balancing_planes"] = planes or [nodes[len(nodes) // 2]]
+    return ctx.extra["balancing_planes"]
+
+
+UB_SCALE = 1e-6  # kg m per internal unit (1 g mm)
+
+
+@dataclass(frozen=True)
+class RotorUnbalance(Effect):
+    """Unbalance m e and angle per balancing plane (:func:`balancing_planes`): internal x =
+    [m e in g mm, angle deg] per plane. Its response goes through the model at each
+    sample's speed (:func:`~.residual.unbalance_response`): it grows with speed^2 and turns
+    at the model's critical speeds, where a run-out keeps a constant amplitude and phase
+    at every speed (and is present at slow roll)."""
+
+    def param_names(self, ctx: Context) -> list[str]:
+        return [n for p in balancing_planes(ctx) for n in (f"unbalance_{p}", f"angle_{p}")]
+
+    def units(self, ctx: Context) -> list[str]:
+        return ["kg m", "deg"] * len(balancing_planes(ctx))
+
+    def available(self, ctx: Context) -> bool:
+        return bool(_rotating(ctx))
+
+    def initial(self, ctx: Context, sig: dict[str, Any]) -> list[np.ndarray]:
+        """Linear least squares of the bare residual on each plane's unit response."""
+        planes = balancing_planes(ctx)
+        cols, rhs = [], []
+        for i in _rotating(ctx):
+            w = 1.0 / ctx.channel_scale(i)
+            r = _bare_residual(ctx, i)
+            rhs.append(((r - r.mean(0)) * w).ravel())
+            row = []
+            for p in planes:
+                h = unbalance_response(ctx, i, (), p) * w  # Re(h (a + j b)) = a Re h - b Im h
+                row += [h.real.ravel(), -h.imag.ravel()]
+            cols.append(np.column_stack(row))
+        ab, *_ = np.linalg.lstsq(np.vstack(cols), np.concatenate(rhs), rcond=None)
+        out = []
+        for k in range(len(planes)):
+            a, b = ab[2 * k], ab[2 * k + 1]
+            out += [min(math.hypot(a, b) / UB_SCALE, 9e5), math.degrees(math.atan2(b, a))]
+        return [np.array(out)]
+
+    def bounds(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
+        n = len(balancing_planes(ctx))
+        return np.tile([0.0, -720.0], n), np.tile([1e6, 720.0], n)
+
+    def null(self, ctx: Context) -> np.ndarray:
+        return np.tile([0.0, np.nan], len(balancing_planes(ctx)))
+
+    def to_phys(self, x: np.ndarray) -> np.ndarray:
+        p = np.asarray(x, float).copy()
+        p[0::2] *= UB_SCALE
+        p[1::2] = _wrap_deg(p[1::2])
+        return p
+
+    def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
+        spec.extra = {**spec.extra, "unbalance": [
+            (n, float(p[2 * k]), math.radians(float(p[2 * k + 1])))
+            for k, n in enumerate(balancing_planes(ctx))]}
+
+    def evidence(self, ctx: Context, sig: dict[str, Any], p: np.ndarray) -> str:
+        txt = ", ".join(f"{n}: {p[2 * k] * 1e6:.3g} g mm at {p[2 * k + 1]:.3g} deg"
+                        for k, n in enumerate(balancing_planes(ctx)))
+        return ("a synchronous 1x residual growing with speed^2 through the model's response "
+                f"(not constant, as a run-out's): unbalance ({txt})")
+
+    def truth(self, ctx: Context, p: np.ndarray) -> dict[str, Any]:
+        radius = 0.05
+        return {"unbalance": [{"node": n, "mass": float(p[2 * k]) / radius, "radius": radius,
+                               "phase": float(p[2 * k + 1])}
+                              for k, n in enumerate(balancing_planes(ctx))]}
 
 
 def _rotor_nodes(ctx: Context) -> list[str]:
@@ -524,6 +664,9 @@ class AeroLoad(Effect):
 
     def to_phys(self, x: np.ndarray) -> np.ndarray:
         return np.array([float(x[0]) * 1e-4, float(_wrap_deg(x[1]))])
+
+    def null(self, ctx: Context) -> np.ndarray:
+        return np.array([0.0, np.nan])
 
     def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
         a = math.radians(float(p[1]))
@@ -637,6 +780,9 @@ class CrossCouplingStiffness(Effect):
     def to_phys(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(x, float) * CC_SCALE
 
+    def null(self, ctx: Context) -> np.ndarray:
+        return np.zeros(len(self.param_names(ctx)))
+
     def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
         self._register(ctx)
         key = (self._node(ctx), float(f"{p[0]:.6g}"), float(f"{p[1]:.6g}"))
@@ -735,6 +881,9 @@ class SupportAnisotropy(Effect):
     def to_phys(self, x: np.ndarray) -> np.ndarray:
         return np.exp(np.asarray(x, float))
 
+    def null(self, ctx: Context) -> np.ndarray:
+        return np.zeros(len(self.param_names(ctx)))
+
     def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
         ctx.builders.setdefault(self.name, _anisotropy_builder)
         key = tuple(float(f"{v:.6g}") for v in p)
@@ -770,6 +919,7 @@ def library() -> list[Effect]:
         CrossCouplingStiffness("cross_coupling", "x/y cross-talk in the response to the input"),
         SupportAnisotropy("support_anisotropy", "shaft resonances shifted per axis and end"),
         RotorRunout("rotor_runout", "synchronous 1x of constant amplitude and phase per end"),
+        RotorUnbalance("unbalance", "synchronous 1x growing with speed^2 through the model"),
         AeroLoad("aero_load", "DC offset growing with speed squared"),
     ]
 

@@ -50,6 +50,11 @@ DELTA_BIC = 10.0
 MIN_EXPLAINED = 0.05
 MIN_ABSOLUTE = 0.01  # an effect must account for >= 1 % of the measured signal (RMS)
 MAX_EFFECTS = 3
+BLOCK = 128          # samples per held-out block (64 ms at 2 kHz)
+Z_HELD_OUT = 3.0     # held-out gain > 3 standard errors of its block-to-block scatter
+KEEP_HELD_OUT = 0.5  # and at least half the in-sample gain on the same samples
+NULL_SIGMA = 3.0     # a parameter > 3 standard errors from "no effect"
+BOUND_SIGMA = 2.0    # a parameter within 2 standard errors of a bound is at the bound
 
 
 @dataclass
@@ -93,16 +98,27 @@ def evaluate(ctx: Context, effects: list[Effect], params: list[np.ndarray]
 
 
 def _stack(res: list[np.ndarray], w: list[np.ndarray]) -> np.ndarray:
-    return np.concatenate([(r * wi[None, :]).ravel() for r, wi in zip(res, w, strict=True)])
+    """Weighted residual vector; ``w`` per record (ny,) or (N, ny) (a held-out mask)."""
+    return np.concatenate([(r * (wi if wi.ndim == 2 else wi[None, :])).ravel()
+                           for r, wi in zip(res, w, strict=True)])
 
 
 def fit(ctx: Context, effects: list[Effect], starts: list[list[np.ndarray]],
-        n_eff: float) -> Fit:
+        n_eff: float, mask: list[np.ndarray] | None = None, max_nfev: int = 60,
+        fixed: tuple[list[Effect], list[np.ndarray]] = ([], [])) -> Fit:
     """Least-squares fit of all parameters of ``effects`` jointly, from each start (a list of
     per-effect internal start vectors); the best fit's covariance from the Jacobian,
     ``cov = s^2 (J^T J)^-1`` with ``s^2 = RSS / (n_eff - k)`` and J scaled by sqrt(n_eff/N)
-    (the residual's correlation), mapped to physical units numerically."""
+    (the residual's correlation), mapped to physical units numerically.
+
+    ``mask``: per record a boolean (N_i,) of the samples fitted (the others are held out,
+    :func:`held_out`); the returned residuals cover every sample, ``rss`` the fitted ones.
+    ``fixed``: effects (and their physical parameters) held as they are, ahead of
+    ``effects``; the returned Fit then holds ``effects`` only."""
+    fe, fp = list(fixed[0]), list(fixed[1])
     w = weights(ctx)
+    if mask is not None:
+        w = [wi[None, :] * m[:, None] for wi, m in zip(w, mask, strict=True)]
     sizes = [len(e.param_names(ctx)) for e in effects]
     lo = np.concatenate([e.bounds(ctx)[0] for e in effects])
     hi = np.concatenate([e.bounds(ctx)[1] for e in effects])
@@ -118,7 +134,7 @@ def fit(ctx: Context, effects: list[Effect], starts: list[list[np.ndarray]],
         # scaled to a near-rigid-body mode): a large finite residual steers the fit away
         nonlocal bad
         try:
-            res, _ = evaluate(ctx, effects, phys(x))
+            res, _ = evaluate(ctx, fe + effects, fp + phys(x))
             out = _stack(res, w)
             if np.all(np.isfinite(out)):
                 return out
@@ -135,36 +151,57 @@ def fit(ctx: Context, effects: list[Effect], starts: list[list[np.ndarray]],
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             sol = least_squares(fun, x0, bounds=(lo, hi), x_scale="jac", diff_step=1e-4,
-                                max_nfev=60)
+                                max_nfev=max_nfev)
         nfev += sol.nfev
         if best is None or sol.cost < best.cost:
             best = sol
     assert best is not None
     x = best.x
     k = len(x)
-    N = len(best.fun)
+    N = len(best.fun) if mask is None else int(sum(m.sum() * r.shape[1] for m, r in zip(
+        mask, (ctx.measured(i) for i in range(len(ctx.records))), strict=True)))
     rss = float(2 * best.cost)
     J = best.jac * math.sqrt(n_eff / N)
     s2 = rss / N * n_eff / max(n_eff - k, 1.0)
-    try:
-        cov_x = s2 * np.linalg.inv(J.T @ J)
-    except np.linalg.LinAlgError:
-        cov_x = np.full((k, k), np.inf)
+    cov_x = _covariance(J, s2)
     # physical sd by the derivative of to_phys at x (each effect maps its own block)
     dx = 1e-6 * np.maximum(np.abs(x), 1.0)
     p0 = np.concatenate(phys(x))
     dp = np.array([(np.concatenate(phys(x + dx[j] * np.eye(k)[j])) - p0)[j] / dx[j]
                    for j in range(k)])
-    sd = np.abs(dp) * np.sqrt(np.abs(np.diag(cov_x)))
+    sd_x = np.sqrt(np.abs(np.diag(cov_x)))
+    sd = np.abs(dp) * sd_x
     try:
-        res, preds = evaluate(ctx, effects, phys(x))
+        res, preds = evaluate(ctx, fe + effects, fp + phys(x))
     except (InputError, np.linalg.LinAlgError, ValueError):
         # the best point is a structure the reduction refuses: this candidate failed
         res = [ctx.measured(i) * np.nan for i in range(len(ctx.records))]
         return Fit(effects=list(effects), params=phys(x), sd=list(np.split(sd, split)),
-                   rss=math.inf, residuals=res, preds=res, nfev=nfev, k=k)
+                   rss=math.inf, residuals=res, preds=res, nfev=nfev, k=k,
+                   extra={"x": x, "sd_x": sd_x})
     return Fit(effects=list(effects), params=phys(x), sd=list(np.split(sd, split)), rss=rss,
-               residuals=res, preds=preds, nfev=nfev, k=k)
+               residuals=res, preds=preds, nfev=nfev, k=k, extra={"x": x, "sd_x": sd_x})
+
+
+def _covariance(J: np.ndarray, s2: float, rtol: float = 1e-10) -> np.ndarray:
+    """s2 (J^T J)^-1 over the parameters the data determine, shape (k, k).
+
+    A parameter whose Jacobian column is (numerically) zero, e.g. one part of an effect that
+    no record excites, is not determined by the data: its variance is inf and it does not
+    make the others' covariance singular (they are computed from the remaining columns)."""
+    k = J.shape[1]
+    cov = np.full((k, k), np.inf)
+    norms = np.linalg.norm(J, axis=0)
+    used = norms > rtol * max(float(norms.max(initial=0.0)), 1e-300)
+    if not used.any():
+        return cov
+    Ju = J[:, used]
+    try:
+        sub = s2 * np.linalg.inv(Ju.T @ Ju)
+    except np.linalg.LinAlgError:
+        return cov
+    cov[np.ix_(used, used)] = sub
+    return cov
 
 
 def dynamic_rss(ctx: Context, fit_: Fit) -> float:
@@ -205,11 +242,118 @@ class Round:
     accepted: str | None
 
 
+def folds(ctx: Context, live: list[int] | None = None
+          ) -> list[tuple[list[np.ndarray], list[np.ndarray]]]:
+    """Held-out folds, [(train masks, test masks)] with one boolean (N_i,) per record.
+
+    ``live``: the records the effect changes (default all). Two live records or more: leave
+    one of them out (fit on the others, test on it: an effect must carry over to another
+    bias, speed or seed). One: interleaved blocks of ``BLOCK`` samples of it, even blocks
+    against odd and odd against even (a fold whose training part the effect does not touch
+    would leave its parameters where the fit on all data put them)."""
+    n = [r.n for r in ctx.records]
+    live = list(range(len(n))) if live is None else list(live)
+    if len(live) >= 2:
+        return [([np.full(m, k != j) for k, m in enumerate(n)],
+                 [np.full(m, k == j) for k, m in enumerate(n)]) for j in live]
+    out = []
+    for j in live:
+        even = (np.arange(n[j]) // BLOCK) % 2 == 0
+        for a, b in ((even, ~even), (~even, even)):
+            out.append(([a if k == j else np.zeros(m, bool) for k, m in enumerate(n)],
+                        [b if k == j else np.zeros(m, bool) for k, m in enumerate(n)]))
+    return out
+
+
+def _block_rss(r: np.ndarray, w: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """Weighted RSS of residual r (N, ny) per block of ``BLOCK`` samples where m is True."""
+    e = np.sum((r * w[None, :]) ** 2, axis=1)
+    idx = np.flatnonzero(m)
+    if not len(idx):
+        return np.zeros(0)
+    blocks = idx // BLOCK
+    _, inv = np.unique(blocks, return_inverse=True)
+    return np.bincount(inv, weights=e[idx])
+
+
+def held_out(ctx: Context, current: Fit, eff: Effect, full: Fit, n_eff: float
+             ) -> dict[str, Any]:
+    """Does ``eff`` lower the error on data it was not fitted on?
+
+    For each fold of :func:`folds` the new effect alone is re-fitted on the training samples
+    (the effects already chosen held at ``current``'s parameters, so both sides of the
+    comparison share them) and its residual on the test samples compared with ``current``'s,
+    block by block (``BLOCK`` samples: longer than the residual's correlation): the gain per
+    block d_b = RSS_current - RSS_candidate. It passes when the mean gain exceeds
+    ``Z_HELD_OUT`` standard errors of the block-to-block scatter (more than the noise
+    allows) and the held-out gain keeps at least ``KEEP_HELD_OUT`` of the in-sample gain of
+    ``full`` (the candidate fitted on everything) on those same samples: an effect that only
+    fits because it is flexible does not carry over. Records the effect does not change
+    (no prediction change on them: e.g. an at-rest effect on a rotating record) do not take
+    part. Returns {z, gain, in_sample_gain, keep, passed, folds}."""
+    w = weights(ctx)
+    d_all: list[np.ndarray] = []
+    g_out = g_in = 0.0
+    used = 0
+    start = [_internal(ctx, eff, full.params[-1])]
+    changed = [i for i in range(len(ctx.records)) if not np.allclose(
+        full.residuals[i], current.residuals[i], rtol=0.0,
+        atol=1e-6 * ctx.channel_scale(i).max())]
+    for train, test in folds(ctx, changed):
+        live = [i for i in changed if test[i].any()]
+        f = fit(ctx, [eff], [start], n_eff, mask=train, max_nfev=30,
+                fixed=(current.effects, current.params))
+        if not math.isfinite(f.rss):
+            return {"z": -math.inf, "gain": -math.inf, "in_sample_gain": 0.0, "keep": 0.0,
+                    "passed": False, "folds": used}
+        used += 1
+        for i in live:
+            b0 = _block_rss(current.residuals[i], w[i], test[i])
+            b1 = _block_rss(f.residuals[i], w[i], test[i])
+            bf = _block_rss(full.residuals[i], w[i], test[i])
+            d_all.append(b0 - b1)
+            g_out += float(np.sum(b0 - b1))
+            g_in += float(np.sum(b0 - bf))
+    d = np.concatenate(d_all) if d_all else np.zeros(0)
+    if len(d) < 3:
+        return {"z": 0.0, "gain": g_out, "in_sample_gain": g_in, "keep": 0.0,
+                "passed": False, "folds": used}
+    se = float(np.std(d, ddof=1)) / math.sqrt(len(d))
+    z = float(np.mean(d) / se) if se > 0 else (math.inf if np.mean(d) > 0 else 0.0)
+    keep = g_out / g_in if g_in > 0 else 0.0
+    return {"z": z, "gain": g_out, "in_sample_gain": g_in, "keep": float(keep),
+            "passed": bool(z > Z_HELD_OUT and keep >= KEEP_HELD_OUT), "folds": used}
+
+
+def off_null(ctx: Context, eff: Effect, fit_: Fit) -> float:
+    """The largest |x - null| / sd(x) over the effect's parameters (internal coordinates):
+    how many standard errors the fitted effect is from "no effect" (inf if the effect has
+    no null value, e.g. a base plate: then its bounds decide)."""
+    null = eff.null(ctx)
+    if null is None:
+        return math.inf
+    k = len(eff.param_names(ctx))
+    x = fit_.extra.get("x")
+    sdx = fit_.extra.get("sd_x")
+    if x is None or sdx is None:
+        return math.inf
+    x, sdx = np.asarray(x)[-k:], np.asarray(sdx)[-k:]
+    z = np.abs(x - np.asarray(null, float)) / np.maximum(sdx, 1e-300)
+    z = z[np.isfinite(np.asarray(null, float))]
+    return float(np.max(z)) if len(z) else math.inf
+
+
 def rank_round(ctx: Context, current: Fit, library: list[Effect],
                sig: dict[str, Any], reference_rss: float | None = None) -> Round:
     """Fit every library effect not yet in ``current`` (jointly with it) and rank by Delta
     BIC against ``current``; ``explained`` is the RSS reduction as a fraction of
-    ``reference_rss`` (the bare model's RSS; default ``current.rss``)."""
+    ``reference_rss`` (the bare model's RSS; default ``current.rss``).
+
+    A candidate is accepted only if, besides the in-sample tests (Delta BIC, explained,
+    material), its parameters are off their bounds and off "no effect" by more than their
+    standard errors allow (:func:`at_bound`, :func:`off_null`) and it passes the held-out
+    check (:func:`held_out`); the held-out check runs on the candidates that passed the
+    others, best score first, until one passes."""
     N = sum(r.size for r in current.residuals)
     n_eff = n_effective(ctx, current)
     b0 = bic(current.rss, N, n_eff, current.k)
@@ -225,31 +369,94 @@ def rank_round(ctx: Context, current: Fit, library: list[Effect],
         b1 = bic(f.rss, N, n_eff, f.k)
         ref = reference_rss if reference_rss is not None else current.rss
         explained = (current.rss - f.rss) / ref if ref > 0 else 0.0
-        at = at_bound(ctx, eff, f.params[-1])
-        material = (current.rss - f.rss) >= MIN_ABSOLUTE**2 * N
-        cands.append({"name": eff.name, "score": b0 - b1, "delta_bic": b0 - b1,
-                      "explained": explained, "rss_after": f.rss,
+        finite = math.isfinite(f.rss)
+        at = at_bound(ctx, eff, f.params[-1], sd_x=_sd_x(eff, ctx, f)) if finite else []
+        sigma = off_null(ctx, eff, f) if finite else 0.0
+        material = finite and (current.rss - f.rss) >= MIN_ABSOLUTE**2 * N
+        in_sample = bool(finite and b0 - b1 > DELTA_BIC and explained >= MIN_EXPLAINED
+                         and material)
+        reasons = []
+        if not finite:
+            reasons.append("the fit failed (no structure the model accepts)")
+        else:
+            if b0 - b1 <= DELTA_BIC:
+                reasons.append(f"Delta BIC {b0 - b1:.3g} <= {DELTA_BIC:g}")
+            if explained < MIN_EXPLAINED:
+                reasons.append(f"explains {100 * explained:.2g}% < "
+                               f"{100 * MIN_EXPLAINED:g}% of the dynamic residual")
+            if not material:
+                reasons.append(f"accounts for < {100 * MIN_ABSOLUTE:g}% of the signal")
+            if at:
+                reasons.append(f"{', '.join(at)} at a bound of the range (within its "
+                               "standard error)")
+            if sigma <= NULL_SIGMA:
+                reasons.append(f"only {sigma:.2g} sigma from no effect (needs "
+                               f"> {NULL_SIGMA:g})")
+        cands.append({"name": eff.name, "score": b0 - b1 if finite else -math.inf,
+                      "delta_bic": b0 - b1 if finite else -math.inf,
+                      "explained": explained if finite else 0.0, "rss_after": f.rss,
                       "added_params": len(eff.param_names(ctx)),
-                      "error_after": math.sqrt(f.rss / N) if math.isfinite(f.rss) else math.inf,
-                      "at_bound": at, "material": bool(material),
-                      "significant": bool(b0 - b1 > DELTA_BIC and explained >= MIN_EXPLAINED
-                                          and material and not at)})
+                      "error_after": math.sqrt(f.rss / N) if finite else math.inf,
+                      "at_bound": at, "material": bool(material), "in_sample": in_sample,
+                      "sigma_from_null": sigma, "held_out": None,
+                      "significant": False, "rejected_because": reasons})
     cands.sort(key=lambda c: -c["score"])
-    # the best-scoring significant candidate; one whose parameter ended on a bound of its
-    # physical range is no explanation (it absorbs model error) and is passed over
-    acc = next((c["name"] for c in cands if c["significant"]), None)
+    # held-out check on the candidates that passed the rest, best first, until one passes
+    acc = None
+    by = {e.name: e for e in library}
+    for c in cands:
+        if c["rejected_because"]:
+            continue
+        ho = held_out(ctx, current, by[c["name"]], fits[c["name"]], n_eff)
+        c["held_out"] = ho
+        if ho["passed"]:
+            c["significant"] = True
+            acc = c["name"]
+            break
+        c["rejected_because"].append(
+            f"held-out check failed: gain on unseen data {ho['z']:.2g} standard errors "
+            f"(needs > {Z_HELD_OUT:g}), keeps {100 * ho['keep']:.2g}% of its in-sample gain "
+            f"(needs >= {100 * KEEP_HELD_OUT:g}%)")
     if cands and acc is not None and cands[0]["name"] != acc:
         cands.insert(0, cands.pop([c["name"] for c in cands].index(acc)))
     return Round(current.rss, n_eff, cands, fits, acc)
 
 
-def at_bound(ctx: Context, eff: Effect, p: np.ndarray, tol: float = 1e-3) -> list[str]:
+def _sd_x(eff: Effect, ctx: Context, f: Fit) -> np.ndarray | None:
+    sdx = f.extra.get("sd_x")
+    if sdx is None:
+        return None
+    return np.asarray(sdx)[-len(eff.param_names(ctx)):]
+
+
+def at_bound(ctx: Context, eff: Effect, p: np.ndarray, tol: float = 1e-3,
+             sd_x: np.ndarray | None = None) -> list[str]:
     """Names of the parameters of ``eff`` (physical values ``p``) within ``tol`` of the
-    width of their range from a bound."""
+    width of their range from a bound, or within ``BOUND_SIGMA`` of their standard errors
+    ``sd_x`` (internal coordinates) of it, a bound that is not their "no effect" value
+    (:meth:`~.effects.Effect.null`): a value the data cannot tell from such a bound (a
+    sensor scale of 5) absorbs model error. A value at its "no effect" bound (an amplifier
+    bandwidth of 5e4 +/- 8e4 Hz: no lag) is refused by :func:`off_null` instead. Parameters
+    whose range is periodic (angles, +-720 deg) are not checked."""
     lo, hi = eff.bounds(ctx)
     x = _internal(ctx, eff, np.asarray(p, float))
     w = np.maximum(hi - lo, 1e-300)
-    near = (x - lo < tol * w) | (hi - x < tol * w)
+    margin = tol * w
+    if sd_x is not None:
+        margin = np.maximum(margin, BOUND_SIGMA * np.where(np.isfinite(sd_x), sd_x, w))
+    null = eff.null(ctx)
+    null = np.full(len(x), np.nan) if null is None else np.asarray(null, float)
+    at_lo = (x - lo < margin) & ~np.isclose(null, lo)
+    at_hi = (hi - x < margin) & ~np.isclose(null, hi)
+    if sd_x is not None:
+        # a part the data do not determine (infinite sd), left at its "no effect" value, is
+        # no absorbed error: it is simply not part of the fitted effect
+        idle = ~np.isfinite(sd_x) & np.isclose(x, null, atol=tol * w)
+        at_lo &= ~idle
+        at_hi &= ~idle
+    # a part of the effect at its own "no effect" bound (no run-out at one end) is no
+    # absorbed error; the whole effect at "no effect" is :func:`off_null`'s to refuse
+    near = (at_lo | at_hi) & ~((lo == -720.0) & (hi == 720.0))
     return [n for n, b in zip(eff.param_names(ctx), near, strict=True) if b]
 
 

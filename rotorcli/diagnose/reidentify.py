@@ -35,7 +35,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..identify import Identification, identified_model, identify, param_system, prepare
-from ..identify_params import ParamsFile
+from ..identify.params import ParamsFile
 from ..records import Record
 from . import rank
 from .augment import augmented_model
@@ -83,7 +83,7 @@ MIN_GAIN = 0.02  # relative fall of the weighted residual for another pass
 
 def without_ki(params: ParamsFile) -> ParamsFile:
     """``params`` with every stage's free kinds lacking bearing_ki."""
-    from ..identify_params import KINDS
+    from ..identify.params import KINDS
 
     kinds = [k for k in KINDS if k != "bearing_ki"]
     stages = [st.model_copy(update={"kinds": [k for k in (st.kinds or kinds) if k in kinds]})

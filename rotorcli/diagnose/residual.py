@@ -43,7 +43,8 @@ class Spec:
     bandwidth_hz: first-order amplifier corner, Hz (None: ideal); delay_s: loop delay, s;
     force_offset_m: (a,) m bearing-centre offsets (static force kn(ib) e); gain: (ny,) output
     gain per channel; extra: anything an effect needs to carry ('runout': {end: (amplitude m,
-    phase rad)}; 'aero': (node, Fx, Fy) N/Hz^2; 'offset': (ny,) m constant readings at rest).
+    phase rad)}; 'aero': (node, Fx, Fy) N/Hz^2; 'offset': (ny,) m constant readings at rest;
+    'unbalance': [(node, m e kg m, phase rad)] rotating with the rotor).
     """
 
     struct: tuple = ()
@@ -342,6 +343,50 @@ def nonlinear_response(ctx: Context, i: int) -> np.ndarray:
     return ctx._nl[key]
 
 
+def unbalance_response(ctx: Context, i: int, struct: tuple, node: str) -> np.ndarray:
+    """(N, ny) complex m per kg m: record i's outputs to a unit unbalance (m e = 1 kg m at
+    phase 0) at rotor ``node``; the output is Re(this x m e e^{j psi}).
+
+    Synchronous steady state of the full model of ``struct`` at each sample's speed
+    (quasi-static in the speed: the harmonic response at 48 speeds across the record,
+    interpolated): q = (K - w^2 M + j w (C - w G))^-1 F w^2 e^{j theta}, with K the
+    structure, active couplings and the bearings' kn at the record's bias, F =
+    :func:`rotorcli.fe.assembly.unbalance_vector` and theta the rotor angle
+    (:func:`rotor_angle`, the engine's convention: force m e w^2 (cos, sin)(theta + psi))."""
+    from ..fe.assembly import unbalance_vector
+
+    key = (i, struct, "unbalance", node)
+    if key not in ctx._static:
+        rec = ctx.records[i]
+        model = ctx.model_for(struct)
+        kn = bearing_kn(ctx, i, struct)
+        K = model.K + model.K_active - model.Bf @ np.diag(kn) @ model.Bf.T
+        for name, params in struct:
+            kc = ctx.extra.get(f"{name}:full_stiffness")
+            if kc is not None:
+                K = K + kc(model, params)
+        C = model.C + model.C_active
+        F = unbalance_vector(model, node, 1.0, 0.0)
+        Cy = np.vstack([model.C_internal, model.C_external])[: len(ctx.channels(i))]
+        sp = np.asarray(rec.speed if rec.speed is not None else np.zeros(rec.n), float)
+        grid = np.linspace(sp.min(), sp.max(), 48) if np.ptp(sp) > 1e-9 else sp[:1]
+        H = []
+        for f in grid:
+            w = TWO_PI * f
+            D = K - w**2 * model.M + 1j * w * (C - w * model.G)
+            H.append(Cy @ np.linalg.solve(D, F) * w**2)
+        H = np.array(H)  # (S, ny)
+        if len(grid) > 1:
+            Hs = np.column_stack([np.interp(sp, grid, H[:, c].real)
+                                  + 1j * np.interp(sp, grid, H[:, c].imag)
+                                  for c in range(H.shape[1])])
+        else:
+            Hs = np.repeat(H, rec.n, axis=0)
+        _limit(ctx._static, 200)
+        ctx._static[key] = Hs * np.exp(1j * rotor_angle(rec))[:, None]
+    return ctx._static[key]
+
+
 def predict(ctx: Context, i: int, spec: Spec) -> np.ndarray:
     """(N, ny) m: the model (with the effects in ``spec``) predicting record i, including the
     bearings' own first-order nonlinearity (:func:`nonlinear_response`)."""
@@ -355,6 +400,10 @@ def predict(ctx: Context, i: int, spec: Spec) -> np.ndarray:
         node, fx, fy = aero
         sp2 = np.asarray(rec.speed, float) ** 2
         y += sp2[:, None] * (static_compliance(ctx, i, spec.struct, node) @ [fx, fy])[None]
+    ub = spec.extra.get("unbalance")
+    if ub is not None and rec.speed is not None and mean_speed(rec) > 0.5:
+        for node, me, psi in ub:
+            y += np.real(unbalance_response(ctx, i, spec.struct, node) * (me * np.exp(1j * psi)))
     ro = spec.extra.get("runout")
     if ro is not None and rec.speed is not None:
         th = rotor_angle(rec)
@@ -403,18 +452,30 @@ def effective_samples(r: np.ndarray, fs: float) -> float:
     return float(r.shape[0] * np.clip(ratio, 0.0, 1.0).sum())
 
 
-def _coherence(u: np.ndarray, r: np.ndarray, fs: float) -> np.ndarray:
-    """(k,) mean over 0-fs/2 of the multiple coherence of each residual channel with u (N, a)."""
+def coherence_bias(n: int, n_inputs: int) -> float:
+    """Expected multiple coherence of a residual unrelated to the input, as Welch estimates
+    it from ``n`` samples with ``n_inputs`` inputs: about n_inputs / (independent segments),
+    NPERSEG long and half overlapping. A 1 s record at 2 kHz has 6 segments: with 4 current
+    axes, an unrelated tone reads 0.67."""
+    segs = max((n - NPERSEG) // (NPERSEG // 2) + 1, 1)
+    return float(min(n_inputs / segs, 1.0))
+
+
+def _coherence(u: np.ndarray, r: np.ndarray, fs: float, spectra: bool = False):
+    """(k,) mean over 0-fs/2 of the multiple coherence of each residual channel with u (N, a);
+    with ``spectra`` also the coherence per Welch bin, (F, k)."""
     f, Suu = signal.csd(u[:, :, None], u[:, None, :], fs=fs, nperseg=NPERSEG, axis=0)
     out = np.zeros(r.shape[1])
+    full = np.zeros((len(f), r.shape[1]))
     Suu = Suu + 1e-30 * np.eye(u.shape[1])[None]
     for c in range(r.shape[1]):
         _, Sru = signal.csd(r[:, c:c + 1], u, fs=fs, nperseg=NPERSEG, axis=0)
         _, Srr = signal.welch(r[:, c], fs=fs, nperseg=NPERSEG)
         x = np.linalg.solve(Suu, Sru.conj()[..., None])[..., 0]
         coh = np.real(np.einsum("fa,fa->f", Sru, x)) / np.maximum(Srr, 1e-300)
-        out[c] = float(np.clip(coh[1:], 0, 1).mean())
-    return out
+        full[:, c] = np.clip(coh, 0, 1)
+        out[c] = float(full[1:, c].mean())
+    return (out, full) if spectra else out
 
 
 def _frf_ratio(ctx: Context, i: int, y_meas: np.ndarray, y_pred: np.ndarray
@@ -460,9 +521,11 @@ def _peaks(f: np.ndarray, P: np.ndarray, modes_hz: np.ndarray, factor: float = 8
     med = np.median(P[1:])
     for k in range(2, len(f) - 1):
         if P[k] > factor * med and P[k] >= P[k - 1] and P[k] >= P[k + 1]:
-            near = bool(np.any(np.abs(modes_hz - f[k]) <= tol * f[k] + 2 * (f[1] - f[0])))
+            dist = np.abs(modes_hz - f[k])
+            near = bool(np.any(dist <= tol * f[k] + 2 * (f[1] - f[0])))
             out.append({"frequency_hz": float(f[k]), "ratio_to_floor": float(P[k] / med),
-                        "model_mode_near": near})
+                        "model_mode_near": near,
+                        "model_mode_hz": float(modes_hz[np.argmin(dist)]) if near else None})
     out.sort(key=lambda d: -d["ratio_to_floor"])
     return out[:5]
 
@@ -519,6 +582,21 @@ def signatures(ctx: Context, residuals: list[np.ndarray], preds: list[np.ndarray
         e1 = [k for k, c in enumerate(chans) if c.endswith("1")]
         e2 = [k for k, c in enumerate(chans) if c.endswith("2")]
         frf = _frf_ratio(ctx, i, ym, yp)
+        if np.std(rec.current) > 0:
+            coh_mean, coh_f = _coherence(np.asarray(rec.current), r, fs, spectra=True)
+        else:
+            coh_mean, coh_f = np.zeros(r.shape[1]), None
+        peaks = []
+        bias = coherence_bias(rec.n, np.asarray(rec.current).shape[1])
+        for c in range(r.shape[1]):
+            for p in _peaks(f, P[:, c], modes):
+                k = int(np.argmin(np.abs(f - p["frequency_hz"])))
+                raw = (float(coh_f[min(k, len(coh_f) - 1), c]) if coh_f is not None else 0.0)
+                p["coherence_at_peak"] = raw
+                # the estimate's bias removed: what the input's response explains there
+                p["coherence_at_peak_unbiased"] = (max(raw - bias, 0.0) / (1.0 - bias)
+                                                   if bias < 1.0 else 0.0)
+                peaks.append({"channel": chans[c], **p})
         out["records"].append({
             "path": rec.path, "kind": rec.kind, "speed_hz": sp,
             "bias_current_a": rec.bias_current_a, "channels": chans,
@@ -526,13 +604,11 @@ def signatures(ctx: Context, residuals: list[np.ndarray], preds: list[np.ndarray
             "peak_m": np.abs(r).max(0).tolist(),
             "nrmse": (rms(r) / ctx.channel_scale(i)).tolist(),
             "dc_offset_m": dc.tolist(),
-            "coherence_with_input": _coherence(np.asarray(rec.current), r, fs).tolist()
-            if np.std(rec.current) > 0 else [0.0] * r.shape[1],
+            "coherence_with_input": coh_mean.tolist(),
             "gain_measured_over_model": gains.tolist(),
             "frf_delay_s": frf.get("delay_s", 0.0),
             "frf_gain_ratio": frf.get("gain_ratio_mean", 1.0),
-            "peaks": [{"channel": chans[c], **p} for c in range(r.shape[1])
-                      for p in _peaks(f, P[:, c], modes)],
+            "peaks": peaks,
             "model_modes_hz": modes.tolist(),
             "speed_locked_m": locked,
             "x_over_y": ratio(xs, ys) if xs and ys else 1.0,

@@ -19,7 +19,9 @@ effect. Nothing left and nothing accepted: "consistent with noise".
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +32,7 @@ import numpy as np
 
 from ..artifacts import atomic_h5, write_array, write_text
 from ..fe.assembly import Model
-from ..identify_params import ParamsFile
+from ..identify.params import ParamsFile
 from ..normalise import rms
 from ..records import Record
 from . import rank
@@ -67,6 +69,8 @@ class Diagnosis:
     sig_after: dict[str, Any]
     unexplained: list[dict[str, Any]]
     consistent_with_noise: bool
+    mode_findings: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+    next_tests: list[str] = dataclasses.field(default_factory=list)
     model_augmented: Model | None = None
     truth_augmented: dict[str, Any] | None = None
     effects_only: rank.Fit | None = None  # the chosen effects before the re-identification
@@ -85,11 +89,69 @@ def errors(ctx: Context, fit: rank.Fit) -> list[dict[str, Any]]:
     return out
 
 
+def record_error(ctx: Context, fit: rank.Fit) -> dict[str, float]:
+    """The one record-error definition, `rotor identify`'s (:mod:`rotorcli.identify.error`,
+    ``fit_table``): per channel label over every record, sqrt(sum of squared offset-free
+    residuals / sum of squared mean-removed measurements), the denominator floored at
+    ``RECORD_FLOOR`` x the largest channel's; ``overall`` = RMS over the channels. The same
+    record through the same model gives the same number in both stages (up to the two
+    stages' simulations: identify's modal basis, diagnose's reduced model with the bearings'
+    cubic term). Static offsets are not in it (identify eliminates one constant per
+    channel); :func:`offset_error` reports them."""
+    from ..identify import offset_free
+    from ..identify import record_error as identify_error
+    from ..normalise import RECORD_FLOOR, channel_scale
+
+    labels0 = ctx.channels(0)
+    if all(ctx.channels(i) == labels0 for i in range(len(ctx.records))):
+        err = identify_error(fit.preds, [ctx.measured(i) for i in range(len(ctx.records))])
+        return err.as_dict(labels0)
+    # records with different channel sets (external sensors on some only): the same
+    # formula, pooled per channel label
+    num: dict[str, float] = {}
+    den: dict[str, float] = {}
+    for i, r in enumerate(fit.residuals):
+        y = ctx.measured(i)
+        e2 = np.sum(offset_free(r) ** 2, axis=0)
+        y2 = np.sum((y - y.mean(axis=0)) ** 2, axis=0)
+        for c, lab in enumerate(ctx.channels(i)):
+            num[lab] = num.get(lab, 0.0) + float(e2[c])
+            den[lab] = den.get(lab, 0.0) + float(y2[c])
+    labels = list(num)
+    e = np.sqrt([num[k] for k in labels]) / channel_scale(np.sqrt([den[k] for k in labels]),
+                                                            RECORD_FLOOR)
+    out = {k: float(v) for k, v in zip(labels, e, strict=True)}
+    out["overall"] = float(np.sqrt(np.mean(e**2)))
+    return out
+
+
+def offset_error(ctx: Context, fit: rank.Fit) -> float:
+    """RMS over records and channels of each channel's mean residual divided by its
+    measured RMS (floored, ``Context.channel_scale``): the static part that
+    :func:`record_error` leaves out (a sensor zero, a bearing eccentricity)."""
+    v = [(r.mean(axis=0) / ctx.channel_scale(i)) for i, r in enumerate(fit.residuals)]
+    return float(np.sqrt(np.mean(np.concatenate(v) ** 2)))
+
+
 def total_error(ctx: Context, fit: rank.Fit) -> float:
-    """Overall NRMSE: sqrt(sum r^2 / sum y^2) over every record and channel."""
-    num = sum(float(np.sum(r**2)) for r in fit.residuals)
-    den = sum(float(np.sum(ctx.measured(i) ** 2)) for i in range(len(ctx.records)))
-    return float(np.sqrt(num / den))
+    """The overall error of :func:`record_error` (NaN for a fit that failed)."""
+    if not math.isfinite(fit.rss):
+        return math.nan
+    return record_error(ctx, fit)["overall"]
+
+
+def speed_order(f_hz: float, speed_hz: float, fs: float) -> float:
+    """The order of a residual peak at ``f_hz`` (a Welch bin, ``fs`` / NPERSEG wide) on a
+    record at ``speed_hz``: the order-tracked order (1x, 2x, 1/2x, 1/3x: :data:`ORDERS` of
+    :mod:`.residual`) when the peak's bin holds it (within 1.5 bins), else f / speed. A 1x
+    component at 20 Hz falls in the 19.5 Hz bin: it is 1x, not "0.977 x speed"."""
+    from .residual import NPERSEG, ORDERS
+
+    df = fs / NPERSEG
+    for o in ORDERS:
+        if abs(f_hz - o * speed_hz) <= 1.5 * df:
+            return float(o)
+    return f_hz / speed_hz
 
 
 def _unexplained(ctx: Context, sig: dict[str, Any]) -> list[dict[str, Any]]:
@@ -98,14 +160,15 @@ def _unexplained(ctx: Context, sig: dict[str, Any]) -> list[dict[str, Any]]:
         rec = ctx.records[i]
         sp = mean_speed(rec)
         for p in r["peaks"]:
-            if p["model_mode_near"] or p["ratio_to_floor"] < PEAK_FACTOR:
+            if at_mode(p) or p["ratio_to_floor"] < PEAK_FACTOR:
                 continue
             f = p["frequency_hz"]
             key = ("peak", p["channel"], round(f / 5.0))
-            order = f / sp if sp > 0.5 else None
+            order = speed_order(f, sp, rec.sample_rate_hz) if sp > 0.5 else None
             it = items.setdefault(key, {
                 "kind": "narrowband residual", "channel": p["channel"], "frequency_hz": f,
-                "model_mode_near": False, "records": [], "ratio_to_floor": 0.0,
+                "model_mode_near": bool(p["model_mode_near"]), "records": [],
+                "ratio_to_floor": 0.0,
                 "speed_hz": [], "speed_order": order,
                 "coherence_with_input": r["coherence_with_input"][r["channels"].index(
                     p["channel"])],
@@ -129,14 +192,116 @@ def _unexplained(ctx: Context, sig: dict[str, Any]) -> list[dict[str, Any]]:
             sp = it["speed_hz"]
             it["speed_dependence"] = ("records at rest: not speed-locked" if max(sp) <= 0.5
                                       else f"{it['speed_order']:.3g} x speed")
+            where = ("at a model mode's frequency but not driven by the input"
+                     if it["model_mode_near"] else "no model mode there")
             it["signature"] = (f"narrowband residual at {it['frequency_hz']:.4g} Hz on "
-                               f"{it['channel']} ({it['ratio_to_floor']:.3g} x the floor), no "
-                               f"model mode there, {it['speed_dependence']}; no library effect "
+                               f"{it['channel']} ({it['ratio_to_floor']:.3g} x the floor), "
+                               f"{where}, {it['speed_dependence']}; no library effect "
                                "explains it")
         else:
             it["signature"] = (f"DC offset on {it['channel']} "
                                f"({', '.join(f'{v * 1e6:.3g}' for v in it['offset_m'])} um) "
                                "not explained by the library")
+    return out
+
+
+def mode_members(model: Model, bias_a: float, f_hz: float) -> list[tuple[str, float]]:
+    """[(member, share)] of the kinetic energy of the undamped mode of ``model`` (bearings'
+    negative stiffness at ``bias_a`` A, active couplings) nearest ``f_hz``, largest first:
+    the members whose parameters set that mode."""
+    import scipy.linalg as sla
+
+    from ..reduce import bearing_gains
+
+    kn, _ = bearing_gains(model.kn, model.ki, model.bias_current, model.bearing_constant,
+                          model.gap, bias_a)
+    K = model.K + model.K_active - model.Bf @ np.diag(kn) @ model.Bf.T
+    w2, phi = sla.eigh(K, model.M)
+    j = int(np.argmin(np.abs(np.sqrt(np.abs(w2)) / (2 * np.pi) - f_hz)))
+    v = phi[:, j]
+    e = v * (model.M @ v)
+    tot = float(np.sum(e)) or 1.0
+    out = [(m.name, float(np.sum(e[m.dofs]) / tot)) for m in model.members]
+    return sorted(out, key=lambda t: -t[1])
+
+
+MODE_COHERENCE = 0.5
+MODE_FACTOR = 10.0  # a coherent peak at a model mode 10 x the floor (white: within ~2.5 x)
+
+
+def at_mode(peak: dict[str, Any]) -> bool:
+    """A residual peak is the model's own mode mis-fit when the model has a mode there *and*
+    the residual there is coherent with the input (>= ``MODE_COHERENCE`` once the estimate's
+    bias is removed, :func:`~.residual.coherence_bias`: a response to the test current); a
+    tone at a mode's frequency that the input does not drive is a disturbance, reported as
+    unexplained."""
+    return bool(peak["model_mode_near"]
+                and peak.get("coherence_at_peak_unbiased", 1.0) >= MODE_COHERENCE)
+
+
+def mode_findings(ctx: Context, sig: dict[str, Any]) -> list[dict[str, Any]]:
+    """Residual peaks more than ``MODE_FACTOR`` x the floor *at* a model mode (:func:`at_mode`,
+    issue 15; the bundled rig's "after" residual stood 10 x above it at two modes): the
+    mode is still mis-fit (its frequency or damping), a finding with what to re-identify,
+    not "nothing unexplained". One item per mode (within 5 Hz) with the channels, records,
+    the largest ratio, and the members that carry the mode's kinetic energy."""
+    items: dict[int, dict[str, Any]] = {}
+    for i, r in enumerate(sig["records"]):
+        for p in r["peaks"]:
+            if not at_mode(p) or p["ratio_to_floor"] < MODE_FACTOR:
+                continue
+            fm = p.get("model_mode_hz") or p["frequency_hz"]
+            it = items.setdefault(round(fm / 5.0), {
+                "kind": "model mode mis-fit", "frequency_hz": p["frequency_hz"],
+                "model_mode_hz": fm, "channels": [], "records": [], "ratio_to_floor": 0.0,
+                "bias_current_a": ctx.records[i].bias_current_a})
+            if p["channel"] not in it["channels"]:
+                it["channels"].append(p["channel"])
+            if ctx.records[i].path not in it["records"]:
+                it["records"].append(ctx.records[i].path)
+            it["ratio_to_floor"] = max(it["ratio_to_floor"], p["ratio_to_floor"])
+    out = sorted(items.values(), key=lambda d: -d["ratio_to_floor"])
+    for it in out:
+        try:
+            mem = mode_members(ctx.model, it["bias_current_a"], it["model_mode_hz"])
+        except (np.linalg.LinAlgError, ValueError):
+            mem = []
+        it["members"] = [{"member": n, "energy_share": e} for n, e in mem if e > 0.05]
+        who = ", ".join(f"{m['member']} ({100 * m['energy_share']:.0f}%)"
+                        for m in it["members"]) or "its members"
+        it["signature"] = (f"mode near {it['model_mode_hz']:.4g} Hz still mis-fit: residual "
+                           f"{it['ratio_to_floor']:.3g} x the floor at {it['frequency_hz']:.4g}"
+                           f" Hz on {', '.join(it['channels'])} (frequency or damping); "
+                           f"re-identify the stiffness and damping factors of {who} (the "
+                           "mode's kinetic energy), with a record whose band covers it")
+    return out
+
+
+def next_tests(ctx: Context, chosen: list[str], unexplained: list[dict[str, Any]],
+               modes: list[dict[str, Any]]) -> list[str]:
+    """What record would settle what these records cannot: the separations the library
+    relies on, where the records given lack them."""
+    out = []
+    biases = {round(r.bias_current_a, 3) for r in ctx.records}
+    speeds = {round(mean_speed(r), 1) for r in ctx.records if mean_speed(r) > 0.5}
+    static = {"sensor_offset", "bearing_eccentricity"}
+    if len(biases) < 2 and (static & set(chosen)
+                            or any(u["kind"] == "DC offset" for u in unexplained)):
+        out.append("record at a second bias current: a bearing eccentricity's offset grows "
+                   "as kn(ib) ~ ib^2, a sensor offset's does not")
+    if len(speeds) < 2 and ({"rotor_runout", "unbalance", "aero_load"} & set(chosen)
+                            or any(u.get("speed_order") for u in unexplained)):
+        out.append("record at a second speed: an unbalance's response grows with speed^2 "
+                   "through the model, a run-out's stays constant (and shows at slow roll)")
+    if {"amplifier_lag", "loop_delay"} & set(chosen):
+        out.append("a record with the current amplifier's own output measured (or a sweep to "
+                   "a higher frequency) separates an amplifier lag from a loop delay")
+    for m in modes:
+        out.append(f"re-identify with a record whose band covers {m['model_mode_hz']:.4g} Hz "
+                   "(the mode still mis-fit)")
+    if any(u["kind"] == "narrowband residual" for u in unexplained):
+        out.append("a record with the rotor at rest and no input current shows whether the "
+                   "unexplained tone is a disturbance (still there) or a response")
     return out
 
 
@@ -192,14 +357,17 @@ def run(model: Model, records: list[Record], rig_text: str = "",
                 "/identification/params_yaml and no --params was given)"}
     sig_after = sig if current is not before else sig0
     unexplained = _unexplained(ctx, sig_after)
+    modes = mode_findings(ctx, sig_after)
     chosen = [describe(ctx, e, p, s) for e, p, s in zip(current.effects, current.params,
                                                         current.sd, strict=True)]
     for c in chosen:
         c["reason"] = reasons.get(c["name"], "")
     return Diagnosis(ctx=ctx, before=before, after=current, rounds=rounds, chosen=chosen,
                      reasons=reasons, sig_before=sig0, sig_after=sig_after,
-                     unexplained=unexplained,
-                     consistent_with_noise=not chosen and not unexplained,
+                     unexplained=unexplained, mode_findings=modes,
+                     next_tests=next_tests(ctx, [c["name"] for c in chosen], unexplained,
+                                           modes),
+                     consistent_with_noise=not chosen and not unexplained and not modes,
                      model_augmented=augmented_model(ctx, current),
                      truth_augmented=augmentation_truth(ctx, current),
                      effects_only=effects_only, reidentification=reid)
@@ -216,8 +384,13 @@ def ranking(d: Diagnosis) -> list[dict[str, Any]]:
     for c in d.rounds[0].candidates:
         f = d.rounds[0].fits[c["name"]]
         out.append({"name": c["name"], "score": c["score"], "delta_bic": c["delta_bic"],
-                    "error_after": total_error(d.ctx, f), "added_params": c["added_params"],
-                    "explained": c["explained"], "significant": c["significant"]})
+                    "error_after": (total_error(d.ctx, f) if math.isfinite(f.rss)
+                                    else None),
+                    "added_params": c["added_params"],
+                    "explained": c["explained"], "significant": c["significant"],
+                    "sigma_from_null": c.get("sigma_from_null"),
+                    "held_out": c.get("held_out"),
+                    "rejected_because": c.get("rejected_because", [])})
     return out
 
 
@@ -232,17 +405,26 @@ def summary(d: Diagnosis) -> dict[str, Any]:
         "error_before": total_error(d.ctx, d.before),
         "error_after": total_error(d.ctx, d.after),
         "error_after_effects": total_error(d.ctx, d.effects_only or d.after),
+        "error_definition": ("identify's: per channel over all records, offset-free residual "
+                             "over mean-removed measurement, RMS over channels "
+                             "(rotorcli.identify.error)"),
+        "offset_error_before": offset_error(d.ctx, d.before),
+        "offset_error_after": offset_error(d.ctx, d.after),
         "reidentification": d.reidentification,
         "errors_before": errors(d.ctx, d.before),
         "errors_after": errors(d.ctx, d.after),
         "unexplained": d.unexplained,
+        "mode_findings": d.mode_findings,
+        "next_tests": d.next_tests,
         "consistent_with_noise": d.consistent_with_noise,
         "verdict": ("residual consistent with noise: nothing added" if d.consistent_with_noise
                     else f"added {', '.join(c['name'] for c in d.chosen) or 'nothing'}"
                     + ("; structure re-identified with them in place"
                        if (d.reidentification or {}).get("accepted") else "")
                     + (f"; {len(d.unexplained)} unexplained residual(s)" if d.unexplained
-                       else "")),
+                       else "")
+                    + (f"; {len(d.mode_findings)} model mode(s) still mis-fit"
+                       if d.mode_findings else "")),
     }
 
 

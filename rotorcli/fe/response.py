@@ -75,6 +75,31 @@ def orbit_radii(Q: np.ndarray, first_dofs: np.ndarray) -> tuple[np.ndarray, np.n
     return rf + rb, rf
 
 
+def probe_responses(model: Model, Q: np.ndarray, fallback_nodes: list[str] | tuple = ()
+                    ) -> tuple[list[str], np.ndarray]:
+    """The steady response at each sensor of phasors Q (s, n): labels and phasors (s, p), m.
+
+    External (absolute rotor) sensors first ('ext x1'), then internal (rotor minus shaft,
+    'int x1'); a model without sensors gets x and y at ``fallback_nodes`` ('R9 x'). The
+    amplitude is |phasor| and the phase angle(phasor) (the response leads the unbalance
+    force's reference by it; x and y in the convention of the README)."""
+    labels: list[str] = []
+    cols: list[np.ndarray] = []
+    for tag, C, axes in (("ext", model.C_external, model.external_axes),
+                         ("int", model.C_internal, model.axes)):
+        if C.shape[0]:
+            cols.append(Q @ np.asarray(C).T)
+            labels += [f"{tag} {a}" for a in axes[:C.shape[0]]]
+    if not cols:
+        for node in fallback_nodes:
+            i = model.node_index[node]
+            cols.append(Q[:, [i + X, i + Y]])
+            labels += [f"{node} x", f"{node} y"]
+    if not cols:
+        return [], np.zeros((Q.shape[0], 0), dtype=complex)
+    return labels, np.concatenate(cols, axis=1)
+
+
 def rms_over_nodes(Q: np.ndarray, model: Model, member: str | None = None) -> np.ndarray:
     """RMS over a member's nodes (default the rotor) of the orbit major semi-axis, (s,) m."""
     info = model.member(member) if member else model.rotor

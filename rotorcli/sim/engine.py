@@ -268,6 +268,7 @@ def simulate(
     v0: np.ndarray | None = None,
     record_state: bool = False,
     max_wh: float = 1.8,
+    progress: Callable[[int, int], None] | None = None,
 ) -> SimResult:
     """Integrate ``duration_s`` seconds and sample the outputs.
 
@@ -281,7 +282,8 @@ def simulate(
     substeps = ceil(w_max * period / max_wh), w_max the largest eigenvalue magnitude (rad/s) of
     the modal plant at the top speed; in periods where a bearing end is in or near contact,
     w_max is that with the contact springs engaged (``substeps_contact``). q0, v0 (n_dof,) initial
-    physical state, projected on the basis.
+    physical state, projected on the basis. progress(periods done, periods in all): called
+    every kernel block (optional).
     """
     from . import kernel
 
@@ -415,7 +417,7 @@ def simulate(
         float(sensors.adc_lsb_m), roi, roe, int(seed),
         np.ascontiguousarray(eta0, dtype=float), np.ascontiguousarray(deta0, dtype=float),
         out_cur, out_int, out_ext, out_eta, out_deta, bool(record_state),
-        ev, ev_n,
+        ev, ev_n, progress=progress,
     )
     if status >= 0:
         from ..errors import CheckFailed

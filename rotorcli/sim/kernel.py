@@ -46,7 +46,7 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
         gi, ge, ni, ne, lsb, roi, roe, seed,
         eta0, deta0,
         out_cur, out_int, out_ext, out_eta, out_deta, rec_state,
-        ev, ev_n, block=BLOCK):
+        ev, ev_n, block=BLOCK, progress=None):
     """Integrate ``n_ctrl`` control periods; returns -1, or the period where the state diverged.
 
     The compiled loop (:func:`_periods`) runs ``block`` periods per call and keeps the
@@ -54,7 +54,7 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     contact flags, rotor angle; numba's random generator is seeded once and continues), so
     the result is bit-identical to one call's, and Python gets control every ``block``
     periods: a signal (SIGINT/SIGTERM, handled only between bytecodes) stops a long run
-    within milliseconds.
+    within milliseconds, and ``progress(done, n_ctrl)`` (optional) is called.
 
     Shapes: r modes, a bearing axes, ai internal and e external sensor axes, nb contact pairs,
     nu unbalances, nc controller states. kp/kix/kv and dp/dix CSR (r rows) of Kr and of
@@ -92,6 +92,8 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
                           eta, deta, xc, buf, ip0, im0, in_contact, cur_ev, theta)
         if status >= 0:
             return status
+        if progress is not None:  # progress(periods done, periods in all)
+            progress(min(k0 + block, n_ctrl), n_ctrl)
     return -1
 
 

@@ -26,6 +26,10 @@ model. Schema (SI; numbers may carry units as elsewhere in the rig YAML)::
       touchdown: {stiffness: 1.0e8, damping: 1000, friction: 0.1, radius: 0.04}
       base_plate:           # the supports stand on a flexible plate (Section 7.3.2)
         {mass: 60.75, frequency_hz: 60, damping_ratio: 0.02, supports: [rolling_bearing_1]}
+      modal_damping: 0.005  # the structure's damping made modal, in place of the members'
+                            # Rayleigh damping: each undamped mode gets the larger of this
+                            # ratio and its own Rayleigh ratio, the modes uncoupled (a truth
+                            # whose damping the nominal model's structure cannot hold)
 
 :func:`parse_truth` validates it against the rig (support, node, axis and end names) and
 raises :class:`~rotorcli.errors.InputError` naming the file and ``truth.<field>``;
@@ -179,6 +183,7 @@ class Truth(_Strict):
     unbalance: list[Unbalance] | None = None
     aero: list[AeroLoad] = []
     touchdown: TouchdownTruth = TouchdownTruth()
+    modal_damping: _Q("dimensionless", DAMPING_RATIO) | None = None
 
 
 def parse_truth(rig: Rig, file: str = "<config>") -> Truth:
@@ -359,6 +364,8 @@ def virtual_rig(rig: Rig, truth: Truth) -> VirtualRig:
         ip = model.node_index[PLATE_NODES[0]]
         for r, ax in enumerate(model.external_axes):
             model.C_external[r, ip + (0 if ax[0] == "x" else 1)] -= 1.0
+    if truth.modal_damping is not None:
+        model.C = modal_damping_matrix(model.M, model.K, model.C, truth.modal_damping)
     K = model.K + model.K_active
     for c in truth.cross_coupling:
         i = model.node_index[c.node]
@@ -392,6 +399,24 @@ def virtual_rig(rig: Rig, truth: Truth) -> VirtualRig:
     unbalance = [(u.node, u.mass * u.radius, u.phase) for u in ub_src]
     return VirtualRig(rig, truth, model, K, bearings, amp, sensors, touchdown, unbalance,
                       speed2_load(model, truth.aero))
+
+
+def modal_damping_matrix(M: np.ndarray, K: np.ndarray, C0: np.ndarray, ratio: float
+                         ) -> np.ndarray:
+    """(n, n) N s/m: modal damping in place of ``C0``: every undamped mode i of (M, K)
+    (Phi mass-normalised, omega_i) gets zeta_i = max(``ratio``, its own ratio in C0,
+    (Phi^T C0 Phi)_ii / (2 omega_i)), and C = M Phi diag(2 zeta_i omega_i) Phi^T M (the
+    modes uncoupled; rigid-body modes, omega ~ 0, get none). The high modes keep at least
+    C0's damping, so the change is in the low modes and in the coupling C0 had."""
+    import scipy.linalg as sla
+
+    w2, phi = sla.eigh(K, M)
+    w = np.sqrt(np.clip(w2, 0.0, None))
+    own = np.einsum("ji,jk,ki->i", phi, C0, phi) / np.where(w > 0, 2.0 * w, 1.0)
+    zeta = np.maximum(ratio, own)
+    Mp = M @ phi
+    C = Mp @ np.diag(2.0 * zeta * w) @ Mp.T
+    return 0.5 * (C + C.T)
 
 
 def runout_rows(runout: list[Runout], axes: list[str]) -> np.ndarray:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from . import plots  # noqa: F401  (selects the Agg backend)
+from .. import plots  # noqa: F401  (selects the Agg backend)
 
 
 def fit_figure(t: np.ndarray, u: np.ndarray, y: np.ndarray, y_nom: np.ndarray,

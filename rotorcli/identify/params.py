@@ -39,10 +39,10 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .config import Count, Q, Rig, validation_input_error
-from .errors import InputError
-from .units import Range
-from .yaml_safe import load_mapping, read_text
+from ..config import Count, Q, Rig, validation_input_error
+from ..errors import InputError
+from ..units import Range
+from ..yaml_safe import load_mapping, read_text
 
 KINDS = ("bearing_kn", "bearing_ki", "member_damping", "support_lateral", "support_rotational")
 Kind = Literal["bearing_kn", "bearing_ki", "member_damping", "support_lateral",
@@ -155,7 +155,7 @@ def parse_params(text: str, file: str = "<params>") -> ParamsFile:
     try:
         return ParamsFile.model_validate(data)
     except ValidationError as exc:
-        raise validation_input_error(exc, file, "see rotorcli/identify_params.py") from None
+        raise validation_input_error(exc, file, "see docs/params.md") from None
 
 
 def load_params(path: str | Path) -> tuple[ParamsFile, str]:

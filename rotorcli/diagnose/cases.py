@@ -1,0 +1,440 @@
+"""Randomised diagnosis cases: rigs `rotor diagnose` was never tuned to (issue 15).
+
+A case is a rig geometry (the thesis rig, or a generated hollow rotor on rolling bearings
+with a concentric non-rotating shaft and two magnetic bearings between them, "case-study
+like", with random lengths, masses, bearing and sensor positions), a *truth* that differs
+from the nominal YAML by random parameter changes (support stiffness, disc masses, bearing
+constants within +-20 %) and by structure (modal damping instead of Rayleigh; for the
+generated rigs a mesh twice as fine), and what the diagnosis records carry: nothing, one or
+two library effects with random magnitudes in a detectable range, or one effect outside
+the library (rub contact in a reduced clearance, a saturating amplifier, a slowly varying
+sensor gain, a narrowband disturbance).
+
+:func:`make_case` draws a case from a seed; :func:`run_case` identifies the nominal model
+on a clean PRBS record of the truth, diagnoses the case's records and scores the result.
+Everything is SI; records are open-loop PRBS at 2 kHz.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+LIBRARY_EFFECTS = ("external_sensor_scale", "internal_sensor_scale", "amplifier_lag",
+                   "loop_delay", "bearing_eccentricity", "sensor_offset", "base_plate",
+                   "cross_coupling", "support_anisotropy")
+OUTSIDE = ("rub", "saturation", "slow_gain", "tone")
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+RATE = 2000.0
+NOISE = 0.1e-6
+AMPLITUDE = 0.05
+
+
+# ------------------------------------------------------------------------------------------
+# geometry
+
+
+def generated_rig(rng: np.random.Generator, refine: int = 1, jitter: bool = True
+                  ) -> dict[str, Any]:
+    """A case-study-like rig as a YAML mapping: a hollow steel rotor on two rolling
+    bearings, a concentric solid steel shaft pinned at both ends, two magnetic bearings
+    between them and internal/external sensors; random geometry when ``jitter`` (lengths,
+    disc mass and position, bearing and sensor positions); ``refine`` elements per nominal
+    element (the truth's finer mesh: node k of the nominal rig is node refine (k-1) + 1)."""
+    def u(lo: float, hi: float) -> float:
+        return float(rng.uniform(lo, hi)) if jitter else 0.5 * (lo + hi)
+
+    n = 8
+    length = u(0.6, 0.9)
+    le = length / n
+    od = u(0.08, 0.1)
+    mb = [int(rng.integers(2, 4)), int(rng.integers(6, 8))] if jitter else [2, 7]
+    sens = [mb[0] + 1, mb[1] - 1]
+    disc = int(rng.integers(4, 6)) if jitter else 5
+
+    def R(k: int) -> str:
+        return f"R{refine * (k - 1) + 1}"
+
+    def S(k: int) -> str:
+        return f"S{refine * (k - 1) + 1}"
+
+    return {
+        "name": "generated_rig", "description": "randomised case-study-like rig (issue 15)",
+        "materials": {"steel": {"E": 2.1e11, "density": 7850}},
+        "members": [
+            {"name": "rotor", "rotating": True, "material": "steel", "node_prefix": "R",
+             "damping": {"stiffness": 3.0e-5},
+             "elements": [{"length": le / refine, "od": od, "id": od - 0.01,
+                           "repeat": n * refine}]},
+            {"name": "shaft", "material": "steel", "node_prefix": "S",
+             "damping": {"stiffness": 3.0e-5},
+             "elements": [{"length": le / refine, "od": u(0.025, 0.035), "repeat": n * refine}]},
+        ],
+        "discs": [{"name": "disc", "node": R(disc), "mass": u(1.5, 3.0), "diameter": 0.15,
+                   "thickness": 0.03, "bore": od},
+                  {"name": "bearing_mass_1", "node": S(mb[0]), "mass": 0.4},
+                  {"name": "bearing_mass_2", "node": S(mb[1]), "mass": 0.4}],
+        "supports": [{"name": "rolling_bearing_1", "node": R(1), "k": u(1.5e6, 3e6), "kr": 50,
+                      "c": 60.0},
+                     {"name": "rolling_bearing_2", "node": R(n + 1), "k": u(1.5e6, 3e6),
+                      "kr": 50, "c": 60.0},
+                     {"name": "pin_1", "node": S(1), "k": u(0.5e8, 2e8), "kr": 1e3},
+                     {"name": "pin_2", "node": S(n + 1), "k": u(0.5e8, 2e8), "kr": 1e3}],
+        "magnetic_bearings": [
+            {"name": f"mb_{j + 1}", "rotor_node": R(mb[j]), "shaft_node": S(mb[j]),
+             "axes": [f"x{j + 1}", f"y{j + 1}"], "turns": 120, "pole_area": 0.866e-4,
+             "gap": 0.7e-3, "bias_current": 3.0, "current_limit": 6.0, "clearance": 0.4e-3}
+            for j in range(2)],
+        "sensors": {
+            "internal": [{"name": f"internal_{j + 1}", "rotor_node": R(sens[j]),
+                          "shaft_node": S(sens[j]), "axes": [f"x{j + 1}", f"y{j + 1}"]}
+                         for j in range(2)],
+            "external": [{"name": f"external_{j + 1}", "rotor_node": R(sens[j]),
+                          "axes": [f"x{j + 1}", f"y{j + 1}"]} for j in range(2)]},
+        "speed_range": {"min": 0, "max": 100},
+        "unbalance": [],
+        "analysis": {"n_modes": 8, "campbell_speeds": 10, "response_speeds": 50,
+                     "sv_points": 50, "sv_max_hz": 200, "sv_speed": 0},
+    }
+
+
+def generated_params() -> dict[str, Any]:
+    """The identification parameters of :func:`generated_rig`."""
+    p = [{"name": f"kn_{a}", "kind": "bearing_kn", "axes": [a]} for a in ("x1", "y1", "x2", "y2")]
+    p += [{"name": f"ki_{a}", "kind": "bearing_ki", "axes": [a]} for a in ("x1", "y1", "x2", "y2")]
+    p += [{"name": "rotor_damping", "kind": "member_damping", "member": "rotor"},
+          {"name": "shaft_damping", "kind": "member_damping", "member": "shaft"}]
+    p += [{"name": f"{s}_{pl}", "kind": "support_lateral", "supports": [s], "planes": [pl]}
+          for s in ("rolling_bearing_1", "rolling_bearing_2") for pl in ("x", "y")]
+    p += [{"name": f"{s}_{pl}", "kind": "support_lateral", "supports": [s], "planes": [pl]}
+          for s in ("pin_1", "pin_2") for pl in ("x", "y")]
+    return {"stage_width": 0.25, "widen_factor": 2.0, "max_extra_stages": 1,
+            "freeze_unidentifiable": True, "basis_max_hz": 2500,
+            "frequency": {"f_min_hz": 5, "f_max_hz": 450, "segment_s": 0.25,
+                          "phase_weight": 0.3},
+            "stages": [{"domain": "frequency"}, {"domain": "frequency"}, {"domain": "time"},
+                       {"domain": "time"}], "parameters": p}
+
+
+def thesis_rig() -> dict[str, Any]:
+    return yaml.safe_load((CONFIGS / "thesis_rig.yaml").read_text())
+
+
+def thesis_params() -> dict[str, Any]:
+    return yaml.safe_load((CONFIGS / "thesis_rig_params.yaml").read_text())
+
+
+def perturbed(rig: dict[str, Any], rng: np.random.Generator, spread: float = 0.2
+              ) -> dict[str, Any]:
+    """A copy of ``rig`` with every support stiffness, member damping and bearing pole area
+    (the bearing constant k0: kn and ki) scaled by independent factors in 1 +- ``spread``:
+    the parameters an identification can reach (masses and geometry stay nominal)."""
+    out = copy.deepcopy(rig)
+
+    def f() -> float:
+        return float(rng.uniform(1 - spread, 1 + spread))
+
+    for sp in out["supports"]:
+        sp["k"] = float(sp["k"]) * f()
+    for m in out["members"]:
+        if "damping" in m and "stiffness" in m["damping"]:
+            m["damping"] = {**m["damping"], "stiffness": float(m["damping"]["stiffness"]) * f()}
+    for b in out["magnetic_bearings"]:
+        b["pole_area"] = float(b["pole_area"]) * f()
+    return out
+
+
+# ------------------------------------------------------------------------------------------
+# cases
+
+
+@dataclass
+class Case:
+    """One benchmark case: ``nominal`` rig mapping (the user's YAML), ``truth_rig`` (the
+    rig the virtual rig runs: perturbed, finer, with a ``truth:`` section), ``params``
+    mapping, the ``effects`` put in (library names, or one of OUTSIDE), their true
+    parameters ``expect`` {effect: {param: value}}, and ``post`` record modifications."""
+
+    seed: int
+    geometry: str
+    nominal: dict[str, Any]
+    truth_rig: dict[str, Any]
+    params: dict[str, Any]
+    kind: str  # clean | single | pair | outside
+    effects: list[str]
+    expect: dict[str, dict[str, float]] = field(default_factory=dict)
+    post: dict[str, Any] = field(default_factory=dict)
+
+
+def _sign(rng: np.random.Generator) -> float:
+    return float(rng.choice([-1.0, 1.0]))
+
+
+def inject(name: str, truth: dict[str, Any], rig: dict[str, Any], rng: np.random.Generator
+           ) -> dict[str, float]:
+    """Add library effect ``name`` to ``truth`` (a ``truth:`` mapping) with a random
+    magnitude in a detectable range; returns its true parameters in the diagnosis's
+    names."""
+    axes = [a for b in rig["magnetic_bearings"] for a in b["axes"]]
+    if name in ("external_sensor_scale", "internal_sensor_scale"):
+        which = name.split("_")[0]
+        sc = {a: float(rng.uniform(1.2, 1.6) if rng.random() < 0.5 else rng.uniform(0.65, 0.83))
+              for a in axes}
+        truth.setdefault("sensors", {}).setdefault(which, {})["scale"] = sc
+        return {f"scale_{a}": v for a, v in sc.items()}
+    if name == "amplifier_lag":
+        bw = float(rng.uniform(150.0, 500.0))
+        truth.setdefault("amplifier", {})["bandwidth_hz"] = bw
+        return {"bandwidth_hz": bw}
+    if name == "loop_delay":
+        d = float(rng.uniform(1.5e-4, 4e-4))
+        truth.setdefault("amplifier", {})["delay_s"] = d
+        return {"delay_s": d}
+    if name == "bearing_eccentricity":
+        e = {a: _sign(rng) * float(rng.uniform(4e-5, 8e-5)) for a in axes}
+        truth.setdefault("bearings", {})["eccentricity"] = e
+        return {f"eccentricity_{a}": v for a, v in e.items()}
+    if name == "sensor_offset":
+        ends = sorted({a[1:] for a in axes})
+        ro = [{"end": int(e), "amplitude": float(rng.uniform(8e-6, 2e-5)),
+               "phase": float(rng.uniform(-180, 180))} for e in ends]
+        truth["runout"] = ro
+        out = {}
+        for r in ro:
+            for pl in ("x", "y"):
+                v = r["amplitude"] * math.cos(math.radians(r["phase"] - (0.0 if pl == "x"
+                                                                           else 90.0)))
+                for s in ("int", "ext"):
+                    out[f"offset_{s}_{pl}{r['end']}"] = v
+        return out
+    if name == "base_plate":
+        f = float(rng.uniform(40.0, 90.0))
+        truth["base_plate"] = {"frequency_hz": f, "damping_ratio": 0.02, "mass": 60.0}
+        return {"frequency_hz": f, "damping_ratio": 0.02, "mass_kg": 60.0}
+    if name == "cross_coupling":
+        node = max((d for d in rig["discs"] if str(d["node"]).startswith("R")),
+                   key=lambda d: d["mass"])["node"]
+        kxy = _sign(rng) * float(rng.uniform(0.04, 0.08)) * local_stiffness(rig, node)
+        # the same sign: a stiffness cross-coupling, not a circulatory one (kxy kyx < 0 is a
+        # follower force that makes the open-loop rig grow, and every record of it diverge)
+        kyx = kxy * float(rng.uniform(0.3, 0.7))
+        truth["cross_coupling"] = [{"node": node, "kxy": kxy, "kyx": kyx}]
+        return {"kxy": kxy, "kyx": kyx}
+    if name == "support_anisotropy":
+        # x and y factors per non-rotating member, on all its named supports
+        rotating = {m["name"] for m in rig["members"] if m.get("rotating")}
+        prefix = {m.get("node_prefix", ""): m["name"] for m in rig["members"]}
+        member_of = {}
+        for m in rig["members"]:
+            for nd in m.get("nodes", []):
+                member_of[nd] = m["name"]
+        scales, out = [], {}
+        groups: dict[str, list[str]] = {}
+        for sp in rig["supports"]:
+            node = str(sp["node"])
+            mem = member_of.get(node) or prefix.get(node.rstrip("0123456789"), "")
+            if sp.get("name") and mem and mem not in rotating:
+                groups.setdefault(mem, []).append(sp["name"])
+        for mem, names in groups.items():
+            fx, fy = (float(rng.uniform(0.55, 0.75)) if rng.random() < 0.5
+                      else float(rng.uniform(1.35, 1.8)) for _ in range(2))
+            scales += [{"support": n, "x": fx, "y": fy} for n in names]
+            out[f"scale_{mem}_x"], out[f"scale_{mem}_y"] = fx, fy
+        truth["supports"] = scales
+        return out
+    raise KeyError(name)
+
+
+def local_stiffness(rig: dict[str, Any], node: str) -> float:
+    """N/m: 1 / the static x compliance at ``node`` of ``rig`` (supports, couplings and the
+    bearings' negative stiffness at the nominal bias): the scale of a cross-coupling there
+    (a fixed N/m would be negligible on one rig and destabilise another: 2e7 N/m on the
+    thesis rig's turbine, whose local stiffness is 3e5 N/m)."""
+    from ..config import parse_rig
+    from ..fe.assembly import assemble
+
+    r = {k: v for k, v in rig.items() if k != "truth"}
+    m = assemble(parse_rig(yaml.safe_dump(r, sort_keys=False), "<case rig>"))
+    K = m.K + m.K_active - m.Bf @ np.diag(m.kn) @ m.Bf.T
+    j = m.node_index[node]
+    F = np.zeros(m.n_dof)
+    F[j] = 1.0
+    return float(1.0 / np.linalg.solve(K, F)[j])
+
+
+def make_case(seed: int, geometry: str | None = None, kind: str | None = None) -> Case:
+    """Draw case ``seed``: geometry ('thesis', 'case_study' (the generated rig at its mid
+    geometry) or 'random'), kind (clean 20 %, single 40 %, pair 20 %, outside 20 %) and
+    the effects."""
+    rng = np.random.default_rng(seed)
+    geometry = geometry or str(rng.choice(["thesis", "case_study", "random", "random"],
+                                          p=[0.15, 0.35, 0.25, 0.25]))
+    kind = kind or str(rng.choice(["clean", "single", "pair", "outside"],
+                                  p=[0.2, 0.4, 0.2, 0.2]))
+    if geometry == "thesis":
+        nominal, params = thesis_rig(), thesis_params()
+        truth_rig = perturbed(nominal, rng)
+        names = list(LIBRARY_EFFECTS)
+    else:
+        grng = np.random.default_rng(seed + 10_000)
+        nominal = generated_rig(grng, jitter=geometry == "random")
+        grng = np.random.default_rng(seed + 10_000)
+        truth_rig = perturbed(generated_rig(grng, refine=2, jitter=geometry == "random"), rng)
+        params = generated_params()
+        names = list(LIBRARY_EFFECTS)
+    truth: dict[str, Any] = {"sensors": {"internal": {"noise": NOISE},
+                                         "external": {"noise": NOISE}},
+                             "modal_damping": float(rng.uniform(0.004, 0.012))}
+    case = Case(seed, geometry, nominal, truth_rig, params, kind, [])
+    if kind == "single":
+        case.effects = [str(rng.choice(names))]
+    elif kind == "pair":
+        pairs = [(a, b) for a in names for b in names if a < b
+                 and not ({a, b} <= {"amplifier_lag", "loop_delay"})
+                 and not ({a, b} <= {"bearing_eccentricity", "sensor_offset"})]
+        case.effects = list(pairs[int(rng.integers(len(pairs)))])
+    elif kind == "outside":
+        case.effects = [str(rng.choice(OUTSIDE))]
+    for name in case.effects:
+        if name in LIBRARY_EFFECTS:
+            case.expect[name] = inject(name, truth, truth_rig, rng)
+        elif name == "rub":
+            case.post["rub_fraction"] = float(rng.uniform(0.3, 0.5))
+        elif name == "saturation":
+            case.post["saturation_fraction"] = float(rng.uniform(0.3, 0.6))
+        elif name == "slow_gain":
+            case.post["slow_gain"] = (float(rng.uniform(0.15, 0.3)),
+                                      float(rng.uniform(0, 2 * math.pi)))
+        elif name == "tone":
+            case.post["tone"] = (float(rng.uniform(2e-6, 4e-6)), float(rng.uniform(150, 350)),
+                                 int(rng.integers(8)))
+    truth_rig["truth"] = truth
+    return case
+
+
+# ------------------------------------------------------------------------------------------
+# records
+
+
+def _measure(rig_map: dict[str, Any], bias: float, seed: int, duration: float,
+             amplitude: float = AMPLITUDE):
+    from ..config import parse_rig
+    from ..measure import MeasureOptions, measure
+    from ..sim.truth import parse_truth
+
+    rig = parse_rig(yaml.safe_dump(rig_map, sort_keys=False), "<case truth>")
+    return measure(rig, parse_truth(rig), MeasureOptions(
+        test="prbs", duration_s=duration, sample_rate_hz=RATE, seed=seed,
+        bias_current_a=bias, amplitude_a=amplitude))
+
+
+def case_records(case: Case, duration: float = 1.0) -> list:
+    """The diagnosis records of ``case``: PRBS at 3 A and 2 A bias with its effects, the
+    outside-library ones applied to the rig (rub: clearance at a fraction of the clean
+    record's peak bearing displacement; saturation: current limit of the 3 A record's coils
+    a fraction of the test amplitude above the bias) or to the readings (slow gain: a
+    gain 1 + a sin(pi t / T + phi) on every channel; tone: a sine on one channel)."""
+    out = []
+    for k, bias in enumerate((3.0, 2.0)):
+        rig_map = copy.deepcopy(case.truth_rig)
+        if "rub_fraction" in case.post:
+            clean = _measure(rig_map, bias, case.seed * 7 + k, duration)
+            peak = float(np.abs(clean.internal).max())
+            for b in rig_map["magnetic_bearings"]:
+                b["clearance"] = max(case.post["rub_fraction"] * peak, 1e-5)
+        if "saturation_fraction" in case.post and k == 0:
+            for b in rig_map["magnetic_bearings"]:
+                b["current_limit"] = bias + case.post["saturation_fraction"] * AMPLITUDE
+        rec = _measure(rig_map, bias, case.seed * 7 + k, duration)
+        if "slow_gain" in case.post:
+            a, ph = case.post["slow_gain"]
+            g = 1.0 + a * np.sin(np.pi * rec.time / rec.time[-1] + ph + k)
+            rec.internal = rec.internal * g[:, None]
+            if rec.external is not None:
+                rec.external = rec.external * g[:, None]
+        if "tone" in case.post:
+            amp, f, ch = case.post["tone"]
+            y = rec.internal if ch < 4 or rec.external is None else rec.external
+            y[:, ch % 4] += amp * np.sin(2 * np.pi * f * rec.time + 0.3 * k)
+        out.append(rec)
+    return out
+
+
+def identified(case: Case, duration: float = 1.0):
+    """(model, rig, rig text): the nominal model identified on a clean 3 A PRBS record of the
+    case's truth (its effects removed, its structural differences kept)."""
+    from ..config import parse_rig
+    from ..fe.assembly import assemble
+    from ..identify import identified_model, identify, param_system
+    from ..identify.params import parse_params
+
+    text = yaml.safe_dump(case.nominal, sort_keys=False)
+    rig = parse_rig(text, "<case nominal>")
+    model = assemble(rig)
+    clean = copy.deepcopy(case.truth_rig)
+    clean["truth"] = {k: v for k, v in clean["truth"].items()
+                      if k in ("sensors", "modal_damping")}
+    clean["truth"]["sensors"] = {"internal": {"noise": NOISE}, "external": {"noise": NOISE}}
+    rec = _measure(clean, 3.0, case.seed * 7 + 5, duration)
+    params = parse_params(yaml.safe_dump(case.params, sort_keys=False), "<case params>")
+    ident = identify(model, rig, params, [("clean_prbs", rec)], require_convergence=False)
+    return identified_model(model, param_system(model, rig, params), ident.theta), rig, text
+
+
+# ------------------------------------------------------------------------------------------
+# scoring
+
+
+def param_errors(case: Case, chosen: list[dict[str, Any]]) -> dict[str, float]:
+    """{effect: median relative error of its fitted parameters against the truth} for the
+    chosen effects that are in the case (damping ratio and mass of a plate are not scored:
+    the plate's mode is what the records see)."""
+    out = {}
+    for c in chosen:
+        exp = case.expect.get(c["name"])
+        if not exp:
+            continue
+        errs = []
+        for k, v in exp.items():
+            if c["name"] == "base_plate" and k != "frequency_hz":
+                continue
+            got = c["params"].get(k, {}).get("value")
+            if got is not None and v != 0:
+                errs.append(abs(got - v) / abs(v))
+        if errs:
+            out[c["name"]] = float(np.median(errs))
+    return out
+
+
+def run_case(case: Case, duration: float = 1.0, ident_duration: float = 1.0
+             ) -> dict[str, Any]:
+    """Identify, measure, diagnose, score: {seed, geometry, kind, truth (effects), chosen,
+    top1, unexplained, error_before, error_after, param_error, seconds}."""
+    from ..diagnose.stage import run, summary
+
+    t0 = time.perf_counter()
+    # the thesis rig's parameters file asks for 0.5 s FRF segments: more than 4 of them
+    model, rig, text = identified(case, max(ident_duration,
+                                            2.0 if case.geometry == "thesis" else 0.0))
+    t1 = time.perf_counter()
+    recs = case_records(case, duration)
+    d = run(model, recs, rig_text=text)
+    s = summary(d)
+    return {"seed": case.seed, "geometry": case.geometry, "kind": case.kind,
+            "truth": case.effects, "chosen": s["chosen"],
+            "top1": s["chosen"][0] if s["chosen"] else None,
+            "unexplained": len(s["unexplained"]),
+            "findings": [u.get("signature", "") for u in s["unexplained"]],
+            "mode_findings": [u.get("signature", "") for u in s["mode_findings"]],
+            "error_before": s["error_before"], "error_after": s["error_after"],
+            "param_error": param_errors(case, d.chosen),
+            "rejected": {c["name"]: c.get("rejected_because", [])
+                         for c in s["candidates"][:4]},
+            "seconds_identify": t1 - t0, "seconds": time.perf_counter() - t0}

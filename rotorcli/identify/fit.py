@@ -1,0 +1,391 @@
+"""The staged driver of `rotor identify` (see the package docstring)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..config import Rig
+from ..errors import CheckFailed, InputError
+from ..fe.assembly import Model
+from ..records import Record
+from .data import RecordData, check_frf_records, check_sample_rates, prepare, simulate, welch_frf
+from .error import fit_table, offset_free
+from .model import ReducedSystem, basis_error, param_system, reduced_system
+from .params import ParamsFile
+from .stats import (
+    DETERMINING_RECORD,
+    _jacobian,
+    covariance,
+    final_at_bound,
+    nonlinearity_shift,
+    unidentifiable,
+)
+
+CORRELATED = 0.9  # |r| above which a pair of parameters is flagged
+NONLINEARITY_SHIFT_UNCERTAINTY = 0.2  # relative uncertainty of the first-order shift
+MIN_SNR, MAX_SNR = 3.0, 30.0  # FRF bins below MIN_SNR are left out; weights capped at MAX
+Progress = Callable[..., None]
+#: seconds between two progress reports from inside a stage's fit
+REPORT_EVERY_S = 0.5
+
+
+def _noop(stage: str, i: int, n: int, **info: object) -> None:
+    pass
+
+
+# fitting
+@dataclass
+class StageResult:
+    index: int
+    domain: str
+    theta_start: np.ndarray
+    theta: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    free: np.ndarray  # (P,) bool
+    at_bound: list[str]
+    cost: float
+    nfev: int
+    basis_modes: int
+    basis_error: float
+    seconds: float
+    message: str
+
+
+@dataclass
+class Identification:
+    """Result of :func:`identify`; values are factors on the nominal quantities."""
+
+    names: list[str]
+    kinds: list[str]
+    theta: np.ndarray  # (P,)
+    stderr: np.ndarray  # (P,) standard errors of the factors
+    correlation: np.ndarray  # (P, P)
+    at_bound: list[str]
+    stages: list[StageResult]
+    fit_before: dict[str, float]
+    fit_after: dict[str, float]
+    output_labels: list[str]
+    sim_before: list[np.ndarray] = field(default_factory=list)
+    sim_after: list[np.ndarray] = field(default_factory=list)
+    seconds: float = 0.0
+    basis_error: float = 0.0
+    frozen: dict[str, str] = field(default_factory=dict)  # not identifiable: name -> why
+    # (P,) factor shift by the bearing nonlinearity removed from theta (zeros: not removed)
+    nonlinearity_shift: np.ndarray | None = None
+    failure: str = ""  # why the fit failed its check ('' = converged); see identify()
+    # name -> the stage bound its value sits on (:func:`final_at_bound`): not estimated
+    bound_values: dict[str, float] = field(default_factory=dict)
+    # fitted, but not determined by these records: name -> why and what record would
+    undetermined: dict[str, str] = field(default_factory=dict)
+
+    def status(self, name: str) -> str:
+        """'at_bound' (its value is a stage's bound), 'frozen' (fixed after the first time
+        stage: not identifiable), 'undetermined' (fitted, not determined) or 'estimated'."""
+        if name in self.bound_values:
+            return "at_bound"
+        if name in self.frozen:
+            return "frozen"
+        if name in self.undetermined:
+            return "undetermined"
+        return "estimated"
+
+    def identifiable(self, name: str) -> bool:
+        """True only for a factor estimated from these records with a usable interval."""
+        return self.status(name) == "estimated"
+
+    def correlated_pairs(self, threshold: float = CORRELATED) -> list[tuple[str, str, float]]:
+        out = []
+        P = len(self.names)
+        for i in range(P):
+            for j in range(i + 1, P):
+                r = self.correlation[i, j]
+                if np.isfinite(r) and abs(r) > threshold:
+                    out.append((self.names[i], self.names[j], float(r)))
+        return out
+
+
+
+def _residual_time(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData]) -> np.ndarray:
+    parts = []
+    for d in data:
+        e = offset_free(simulate(rs, theta, d) - d.y) / d.scale
+        parts.append(e.ravel() / np.sqrt(len(d.y)))
+    return np.concatenate(parts)
+
+
+def _residual_freq(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData],
+                   opts) -> np.ndarray:
+    parts = []
+    for d in data:
+        assert d.frf is not None
+        ys = simulate(rs, theta, d)
+        Hs = welch_frf(d.u, ys, d.fs, opts.segment_s, opts.f_min_hz, opts.f_max_hz).H
+        ratio = Hs / np.where(d.frf.H == 0, 1e-300, d.frf.H)
+        snr = d.frf.model_weight if d.frf.model_weight is not None else d.frf.weight
+        w = np.where(snr >= MIN_SNR, np.minimum(snr, MAX_SNR), 0.0)
+        w = w / np.sqrt(max(np.sum(w**2), 1e-300))
+        sg = d.frf.sigma
+        hm = np.sqrt(np.maximum(np.abs(d.frf.H) ** 2 - sg**2, 0.0))  # noise bias removed
+        lm = np.log((np.abs(Hs) + sg) / (hm + sg))
+        ph = np.angle(ratio) * opts.phase_weight
+        parts += [(w * lm).ravel(), (w * ph).ravel()]
+    return np.concatenate(parts)
+
+
+
+def _reporting(fun: Callable[[np.ndarray], np.ndarray], progress: Progress, stage: str,
+               budget: int) -> Callable[[np.ndarray], np.ndarray]:
+    """``fun`` that reports, at most every :data:`REPORT_EVERY_S`, how many residual
+    evaluations (finite-difference Jacobian columns included) it has made of the stage's
+    ``budget`` and the cost 0.5 sum(r^2) of the latest one."""
+    count = [0]
+    last = [time.perf_counter()]
+
+    def wrapped(x: np.ndarray) -> np.ndarray:
+        r = fun(x)
+        count[0] += 1
+        now = time.perf_counter()
+        if now - last[0] >= REPORT_EVERY_S:
+            last[0] = now
+            progress(stage, min(count[0], budget), budget, nfev=count[0],
+                     cost=float(0.5 * np.sum(r * r)))
+        return r
+
+    return wrapped
+
+
+def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str, Record]],
+             progress: Progress = _noop, require_convergence: bool = True) -> Identification:
+    """Fit the factors of ``params`` to ``records`` in stages (module docstring).
+
+    Raises InputError for bad inputs and CheckFailed if the final fit does not converge;
+    with ``require_convergence`` False the unconverged fit is returned instead, with the
+    reason in ``failure`` (for `rotor identify` to write it under the .failed names).
+    """
+    t0 = time.perf_counter()
+    ps = param_system(model, rig, params)
+    fo = params.frequency
+    if fo.f_min_hz >= fo.f_max_hz:
+        raise InputError(f"f_min_hz {fo.f_min_hz:g} must be below f_max_hz {fo.f_max_hz:g}",
+                         field="frequency")
+    data = prepare(records, model, any_bias=True)
+    check_sample_rates(data, params.basis_max_hz, fo.f_max_hz)
+    if any(s.domain == "frequency" for s in params.stages):
+        check_frf_records(data, fo.segment_s, model.axes)
+    P = len(ps.names)
+    lo_abs = np.array([p.bounds[0] for p in params.parameters])
+    hi_abs = np.array([p.bounds[1] for p in params.parameters])
+    widen_ok = np.array([p.widen for p in params.parameters])
+    kinds = np.array(ps.kinds)
+    theta = np.ones(P)
+    width = np.full(P, params.stage_width)
+
+    rs0 = reduced_system(ps, theta, params.basis_max_hz)
+    before, sims_before = fit_table(rs0, theta, data)
+    for d, sim in zip(data, sims_before, strict=True):  # issue 23: bad input, not exit 1
+        if not (np.all(np.isfinite(sim)) and np.all(np.isfinite(d.scale))):
+            raise InputError("the nominal model's response to this record's currents is not "
+                             "finite: its currents or displacements are far out of any "
+                             "physical range", file=d.name, field="/current")
+    if any(d.frf is None for d in data) and any(s.domain == "frequency" for s in params.stages):
+        for d in data:
+            try:
+                d.frf = welch_frf(d.u, d.y, d.fs, fo.segment_s, fo.f_min_hz, fo.f_max_hz)
+            except np.linalg.LinAlgError:  # issue 23: input cross-spectrum singular
+                raise InputError("the currents do not excite the axes independently (their "
+                                 "cross-spectrum S_uu is singular): use a PRBS record of "
+                                 "every axis", file=d.name, field="/current") from None
+
+    stages = list(params.stages)
+    frozen: dict[int, str] = {}
+    extra = 0
+    results: list[StageResult] = []
+    rs = rs0
+    k = 0
+    res = None
+    while k < len(stages):
+        st = stages[k]
+        ts = time.perf_counter()
+        progress(f"stage {k + 1} ({st.domain})", 0, 1)
+        rs = rs0 if k == 0 else reduced_system(ps, theta, params.basis_max_hz)
+        free = np.ones(P, bool) if st.kinds is None else np.isin(kinds, st.kinds)
+        free[list(frozen)] = False
+        if not np.any(free):
+            raise InputError(f"stage {k + 1} frees no parameter (kinds {st.kinds})",
+                             field=f"stages[{k}]")
+        lower = np.maximum(theta * (1 - width), lo_abs)
+        upper = np.minimum(theta * (1 + width), hi_abs)
+        fi = np.nonzero(free)[0]
+        x0 = np.clip(theta[fi], lower[fi] + 1e-12, upper[fi] - 1e-12)
+
+        def full(x: np.ndarray, fi: np.ndarray = fi, base: np.ndarray = theta.copy()
+                 ) -> np.ndarray:
+            th = base.copy()
+            th[fi] = x
+            return th
+
+        if st.domain == "time":
+            def fun(x: np.ndarray, rs: ReducedSystem = rs) -> np.ndarray:
+                return _residual_time(rs, full(x), data)
+        else:
+            for d in data:  # weights from the starting model, not the noisy |H|
+                assert d.frf is not None
+                H0 = welch_frf(d.u, simulate(rs, theta, d), d.fs, fo.segment_s, fo.f_min_hz,
+                               fo.f_max_hz).H
+                d.frf.model_weight = np.abs(H0) / d.frf.sigma
+
+            def fun(x: np.ndarray, rs: ReducedSystem = rs) -> np.ndarray:
+                return _residual_freq(rs, full(x), data, fo)
+        budget = params.max_nfev * (1 + len(fi) // 10) * (len(fi) + 1)
+        fun = _reporting(fun, progress, f"stage {k + 1} ({st.domain})", budget)
+        try:
+            res = least_squares(fun, x0, bounds=(lower[fi], upper[fi]), x_scale="jac",
+                                diff_step=1e-4, max_nfev=params.max_nfev * (1 + len(fi) // 10),
+                                xtol=1e-6, ftol=1e-8, gtol=1e-8)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise CheckFailed(f"stage {k + 1} ({st.domain}) failed: {exc}") from None
+        theta_start = theta.copy()
+        theta = full(res.x)
+        message = str(res.message)
+        if st.domain == "frequency":
+            # kept only if it lowers the final criterion, the time-domain output error (a
+            # factor the FRF cannot resolve, e.g. a damping below the bin width, may wander)
+            c0, c1 = (float(np.sum(_residual_time(rs, t, data) ** 2)) for t in
+                      (theta_start, theta))
+            if c1 > c0:
+                theta = theta_start.copy()
+                message += (f"; rejected: the time-domain error rose from {c0:.4g} to "
+                            f"{c1:.4g}, the stage's start is kept")
+        tol = 1e-6
+        hit = [i for i in fi if (theta[i] <= lower[i] * (1 + tol) and lower[i] > lo_abs[i])
+               or (theta[i] >= upper[i] * (1 - tol) and upper[i] < hi_abs[i])]
+        hit_abs = [i for i in fi if theta[i] <= lo_abs[i] * (1 + tol)
+                   or theta[i] >= hi_abs[i] * (1 - tol)]
+        at = sorted(set(hit) | set(hit_abs))
+        width = np.full(P, params.stage_width)
+        widen = [i for i in hit if widen_ok[i]]
+        width[widen] = params.stage_width * params.widen_factor
+        results.append(StageResult(
+            k + 1, st.domain, theta_start, theta.copy(), lower, upper, free,
+            [ps.names[i] for i in at], float(res.cost), int(res.nfev), rs.r,
+            basis_error(rs, theta, min(fo.f_max_hz * 2, params.basis_max_hz)),
+            time.perf_counter() - ts, message))
+        progress(f"stage {k + 1} ({st.domain})", budget, budget, cost=float(res.cost),
+                 nfev=int(res.nfev))
+        if (params.freeze_unidentifiable and st.domain == "time" and not frozen
+                and k + 1 < len(stages)):
+            # which factors can these records determine at all? (the first time stage's
+            # final Jacobian; those that cannot be are fixed at their current values)
+            cand = fi
+            bad = unidentifiable(np.asarray(res.jac), np.asarray(res.fun),
+                                 [ps.names[i] for i in cand], params.unidentifiable_stderr,
+                                 params.unidentifiable_correlation)
+            frozen = {int(cand[c]): why for c, why in bad.items()}
+        if (k == len(stages) - 1 and widen and st.domain == "time"
+                and extra < params.max_extra_stages):
+            stages.append(st)
+            extra += 1
+        k += 1
+
+    assert res is not None
+    failure = "" if res.status > 0 else f"the final stage did not converge: {res.message}"
+    if failure and require_convergence:
+        raise CheckFailed(failure)
+    # standard errors from the final (time-domain) Jacobian on all parameters
+    rs_fin = reduced_system(ps, theta, params.basis_max_hz)
+
+    def ffun(th: np.ndarray) -> np.ndarray:
+        return _residual_time(rs_fin, th, data)
+
+    r0 = ffun(theta)
+    J = _jacobian(ffun, theta, np.arange(P), r0, central=True)
+    # a factor on a bound of any stage is that bound, not an estimate: held fixed (as the
+    # frozen ones) in the covariance of the others
+    bound = final_at_bound(results, theta, ps.names)
+    fr = np.array([i not in frozen and ps.names[i] not in bound for i in range(P)])
+    layout = [(len(d.y), d.y.shape[1]) for d in data]
+    cov, cov_all = covariance(J, r0, fr, layout)
+    shift = nonlinearity_shift(rs_fin, theta, data, model, J, fr)
+    se_stat = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    if params.small_signal:
+        theta = np.clip(theta - shift, lo_abs, hi_abs)
+        se = np.sqrt(se_stat**2 + (NONLINEARITY_SHIFT_UNCERTAINTY * shift) ** 2)
+    else:
+        se = np.sqrt(se_stat**2 + shift**2)
+    se_all = np.sqrt(np.maximum(np.diag(cov_all), 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov_all / np.outer(se_all, se_all)
+    if not np.all(np.isfinite(theta)):
+        raise CheckFailed("the fit produced non-finite parameters")
+    cov_rep = cov * np.outer(se / np.where(se_stat > 0, se_stat, 1.0),
+                             se / np.where(se_stat > 0, se_stat, 1.0))
+    undetermined = undetermined_factors(
+        ps.names, ps.kinds, se, corr, cov_rep, fr, lo_abs, hi_abs,
+        params.unidentifiable_correlation, cost=lambda th: float(np.sum(ffun(th) ** 2)),
+        theta=theta, J=J)
+    after, sims_after = fit_table(rs_fin, theta, data)
+    return Identification(
+        names=ps.names, kinds=ps.kinds, theta=theta, stderr=se, correlation=corr,
+        at_bound=list(bound), stages=results, fit_before=before, fit_after=after,
+        output_labels=ps.output_labels, sim_before=sims_before, sim_after=sims_after,
+        seconds=time.perf_counter() - t0,
+        basis_error=basis_error(rs_fin, theta, min(fo.f_max_hz * 2, params.basis_max_hz)),
+        frozen={ps.names[i]: why for i, why in sorted(frozen.items())},
+        bound_values=bound, undetermined=undetermined,
+        nonlinearity_shift=shift if params.small_signal else np.zeros(P), failure=failure)
+
+
+
+
+def undetermined_factors(names: list[str], kinds: list[str], se: np.ndarray, corr: np.ndarray,
+                         cov: np.ndarray, free: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                         r_max: float, cost: Callable[[np.ndarray], float] | None = None,
+                         theta: np.ndarray | None = None, J: np.ndarray | None = None
+                         ) -> dict[str, str]:
+    """Fitted factors these records do not determine, with the reason and the record that
+    would:
+
+    - the 2-sigma interval (4 se wide) is wider than the factor's whole range [lo, hi];
+    - a pair with |r| > ``r_max`` along which the cost is flat: profiled at +-2 sigma along
+      the pair's major axis v (``cost``, the time-domain cost |r|^2 at ``theta``), the mean
+      rise is below a quarter of the quadratic model's |J v|^2 (the valley is flatter than
+      the covariance says, so the interval is not to be trusted); the less certain of the
+      two is named. A correlated pair whose cost rises as predicted is determined: its
+      standard errors already include the trade-off.
+    """
+    out: dict[str, str] = {}
+    f = np.nonzero(free)[0]
+    for i in f:
+        if 4.0 * se[i] > hi[i] - lo[i]:
+            out[names[i]] = (f"its 2-sigma interval (+-{2 * se[i]:.3g}) is wider than its "
+                             f"range [{lo[i]:g}, {hi[i]:g}]")
+    if cost is not None and theta is not None and J is not None:
+        c0 = cost(theta)
+        for a in f:
+            for b in f:
+                if (b <= a or not np.isfinite(corr[a, b]) or abs(corr[a, b]) <= r_max
+                        or names[a] in out or names[b] in out):
+                    continue
+                blk = cov[np.ix_([a, b], [a, b])]
+                w, V = np.linalg.eigh(blk)
+                v = np.zeros(len(theta))
+                v[[a, b]] = V[:, -1] * 2.0 * np.sqrt(max(w[-1], 0.0))
+                pred = float(np.sum((J @ v) ** 2))
+                rise = 0.5 * (cost(np.clip(theta + v, lo, hi)) + cost(np.clip(theta - v, lo, hi))
+                              ) - c0
+                if pred > 0 and rise < 0.25 * pred:
+                    w_ = a if se[a] >= se[b] else b
+                    o = b if w_ == a else a
+                    out[names[w_]] = (f"the cost is flat along it and {names[o]} "
+                                      f"(r = {corr[a, b]:+.3f}; at 2 sigma it rises "
+                                      f"{rise / pred:.2f} x the quadratic model's)")
+    for n in list(out):
+        out[n] += "; would be determined by " + DETERMINING_RECORD.get(
+            kinds[names.index(n)], "another record")
+    return {n: out[n] for n in names if n in out}

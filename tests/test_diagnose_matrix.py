@@ -1,0 +1,44 @@
+"""Issue 15: the 10-case smoke version of `make bench-diagnose` (benchmarks/diagnose_matrix.py).
+
+Seeded cases on the generated case-study-like rigs (mid and randomly perturbed geometry;
+the thesis rig's cases are the benchmark's), each identified on a clean record of its
+truth (+-20 % parameter changes, modal damping, a twice finer mesh) and diagnosed on two
+0.8 s PRBS records: 2 clean, 4 with one library effect, 2 with two, 2 with an effect
+outside the library. Checked: no case crashes, the benchmark's metrics come out, nothing is
+accepted on a clean case, and the shares of right answers are at least the stated
+fractions (3 of 4 singles top-1, 1 of 2 pairs complete, 1 of 2 outside cases unexplained
+with nothing accepted: a smoke test of ten cases, the benchmark's 60 hold the targets).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+PLAN = [(201, "case_study", "clean"), (202, "random", "clean"),
+        (203, "case_study", "single"), (204, "random", "single"),
+        (205, "case_study", "single"), (206, "random", "single"),
+        (207, "case_study", "pair"), (208, "random", "pair"),
+        (209, "case_study", "outside"), (210, "random", "outside")]
+
+
+@pytest.mark.slow
+def test_ten_case_smoke():
+    from diagnose_matrix import metrics
+
+    from rotorcli.diagnose.cases import make_case, run_case
+
+    rows = [run_case(make_case(s, g, k), duration=0.8) for s, g, k in PLAN]
+    m = metrics(rows)
+    assert m["crashed"] == 0
+    assert m["counts"] == {"clean": 2, "single": 4, "pair": 2, "outside": 2}
+    assert m["clean_nothing"] == 1.0
+    assert m["single_top1"] >= 0.75
+    assert m["pair_both"] >= 0.5
+    assert m["outside_unexplained"] >= 0.5
+    for r in rows:
+        assert r["error_after"] <= r["error_before"] + 1e-12
