@@ -8,7 +8,7 @@ Geometries (neither is the thesis rig; ``--thesis 1``, the default, also times o
 identification of the thesis rig's 23 factors, the 30 s target):
 
 - ``tiny``: one magnetic bearing (x1, y1), a rotor on soft end mounts, a secondary shaft
-  clamped at one end (tests/test_identify_honest.py's TINY); 7 factors;
+  clamped at one end (TINY of tests/rigs.py); 7 factors;
 - ``twin``: two bearings (x1, y1, x2, y2), the rotor between two clamped secondary shafts,
   one per end; 11 factors (kn, ki per axis, both shafts' damping, each clamp pair per plane).
 
