@@ -73,6 +73,13 @@ def shifted_lu(make, shift: float, what: str) -> tuple[spl.SuperLU, float]:
                       "model's stiffness or mass matrix is degenerate")
 
 
+def start_vector(n: int) -> np.ndarray:
+    """The Lanczos/Arnoldi start vector (n,): seeded, so that a model's modes do not depend on
+    what ARPACK solved before in the same process (its own start vector comes from a
+    generator whose state carries over from call to call)."""
+    return np.random.default_rng(0).standard_normal(n)
+
+
 def lowest_undamped(M, K, k: int, shift: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The ``k`` eigenvalues w^2 (rad/s)^2 of K phi = w^2 M phi nearest -shift, ascending, and
     their M-orthonormal shapes (n, k). ``shift`` > 0 (default SHIFT_REL x lambda_max)."""
@@ -84,7 +91,7 @@ def lowest_undamped(M, K, k: int, shift: float | None = None) -> tuple[np.ndarra
     op = spl.LinearOperator((n, n), matvec=lu.solve, dtype=float)
     try:
         w2, phi = spl.eigsh(Ks, k=k, M=Ms, sigma=-s, which="LM", OPinv=op, tol=0.0,
-                            ncv=min(n, max(2 * k + 1, k + 20)))
+                            ncv=min(n, max(2 * k + 1, k + 20)), v0=start_vector(n))
     except spl.ArpackError as exc:
         raise CheckFailed(f"undamped modes: the Lanczos iteration did not converge ({exc})"
                           ) from None
@@ -119,7 +126,7 @@ def lowest_damped(M, D, K, k: int, sigma: float) -> tuple[np.ndarray, np.ndarray
     op = spl.LinearOperator((2 * n, 2 * n), matvec=matvec, dtype=float)
     try:
         nu, Z = spl.eigs(op, k=k, which="LM", tol=0.0, maxiter=300,
-                         ncv=min(2 * n, max(2 * k + 1, k + 20)))
+                         ncv=min(2 * n, max(2 * k + 1, k + 20)), v0=start_vector(2 * n))
     except spl.ArpackNoConvergence as exc:
         # a cluster of nearly equal real eigenvalues (heavily overdamped modes) can stall the
         # last few: keep the converged ones when they are most of what was asked for
