@@ -282,22 +282,35 @@ def channel_ends(ctx: Context, i: int) -> list[tuple[str, str]]:
     return out
 
 
+def full_stiffness(ctx: Context, i: int, struct: tuple, model) -> np.ndarray:
+    """(n, n) N/m: the full model's stiffness at record i's bias: structure, active
+    couplings, the bearings' kn (:func:`bearing_kn`) and each effect of ``struct`` that
+    adds a stiffness (its ``<name>:full_stiffness`` entry in ``ctx.extra``)."""
+    kn = bearing_kn(ctx, i, struct)
+    K = model.K + model.K_active - model.Bf @ np.diag(kn) @ model.Bf.T
+    for name, params in struct:
+        kc = ctx.extra.get(f"{name}:full_stiffness")
+        if kc is not None:
+            K = K + kc(model, params)
+    return K
+
+
+def output_matrix(ctx: Context, i: int, model) -> np.ndarray:
+    """(ny, n): record i's channels (internal, then external sensors) from the full DOFs."""
+    return np.vstack([model.C_internal, model.C_external])[: len(ctx.channels(i))]
+
+
 def static_compliance(ctx: Context, i: int, struct: tuple, node: str) -> np.ndarray:
     """(ny, 2) m/N: static output per N of lateral force [Fx, Fy] at ``node``, record i's bias
     (the full model of ``struct``: members, supports, couplings, bearings' kn)."""
     key = (i, struct, node)
     if key not in ctx._static:
         model = ctx.model_for(struct)
-        kn = bearing_kn(ctx, i, struct)
-        K = model.K + model.K_active - model.Bf @ np.diag(kn) @ model.Bf.T
-        for name, params in struct:
-            kc = ctx.extra.get(f"{name}:full_stiffness")
-            if kc is not None:
-                K = K + kc(model, params)
+        K = full_stiffness(ctx, i, struct, model)
         j = model.node_index[node]
         F = np.zeros((model.n_dof, 2))
         F[j, 0] = F[j + 1, 1] = 1.0
-        Cy = np.vstack([model.C_internal, model.C_external])[: len(ctx.channels(i))]
+        Cy = output_matrix(ctx, i, model)
         _limit(ctx._static, 200)
         ctx._static[key] = Cy @ np.linalg.solve(K, F)
     return ctx._static[key]
@@ -359,15 +372,10 @@ def unbalance_response(ctx: Context, i: int, struct: tuple, node: str) -> np.nda
     if key not in ctx._static:
         rec = ctx.records[i]
         model = ctx.model_for(struct)
-        kn = bearing_kn(ctx, i, struct)
-        K = model.K + model.K_active - model.Bf @ np.diag(kn) @ model.Bf.T
-        for name, params in struct:
-            kc = ctx.extra.get(f"{name}:full_stiffness")
-            if kc is not None:
-                K = K + kc(model, params)
+        K = full_stiffness(ctx, i, struct, model)
         C = model.C + model.C_active
         F = unbalance_vector(model, node, 1.0, 0.0)
-        Cy = np.vstack([model.C_internal, model.C_external])[: len(ctx.channels(i))]
+        Cy = output_matrix(ctx, i, model)
         sp = np.asarray(rec.speed if rec.speed is not None else np.zeros(rec.n), float)
         grid = np.linspace(sp.min(), sp.max(), 48) if np.ptp(sp) > 1e-9 else sp[:1]
         H = []
