@@ -10,7 +10,7 @@ RESULTS ?= results
 export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: all install reproduce test test-fast fuzz test-latest lock golden bench lint clean help \
+.PHONY: all install reproduce chain test test-fast fuzz test-latest lock golden bench lint clean help \
         check-golden ci screenshot bench-diagnose bench-identify bench-robust
 all: reproduce
 
@@ -29,6 +29,7 @@ help:
 # The environment comes from the lock file (exact versions and hashes); `make lock` refreshes it
 # from the ranges in pyproject.toml, `make test-latest` tries the newest versions they allow.
 LOCK := requirements.lock
+BENCH_LOCK := requirements-bench.lock
 $(STAMP): pyproject.toml $(LOCK)
 	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
@@ -42,8 +43,12 @@ include pipelines/case_study.mk
 include pipelines/thesis_rig.mk
 include pipelines/overhung_rig.mk
 
-reproduce: $(STAMP) case_study thesis_rig overhung_rig $(RESULTS)/report.html
+# the three rigs' chains are independent: run them on every core (JOBS), each job's output kept together
+JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+reproduce: $(STAMP)
+	$(MAKE) --no-print-directory -j$(JOBS) --output-sync=target chain
 	@echo "reproduction complete: see $(RESULTS)/"
+chain: case_study thesis_rig overhung_rig $(RESULTS)/report.html
 
 # tests run on every core (pytest-xdist); `-m "not slow"` leaves out the end-to-end ones
 PYTEST_WORKERS ?= auto
@@ -70,6 +75,9 @@ lock:
 	$(VENV)-lock/bin/pip install --quiet uv
 	printf 'setuptools>=68\nwheel\n' | $(VENV)-lock/bin/uv pip compile pyproject.toml - \
 	  --extra dev --universal --python-version 3.11 --generate-hashes -o $(LOCK)
+	printf 'setuptools>=68\nwheel\n' | $(VENV)-lock/bin/uv pip compile pyproject.toml - \
+	  --extra dev --extra bench --universal --python-version 3.11 --generate-hashes \
+	  -c $(LOCK) -o $(BENCH_LOCK)
 	rm -rf $(VENV)-lock
 
 # the newest versions the ranges in pyproject.toml allow, in their own venv (not in CI)
@@ -100,7 +108,18 @@ golden: reproduce
 	mkdir -p $(RESULTS)/golden/overhung_rig
 	cp $(RESULTS)/overhung_rig/metrics.json $(RESULTS)/golden/overhung_rig/metrics.json
 
-bench: $(STAMP)
+# `make bench`: the performance table of issue 21 (benchmarks/perf.py: each stage's min/median of
+# 3 runs against its target, results/bench/perf.json; the ROSS comparison needs the `bench` extra,
+# installed here from its own lock, a superset of requirements.lock with the same pins), then the
+# older per-stage benchmarks. `make bench BENCH_ROSS=0` leaves ROSS out.
+BENCH_STAMP := $(VENV)/.bench-stamp
+BENCH_ROSS ?= 1
+$(BENCH_STAMP): $(STAMP) $(BENCH_LOCK)
+	$(VENV)/bin/pip install --quiet --no-cache-dir --require-hashes -r $(BENCH_LOCK)
+	touch $@
+bench: $(STAMP) $(if $(filter 1,$(BENCH_ROSS)),$(BENCH_STAMP))
+	$(PY) benchmarks/perf.py $(PERF_ARGS)
+	$(PY) benchmarks/perf_scaling.py
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 # the randomised benchmarks of single stages (each writes results/bench/<stage>.json)

@@ -1,61 +1,80 @@
-"""Benchmark: a 150 -> 0 Hz run-down at the 10 kHz control rate with the H-inf controller.
+"""Benchmark: a whole `rotor rundown` (issue 21 target: >= 50x real time on two cores).
 
-The modal plant (28 modes up to 3 kHz), the nonlinear bearings and touchdown on, the order-48
-discrete H-inf controller of `rotor synth hinf` in the loop, the default drag (150 -> 0 Hz in
-60 s). Target: under 10 s wall. Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python
-benchmarks/bench_rundown.py [WORKDIR]`` (builds the model and controller there if missing).
+Times :func:`rotorcli.rundown.run_rundown` on the thesis rig's truth with the H-inf controller
+(calibrated unbalance, ramp:2 spin-up to 150 Hz, coast-down to 0 Hz), as `rotor rundown
+results/thesis_rig/diagnosed.h5 --truth configs/thesis_rig_truth.yaml --controller
+results/thesis_rig/hinf.h5` runs it (without reading and writing files or drawing figures),
+and prints the rate = simulated seconds of all engine calls (the run's ``simulated_s``) /
+wall seconds, min of N runs, with the load average. The compile is paid (or the cache loaded)
+by a short warm-up run first. Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python
+benchmarks/bench_rundown.py [N] [CONTROLLER]`` (CONTROLLER hinf, pd or none; the bundled
+pipeline's artifacts in results/thesis_rig/ must exist).
 """
 
 from __future__ import annotations
 
-import subprocess
+import json
+import os
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
+RIG = ROOT / "results" / "thesis_rig"
+TRUTH = ROOT / "configs" / "thesis_rig_truth.yaml"
+
+
+def setup(kind: str):
+    """(plan, speed_max_hz, controller or None) of the thesis rig's truth."""
+    from rotorcli.artifacts import Artifact
+    from rotorcli.config import load_rig
+    from rotorcli.fe.model_io import MODEL_FORMATS
+    from rotorcli.rundown import plan_truth
+    from rotorcli.sim.truth import parse_truth, virtual_rig
+
+    with Artifact(RIG / "diagnosed.h5", MODEL_FORMATS) as art:
+        smax = float(art.attrs()["speed_max_hz"])
+    rig, _ = load_rig(TRUTH)
+    plan = plan_truth(virtual_rig(rig, parse_truth(rig, str(TRUTH))), 3000.0)
+    ctrl = None
+    if kind != "none":
+        from rotorcli.synth import load_controller
+
+        ctrl = load_controller(RIG / f"{kind}.h5")
+    return plan, smax, ctrl
+
+
+def quiet(*args, **kwargs) -> None:
+    """No progress bar."""
 
 
 def main() -> None:
-    from rotorcli.artifacts import Artifact
-    from rotorcli.fe.model_io import load_model
-    from rotorcli.rundown import engine_controller, plan_model
-    from rotorcli.sim import profile as P
-    from rotorcli.sim.engine import simulate
-    from rotorcli.synth import load_controller
+    from rotorcli.rundown import RundownOptions, run_rundown
 
-    work = Path(sys.argv[1] if len(sys.argv) > 1 else "/tmp/bench_rundown")
-    work.mkdir(parents=True, exist_ok=True)
-    model_p, hinf_p = work / "model.h5", work / "hinf.h5"
-    rotor = str(Path(sys.executable).parent / "rotor")
-    if not model_p.exists():
-        subprocess.run([rotor, "build", str(ROOT / "configs/thesis_rig.yaml"), "-o",
-                        str(model_p)], check=True, capture_output=True)
-    if not hinf_p.exists():
-        subprocess.run([rotor, "synth", "hinf", str(model_p), "-o", str(hinf_p)], check=True,
-                       capture_output=True)
-    with Artifact(model_p, "rotor-model") as art:
-        m = load_model(art)
-        text = art.text("config")
-    ctrl = load_controller(hinf_p)
-    plan = plan_model(m, text, 3000.0)
-    drag = P.parse_drag(P.DEFAULT_DRAG)
-    dur = P.coast_time(drag, 150.0, 0.0)
-    rate = 10_000.0
-    tt = np.arange(int(round(dur * rate)) + 1) / rate
-    sp = P.coast_speed(tt, drag, 150.0)
-    unb = [(n, me * 0.25, ph) for n, me, ph in plan.pattern]
-    t0 = time.perf_counter()
-    res = simulate(plan.plant, dur, control_rate_hz=rate, record_rate_hz=2000.0, speed_hz=sp,
-                   unbalance=unb, bearings=plan.bearings, touchdown=plan.touchdown,
-                   controller=engine_controller(ctrl), record_state=True)
-    wall = time.perf_counter() - t0
-    print(f"run-down 150 -> 0 Hz, {dur:.1f} s simulated at {rate:g} Hz control, {plan.plant.r} "
-          f"modes, H-inf order {ctrl.Kd.n}, {res.substeps} substeps: {wall:.2f} s wall, "
-          f"{dur / wall:.1f}x faster than real time (target < 10 s); contacts "
-          f"{len(res.contacts['time_s'])}")
+    runs = int(sys.argv[1]) if len(sys.argv) > 1 else 3
+    kind = sys.argv[2] if len(sys.argv) > 2 else "hinf"
+    plan, smax, ctrl = setup(kind)
+    run_rundown(plan, RundownOptions(to_hz=2.0, end_hz=1.0, unbalance=[]), smax, ctrl,
+                kind, progress=quiet)  # warm-up: compile or load the numba cache
+    walls, cpus, res = [], [], None
+    load = [os.getloadavg()[0]]
+    for _ in range(runs):
+        c0, t0 = time.process_time(), time.perf_counter()
+        res = run_rundown(plan, RundownOptions(), smax, ctrl, kind, progress=quiet)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+        load.append(os.getloadavg()[0])
+    sim = float(res.info["simulated_s"])
+    print(json.dumps({
+        "controller": kind, "simulated_s": round(sim, 3),
+        "engine_calls": int(res.info["engine_calls"]),
+        "wall_s": [round(w, 2) for w in walls], "cpu_s": [round(c, 2) for c in cpus],
+        "rate_wall": round(sim / min(walls), 1), "rate_cpu": round(sim / min(cpus), 1),
+        "load_1min": [round(x, 2) for x in load], "target_rate": 50.0,
+        "touchdown_speed_hz": res.touchdown_speed_hz,
+        "max_current_a": res.max_current_a,
+        "max_rotor_amplitude_m": res.max_rotor_amplitude_m,
+        "unbalance_scale": res.calibration.get("scale")}))
 
 
 if __name__ == "__main__":

@@ -14,8 +14,12 @@ error before/after and the time, with PASS/FAIL lines for the issue's targets; w
 everything to results/bench/diagnose.json.
 
     .venv/bin/python benchmarks/diagnose_matrix.py [--cases 60] [--quick] [--jobs 2]
+        [--only pair] [--seeds 18,21]
 
-``--quick``: 10 cases. Cases run in ``--jobs`` processes (one BLAS thread each).
+``--quick``: 10 cases. ``--only KIND`` (clean, single, pair, outside): of the seeds, run
+only the cases of that kind (their draw is unchanged: seed 18 is the same case either way);
+``--seeds``: an explicit list of seeds instead of 1..N. Cases run in ``--jobs`` processes
+(one BLAS thread each).
 """
 
 from __future__ import annotations
@@ -47,6 +51,13 @@ def _one(seed: int) -> dict:
         return run_case(make_case(seed))
     except Exception as exc:  # noqa: BLE001 - a crashed case is a result, reported as such
         return {"seed": seed, "error": f"{type(exc).__name__}: {exc}"}
+
+
+def select(seeds: list[int], kind: str) -> list[int]:
+    """The seeds whose case (:func:`~rotorcli.diagnose.cases.make_case`) is of ``kind``."""
+    from rotorcli.diagnose.cases import draw_kind
+
+    return [s for s in seeds if draw_kind(s) == kind]
 
 
 def metrics(rows: list[dict]) -> dict:
@@ -141,10 +152,17 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="10 cases")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--first-seed", type=int, default=1)
+    ap.add_argument("--only", choices=("clean", "single", "pair", "outside"), default=None,
+                    help="run only the seeds whose case is of this kind")
+    ap.add_argument("--seeds", default=None, help="comma-separated seeds (instead of 1..N)")
     ap.add_argument("--out", default=str(ROOT / "results" / "bench" / "diagnose.json"))
     a = ap.parse_args()
     n = 10 if a.quick else a.cases
-    seeds = list(range(a.first_seed, a.first_seed + n))
+    seeds = ([int(v) for v in a.seeds.split(",")] if a.seeds
+             else list(range(a.first_seed, a.first_seed + n)))
+    if a.only:
+        seeds = select(seeds, a.only)
+        n = len(seeds)
     t0 = time.perf_counter()
     rows: list[dict] = []
     out = Path(a.out)

@@ -10,10 +10,11 @@ and the controller (if any) in discrete time at the control rate. Sequence, as i
    at touchdown, Section 7.3.2);
 2. the drive is cut and the rotor coasts down against the drag to ``end_hz``.
 
-The engine takes its speed profile in advance, so the run is made twice: a detection pass of
-the spin-up alone finds the first touchdown (the cut time), then the recorded pass runs
-spin-up-to-the-cut plus coast-down. The engine is deterministic (same seed, same inputs up to
-the cut), so the recorded pass repeats the detection pass up to the cut.
+Both are one engine run (:func:`rotorcli.sim.engine.simulate` with ``cut``): it starts on
+the profile without touchdown (spin-up to the target, then coast-down); at the first contact
+on the spin-up the engine undoes that control period's integration and goes on from there
+on the cut profile (spin-up to the contact time, then coast-down from the speed reached).
+Each simulated second is simulated once.
 
 Default unbalance ("set the way the thesis set it: just large enough that the uncontrolled
 rotor touches down near its critical speed"): the pattern is the plant's unbalance set (the
@@ -26,8 +27,12 @@ flank, near the critical speed. The nonlinear bearing law however detunes the re
 negative stiffness grows with the orbit), which on a sweep can keep the peak just short of
 the clearance; so the scale is then checked with the nonlinear uncontrolled spin-up (up to
 twice the linear peak's speed) and raised by ``NONLINEAR_STEP`` (x 1.1) until that run
-touches down. The same
-unbalance is used whatever the controller; ``--unbalance`` overrides.
+touches down; that check run stops at its first contact, and without a controller the run-down
+itself is the check (its spin-up is that run). The same unbalance is used whatever the
+controller; ``--unbalance`` overrides.
+
+``RundownResult.info`` counts the engine's work: ``engine_calls`` and ``simulated_s`` (the
+simulated seconds of all its runs, calibration included), so a benchmark can give the rate.
 
 Units: SI, speeds in Hz, times in s, currents in A, displacements in m.
 """
@@ -308,11 +313,25 @@ def _radial_peak(d: np.ndarray, axes: list[str]) -> float:
                default=0.0)
 
 
-def calibrate_unbalance(plan: Plan, o: RundownOptions, up: P.SpinUp, drag: P.Drag,
-                        to_hz: float) -> tuple[list[tuple[str, float, float]], dict]:
-    """The default unbalance (module docstring): the pattern scaled so that the linear
-    uncontrolled spin-up response peaks at ``margin`` x the clearance. Returns it and the
-    calibration facts (peak of the pattern's response m, speed Hz, scale factor)."""
+@dataclass
+class EngineWork:
+    """What a run-down asked of the engine: ``calls`` runs, ``simulated_s`` s simulated."""
+
+    calls: int = 0
+    simulated_s: float = 0.0
+
+    def add(self, res: SimResult) -> SimResult:
+        self.calls += 1
+        self.simulated_s += float(res.info["simulated_s"])
+        return res
+
+
+def linear_calibration(plan: Plan, o: RundownOptions, up: P.SpinUp, drag: P.Drag,
+                       to_hz: float, work: EngineWork | None = None) -> dict:
+    """The linear part of the default unbalance: the uncontrolled response to the pattern
+    over the spin-up (linear bearing law at the bias, no touchdown, no controller, ideal
+    sensors), its peak radial displacement at the bearings ``pattern_peak_m`` m and speed
+    ``peak_speed_hz``, and ``scale`` = margin x clearance / peak."""
     t_up = P.spinup_time(up, drag, to_hz)
     model = plan.plant.model
     rate = 1000.0 if o.control_rate_hz % 1000.0 == 0 else o.control_rate_hz
@@ -322,6 +341,7 @@ def calibrate_unbalance(plan: Plan, o: RundownOptions, up: P.SpinUp, drag: P.Dra
                    speed_hz=lambda t: np.minimum(P.spinup_speed(t, up, drag), to_hz),
                    unbalance=plan.pattern, bearings=lin, amplifier=Amplifier(),
                    touchdown=Touchdown(enabled=False), sensors=Sensors(), record_state=True)
+    (work or EngineWork()).add(res)
     gap = res.eta @ plan.plant.Pb.T
     peak = _radial_peak(gap, list(model.axes))
     pairs = contact_pairs(list(model.axes))
@@ -330,29 +350,73 @@ def calibrate_unbalance(plan: Plan, o: RundownOptions, up: P.SpinUp, drag: P.Dra
                  is not None else float(np.min(model.clearance)))
     if not peak > 0:
         raise InputError("the unbalance pattern excites no bearing motion; give --unbalance")
-    scale = o.margin * clearance / peak
-    peak_speed = float(res.speed_hz[np.argmax(radial)])
+    return {"pattern_peak_m": peak, "peak_speed_hz": float(res.speed_hz[np.argmax(radial)]),
+            "scale": o.margin * clearance / peak, "clearance_m": clearance,
+            "margin": o.margin}
+
+
+def check_top_hz(calib: dict, to_hz: float) -> float:
+    """Speed Hz up to which the nonlinear check spins: twice the linear peak's, at most the
+    target."""
+    return min(to_hz, 2.0 * calib["peak_speed_hz"])
+
+
+def open_loop_touchdown(plan: Plan, o: RundownOptions, up: P.SpinUp, drag: P.Drag,
+                        top_hz: float, unbalance, work: EngineWork | None = None
+                        ) -> float | None:
+    """Speed Hz of the first touchdown of the nonlinear uncontrolled spin-up to ``top_hz``
+    (None: none); the run stops at that contact."""
+    t_top = P.spinup_time(up, drag, top_hz)
+    det_rate = 100.0 if o.control_rate_hz % 100.0 == 0 else o.control_rate_hz
+    n_ctrl = int(round(t_top * o.control_rate_hz))
+    dt = 1.0 / o.control_rate_hz
+
+    def stop(t_c: float) -> np.ndarray:
+        """The profile up to the end of the period holding the first contact at t_c s."""
+        k = min(n_ctrl, math.floor(t_c * o.control_rate_hz - 1e-9) + 1)
+        return np.minimum(P.spinup_speed(np.arange(k + 1) * dt, up, drag), top_hz)
+
+    det = simulate(plan.plant, t_top, control_rate_hz=o.control_rate_hz,
+                   record_rate_hz=det_rate,
+                   speed_hz=lambda t: np.minimum(P.spinup_speed(t, up, drag), top_hz),
+                   unbalance=unbalance, speed2_load=plan.speed2_load, bearings=plan.bearings,
+                   amplifier=plan.amplifier, touchdown=plan.touchdown, sensors=plan.sensors,
+                   seed=o.seed, cut=stop)
+    (work or EngineWork()).add(det)
+    return float(det.contacts["speed_hz"][0]) if det.touchdown else None
+
+
+def scaled(pattern, scale: float) -> list[tuple[str, float, float]]:
+    return [(node, me * scale, ph) for node, me, ph in pattern]
+
+
+def calibrate_unbalance(plan: Plan, o: RundownOptions, up: P.SpinUp, drag: P.Drag,
+                        to_hz: float, work: EngineWork | None = None
+                        ) -> tuple[list[tuple[str, float, float]], dict]:
+    """The default unbalance (module docstring): the pattern scaled so that the linear
+    uncontrolled spin-up response peaks at ``margin`` x the clearance, then raised until the
+    nonlinear uncontrolled spin-up touches down. Returns it and the calibration facts (peak of
+    the pattern's response m, speed Hz, scale factor, steps, open-loop touchdown speed)."""
+    calib = linear_calibration(plan, o, up, drag, to_hz, work)
     # the nonlinear bearings detune the resonance (the negative stiffness grows with the
     # orbit), so check with the nonlinear uncontrolled spin-up up to twice the critical and
     # raise the scale by NONLINEAR_STEP until it touches down
-    top = min(to_hz, 2.0 * peak_speed)
-    t_top = P.spinup_time(up, drag, top)
-    det_rate = 100.0 if o.control_rate_hz % 100.0 == 0 else o.control_rate_hz
-    steps, td_speed = 0, None
+    top = check_top_hz(calib, to_hz)
+    scale, steps, td_speed = calib["scale"], 0, None
     while steps < NONLINEAR_TRIES:
-        trial = [(node, me * scale, ph) for node, me, ph in plan.pattern]
-        det = _run(plan, o, t_top, lambda t: np.minimum(P.spinup_speed(t, up, drag), top),
-                   trial, None, det_rate, False)
-        if det.touchdown:
-            td_speed = float(det.contacts["speed_hz"][0])
+        td_speed = open_loop_touchdown(plan, o, up, drag, top, scaled(plan.pattern, scale),
+                                       work)
+        if td_speed is not None:
             break
         scale *= NONLINEAR_STEP
         steps += 1
-    out = [(node, me * scale, ph) for node, me, ph in plan.pattern]
-    return out, {"pattern_peak_m": peak, "peak_speed_hz": peak_speed, "scale": scale,
-                 "clearance_m": clearance, "margin": o.margin, "nonlinear_steps": steps,
-                 "nonlinear_step": NONLINEAR_STEP,
-                 "open_loop_touchdown_hz": td_speed if td_speed is not None else float("nan")}
+    return scaled(plan.pattern, scale), _calibration(calib, scale, steps, td_speed)
+
+
+def _calibration(calib: dict, scale: float, steps: int, td_speed: float | None) -> dict:
+    return {**calib, "scale": scale, "nonlinear_steps": steps,
+            "nonlinear_step": NONLINEAR_STEP,
+            "open_loop_touchdown_hz": td_speed if td_speed is not None else float("nan")}
 
 
 def rotor_angle(speed_hz: np.ndarray, dt: float) -> np.ndarray:
@@ -414,20 +478,84 @@ def band_analysis(time: np.ndarray, speed: np.ndarray, theta: np.ndarray, extern
     return Bands(**out)
 
 
-def _run(plan: Plan, o: RundownOptions, duration: float, speed_fn, unbalance, ctrl,
-         record_rate: float, record_state: bool, progress=None) -> SimResult:
-    return simulate(plan.plant, duration, control_rate_hz=o.control_rate_hz,
-                    record_rate_hz=record_rate, speed_hz=speed_fn, unbalance=unbalance,
-                    speed2_load=plan.speed2_load, bearings=plan.bearings,
-                    amplifier=plan.amplifier, touchdown=plan.touchdown, sensors=plan.sensors,
-                    controller=ctrl, seed=o.seed, record_state=record_state,
-                    progress=progress)
-
-
 def _speed_progress(report, stage: str, speed_at):
     """The engine's progress(done, total) periods -> report(stage, done, total, speed_hz=..)
     with ``speed_at(k)`` the rotor speed Hz at control period k."""
     return lambda done, total: report(stage, done, total, speed_hz=float(speed_at(done)))
+
+
+@dataclass
+class SpinCoast:
+    """One spin-up and coast-down run: the engine's result ``res``, the speed Hz at the
+    control instants ``speed`` (n + 1,), the cut time s and speed Hz, and the first
+    touchdown's speed Hz on the spin-up (None: none)."""
+
+    res: SimResult
+    speed: np.ndarray
+    cut_s: float
+    cut_speed_hz: float
+    touchdown_speed_hz: float | None
+
+
+def spin_and_coast(plan: Plan, o: RundownOptions, up: P.SpinUp, drag: P.Drag, to_hz: float,
+                   unbalance, ctrl: Controller | None, progress=None,
+                   work: EngineWork | None = None) -> SpinCoast:
+    """Spin-up to ``to_hz`` and coast-down to ``end_hz`` in one engine run, cut at the first
+    touchdown on the spin-up (module docstring); whole control periods after the cut."""
+    rate = o.control_rate_hz
+    t_up = P.spinup_time(up, drag, to_hz)
+
+    def profile(cut_s: float) -> tuple[np.ndarray, float]:
+        cut_speed = min(float(P.spinup_speed(np.array([cut_s]), up, drag)[0]), to_hz)
+        coast = P.coast_time(drag, cut_speed, o.end_hz) if cut_speed > o.end_hz else 0.0
+        n = int(round(math.ceil((cut_s + coast) * rate) / rate * rate))
+        return np.minimum(P.run_profile(np.arange(n + 1) / rate, up, drag, cut_s), to_hz), \
+            cut_speed
+
+    sp, cut_speed = profile(t_up)
+    now = {"speed": sp}
+
+    def on_cut(t_c: float) -> np.ndarray:
+        now["speed"] = profile(min(t_c, t_up))[0]
+        return now["speed"]
+
+    res = simulate(plan.plant, (len(sp) - 1) / rate, control_rate_hz=rate,
+                   record_rate_hz=o.sample_rate_hz, speed_hz=sp, unbalance=unbalance,
+                   speed2_load=plan.speed2_load, bearings=plan.bearings,
+                   amplifier=plan.amplifier, touchdown=plan.touchdown, sensors=plan.sensors,
+                   controller=ctrl, seed=o.seed, record_state=True, progress=_speed_progress(
+                       progress or (lambda *a, **k: None), "spin-up and coast-down",
+                       lambda k: now["speed"][min(int(k), len(now["speed"]) - 1)]),
+                   cut=on_cut, cut_before_s=t_up)
+    (work or EngineWork()).add(res)
+    if "cut_time_s" in res.info:
+        cut = min(float(res.info["cut_time_s"]), t_up)
+        td = float(res.info["cut_contact_speed_hz"])
+        cut_speed = min(float(P.spinup_speed(np.array([cut]), up, drag)[0]), to_hz)
+        return SpinCoast(res, res.info["speed_profile_hz"], cut, cut_speed, td)
+    return SpinCoast(res, sp, t_up, cut_speed, None)
+
+
+def _calibrated_open_loop(plan: Plan, o: RundownOptions, up: P.SpinUp, drag: P.Drag,
+                          to_hz: float, report, work: EngineWork
+                          ) -> tuple[list[tuple[str, float, float]], dict, SpinCoast]:
+    """:func:`calibrate_unbalance` for the uncontrolled run-down, whose spin-up is the
+    nonlinear check run itself (same plant, seed and profile up to the check's top speed): the
+    scale is accepted when the run touches down by then, else raised by NONLINEAR_STEP and
+    the run made again. Returns the unbalance, the calibration facts and the run."""
+    calib = linear_calibration(plan, o, up, drag, to_hz, work)
+    t_top = P.spinup_time(up, drag, check_top_hz(calib, to_hz))
+    scale, steps = calib["scale"], 0
+    while True:
+        run = spin_and_coast(plan, o, up, drag, to_hz, scaled(plan.pattern, scale), None,
+                             report, work)
+        hit = run.touchdown_speed_hz is not None and run.cut_s <= t_top + 1e-12
+        if hit or steps == NONLINEAR_TRIES:
+            break
+        scale *= NONLINEAR_STEP
+        steps += 1
+    td = run.touchdown_speed_hz if hit else None
+    return scaled(plan.pattern, scale), _calibration(calib, scale, steps, td), run
 
 
 def run_rundown(plan: Plan, o: RundownOptions, speed_max_hz: float, controller=None,
@@ -436,7 +564,7 @@ def run_rundown(plan: Plan, o: RundownOptions, speed_max_hz: float, controller=N
 
     ``controller``: a checked :class:`rotorcli.synth.LoadedController` or None (open loop).
     ``progress(stage, done, total, **info)``: optional callback (rotorcli/progress.py); the
-    two simulated passes report control periods and the rotor speed ``speed_hz``.
+    simulated run reports control periods and the rotor speed ``speed_hz``.
     """
     check_options(o, speed_max_hz)
     up = P.parse_spinup(o.profile)
@@ -444,44 +572,25 @@ def run_rundown(plan: Plan, o: RundownOptions, speed_max_hz: float, controller=N
     to_hz = o.to_hz if o.to_hz is not None else speed_max_hz
     model = plan.plant.model
     axes = list(model.axes)
-    t_up = P.spinup_time(up, drag, to_hz)
-    report = progress or (lambda *a: None)
+    report = progress or (lambda *a, **k: None)
+    work = EngineWork()
+    ctrl = engine_controller(controller)
 
     if o.unbalance is None:
         report("unbalance calibration", 0, 1)
-        unbalance, calib = calibrate_unbalance(plan, o, up, drag, to_hz)
+        if ctrl is None:  # the run-down is itself the uncontrolled check run
+            unbalance, calib, run = _calibrated_open_loop(plan, o, up, drag, to_hz, report,
+                                                          work)
+        else:
+            unbalance, calib = calibrate_unbalance(plan, o, up, drag, to_hz, work)
         source = "calibrated"
         calib["declared_source"] = plan.pattern_source
     else:
         unbalance, calib, source = list(o.unbalance), {}, "given"
-    ctrl = engine_controller(controller)
-
-    # detection pass: the spin-up alone
-    det_rate = 100.0 if o.control_rate_hz % 100.0 == 0 else o.control_rate_hz
-    dt = 1.0 / o.control_rate_hz
-
-    def up_speed(k):
-        return np.minimum(P.spinup_speed(np.atleast_1d(k * dt), up, drag), to_hz)[0]
-
-    det = _run(plan, o, t_up, lambda t: np.minimum(P.spinup_speed(t, up, drag), to_hz),
-               unbalance, ctrl, det_rate, False,
-               _speed_progress(report, "spin-up (touchdown detection)", up_speed))
-    if det.touchdown:
-        cut = float(det.contacts["time_s"][0])
-        td_speed: float | None = float(det.contacts["speed_hz"][0])
-    else:
-        cut, td_speed = t_up, None
-    cut = min(cut, t_up)
-    cut_speed = min(float(P.spinup_speed(np.array([cut]), up, drag)[0]), to_hz)
-    coast = P.coast_time(drag, cut_speed, o.end_hz) if cut_speed > o.end_hz else 0.0
-    # whole control periods after the cut; the recorded pass
-    total = math.ceil((cut + coast) * o.control_rate_hz) / o.control_rate_hz
-    n = int(round(total * o.control_rate_hz))
-    tt = np.arange(n + 1) / o.control_rate_hz
-    sp = np.minimum(P.run_profile(tt, up, drag, cut), to_hz)
-    res = _run(plan, o, total, sp, unbalance, ctrl, o.sample_rate_hz, True,
-               _speed_progress(report, "spin-up and coast-down",
-                               lambda k: sp[min(int(k), len(sp) - 1)]))
+    if o.unbalance is not None or ctrl is not None:
+        run = spin_and_coast(plan, o, up, drag, to_hz, unbalance, ctrl, report, work)
+    res, sp, cut, cut_speed = run.res, run.speed, run.cut_s, run.cut_speed_hz
+    td_speed = run.touchdown_speed_hz
     report("analysis", 0, 1)
 
     theta = rotor_angle(sp, 1.0 / o.control_rate_hz)
@@ -517,7 +626,7 @@ def run_rundown(plan: Plan, o: RundownOptions, speed_max_hz: float, controller=N
         info={"modes": plan.plant.r, "substeps": res.substeps,
               "substeps_contact": res.substeps_contact, "to_hz": to_hz,
               "spinup_profile": up.spec, "drag": drag.spec,
-              "detection_substeps": det.substeps,
+              "engine_calls": work.calls, "simulated_s": work.simulated_s,
               "recorded_spinup_contacts": int(np.sum(phase == "spinup")),
               "current_limit_a": float(np.min(ilim))},
         declared_unbalance=list(plan.pattern),
@@ -633,6 +742,8 @@ def summary(res: RundownResult) -> dict:
             "unbalance": [{"node": n, "me_kg_m": me, "phase_deg": ph}
                           for n, me, ph in res.unbalance],
             "unbalance_source": res.unbalance_source,
+            "simulated_s": res.info.get("simulated_s"),
+            "engine_calls": res.info.get("engine_calls"),
             "unbalance_declared": [{"node": n, "me_kg_m": me, "phase_deg": ph}
                                    for n, me, ph in res.declared_unbalance],
             "unbalance_scale": res.calibration.get("scale", 1.0),

@@ -37,7 +37,7 @@ from .control.verify import (
     verify_controller,
 )
 from .control.weights import Weights
-from .errors import InputError
+from .errors import CheckFailed, InputError
 from .fe.assembly import Model
 from .fe.modal import TWO_PI
 
@@ -114,13 +114,20 @@ def config_unbalance(config_text: str) -> list[tuple[str, float, float]]:
             for u in (rig.unbalance or [])]
 
 
+def _verify(ctrl: Controller, model: Model, speeds_hz: np.ndarray, max_zone: str,
+            unbalance_node: str | None, progress, config_text: str = "") -> Verification:
+    """:func:`verify_controller` of ``ctrl`` at ``speeds_hz`` with the stage's unbalance."""
+    unb = ([(unbalance_node, 1e-4, 0.0)] if unbalance_node else config_unbalance(config_text))
+    return verify_controller(model, (ctrl.Kc.A, ctrl.Kc.B, ctrl.Kc.C, ctrl.Kc.D),
+                             (ctrl.Kd.A, ctrl.Kd.B, ctrl.Kd.C, ctrl.Kd.D), ctrl.dt, speeds_hz,
+                             ctrl.design_speed_hz, max_zone=max_zone,
+                             unbalance=unb, progress=progress)
+
+
 def _finish(ctrl: Controller, model: Model, speeds_hz: np.ndarray, max_zone: str,
             unbalance_node: str | None, progress, config_text: str = "") -> Controller:
-    unb = ([(unbalance_node, 1e-4, 0.0)] if unbalance_node else config_unbalance(config_text))
-    v = verify_controller(model, (ctrl.Kc.A, ctrl.Kc.B, ctrl.Kc.C, ctrl.Kc.D),
-                          (ctrl.Kd.A, ctrl.Kd.B, ctrl.Kd.C, ctrl.Kd.D), ctrl.dt, speeds_hz,
-                          ctrl.design_speed_hz, max_zone=max_zone,
-                          unbalance=unb, progress=progress)
+    """Verify ``ctrl`` at ``speeds_hz``, then its loop curves, notes and reasons."""
+    v = _verify(ctrl, model, speeds_hz, max_zone, unbalance_node, progress, config_text)
     ctrl.verification = v
     gap = np.asarray(getattr(model, "gap", np.nan), float)
     ctrl.gap_m = float(np.min(gap)) if gap.size else float("nan")
@@ -243,6 +250,19 @@ def rotor_mode_shift(model: Model, Kc: H.SS, speed_hz: float = 0.0) -> dict:
 RELAX_FACTOR, RELAX_MAX = 2.0, 10
 
 
+def retry_errors() -> tuple[type[BaseException], ...]:
+    """The errors a relaxed retry of :func:`synth_hinf` may end in and that leave the first
+    design's result: an ill-posed or unsynthesisable weight set (InputError from the
+    well-posedness checks or the weight derivation; CheckFailed: no admissible gamma, the
+    time limit, the synthesis process died), a singular or non-convergent decomposition
+    (numpy/scipy LinAlgError: freqsep's Schur/Sylvester, the solves) and SLICOT's own errors
+    (slycot.exceptions.SlycotError, the base of its arithmetic and parameter errors).
+    Anything else is a bug and propagates."""
+    from slycot.exceptions import SlycotError
+
+    return (InputError, CheckFailed, np.linalg.LinAlgError, SlycotError)
+
+
 def synth_hinf(model: Model, config_text: str, weights: Weights, speeds_hz: np.ndarray,
                design_speed_hz: float = 0.0, cutoff_hz: float = 1000.0,
                sample_rate_hz: float = 1e4, discretisation: str = "tustin",
@@ -259,6 +279,8 @@ def synth_hinf(model: Model, config_text: str, weights: Weights, speeds_hz: np.n
     is verified at every speed and returned. A given weights file is used as it is."""
     args = (design_speed_hz, cutoff_hz, sample_rate_hz, discretisation, gamma_backoff,
             gamma_rtol, timeout_s, max_zone, model_path, unbalance_node)
+    design = (design_speed_hz, cutoff_hz, sample_rate_hz, discretisation, gamma_backoff,
+              gamma_rtol, timeout_s, model_path)
     ctrl = _synth_hinf_once(model, config_text, weights, speeds_hz, *args, progress=progress)
     from .control.weights import DERIVED_SOURCE, plant_weights
 
@@ -273,15 +295,23 @@ def synth_hinf(model: Model, config_text: str, weights: Weights, speeds_hz: np.n
     screen = np.unique([float(design_speed_hz), float(np.min(speeds_hz)),
                         float(np.max(speeds_hz))])
     unb = config_unbalance(config_text)
+    expected = retry_errors()
     for k in range(1, RELAX_MAX + 1):
         rules[key] = first * RELAX_FACTOR**k
         try:
             w = plant_weights(model, unb, sample_rate_hz, rules)
-            c = _synth_hinf_once(model, config_text, w, screen, *args)
-        except Exception:  # noqa: BLE001 - a failed retry leaves the first design's result
+            c, aug = _design_hinf(model, config_text, w, *design)
+            # screened out at the first unstable loop (a reason verification would give),
+            # else verified at the screen speeds; a failed one needs no curves or sigma
+            if _unstable_at(c, model, screen):
+                continue
+            if _verify(c, model, screen, max_zone, unbalance_node, None, config_text).reasons:
+                continue
+            # the same (deterministic) design verified at every speed: not synthesised again
+            c = _complete_hinf(c, aug, w, model, config_text, speeds_hz, sample_rate_hz,
+                               max_zone, unbalance_node, progress)
+        except expected:  # a failed retry leaves the first design's result
             continue
-        if c.verified:
-            c = _synth_hinf_once(model, config_text, w, speeds_hz, *args, progress=progress)
         if c.verified:
             c.notes.insert(0, (
                 f"weights derived from the plant: the first design (rotor target "
@@ -298,6 +328,24 @@ def synth_hinf(model: Model, config_text: str, weights: Weights, speeds_hz: np.n
     return ctrl
 
 
+def _unstable_at(ctrl: Controller, model: Model, speeds_hz: np.ndarray) -> bool:
+    """Whether the loop is unstable at one of ``speeds_hz``, continuous or sampled: the
+    stability test of :func:`verify_controller` (the same matrices and eigenvalues, so
+    True exactly when its verification would give an instability reason), without its
+    frequency responses, margins and unbalance sweep."""
+    from .control.verify import closed_loop_matrix, digital_loop_matrix
+
+    Kc, Kd = ctrl.Kc, ctrl.Kd
+    for sp in speeds_hz:
+        pl = full_plant(model, float(sp))
+        if np.linalg.eigvals(closed_loop_matrix(pl, Kc.A, Kc.B, Kc.C, Kc.D)).real.max() >= 0:
+            return True
+        zd = np.linalg.eigvals(digital_loop_matrix(pl, ctrl.dt, Kd.A, Kd.B, Kd.C, Kd.D))
+        if np.abs(zd).max() >= 1:
+            return True
+    return False
+
+
 def _synth_hinf_once(model: Model, config_text: str, weights: Weights, speeds_hz: np.ndarray,
                      design_speed_hz: float = 0.0, cutoff_hz: float = 1000.0,
                      sample_rate_hz: float = 1e4, discretisation: str = "tustin",
@@ -306,7 +354,23 @@ def _synth_hinf_once(model: Model, config_text: str, weights: Weights, speeds_hz
                      model_path: str | Path | None = None, unbalance_node: str | None = None,
                      progress=None) -> Controller:
     """H-inf controller 2 designed on the second-order reduced model at ``design_speed_hz``,
-    post-processed (freqsep, eq. 7.13 high-pass), discretised, verified on the full model.
+    post-processed (freqsep, eq. 7.13 high-pass), discretised (:func:`_design_hinf`),
+    verified on the full model (:func:`_complete_hinf`)."""
+    ctrl, aug = _design_hinf(model, config_text, weights, design_speed_hz, cutoff_hz,
+                             sample_rate_hz, discretisation, gamma_backoff, gamma_rtol,
+                             timeout_s, model_path, progress)
+    return _complete_hinf(ctrl, aug, weights, model, config_text, speeds_hz, sample_rate_hz,
+                          max_zone, unbalance_node, progress)
+
+
+def _design_hinf(model: Model, config_text: str, weights: Weights,
+                 design_speed_hz: float = 0.0, cutoff_hz: float = 1000.0,
+                 sample_rate_hz: float = 1e4, discretisation: str = "tustin",
+                 gamma_backoff: float = 0.1, gamma_rtol: float = 1e-2,
+                 timeout_s: float = 120.0, model_path: str | Path | None = None,
+                 progress=None) -> tuple[Controller, H.Augmented]:
+    """The H-inf design of :func:`_synth_hinf_once`, not yet verified: (controller, the
+    augmented design plant, SI).
 
     ``gamma_backoff``: the controller is computed at gamma = (1 + backoff) x the best gamma
     the bisection achieved (a near-optimal H-inf controller is fragile: on this model the one
@@ -370,8 +434,6 @@ def _synth_hinf_once(model: Model, config_text: str, weights: Weights, speeds_hz
         Kp = H.series_siso(Kp, weights.highpass)
         notes.append(f"multiplied by the high-pass {weights.highpass.describe()} (eq. 7.13)")
     gamma_post = H.hinf_norm(H.lft(aug, Kp))
-    f_sig = np.logspace(-1, np.log10(0.5 * sample_rate_hz), 500)
-    sigma = H.channel_sigma(aug, Kp, weights, gamma_post, f_sig)
     notes.append(f"H-inf norm with the post-processed controller on the design plant: "
                  f"{gamma_post:.5g}")
     Kd = H.discretise(Kp, dt, discretisation)
@@ -383,11 +445,22 @@ def _synth_hinf_once(model: Model, config_text: str, weights: Weights, speeds_hz
                       weights_text=weights.text, notes=notes)
     ctrl.info["well_posedness"] = wp
     ctrl.info["bisection"] = [[float(g), float(n)] for g, n in bis.history]
-    ctrl.sigma, ctrl.sigma_freqs_hz = sigma, f_sig
-    ctrl = _finish(ctrl, model, speeds_hz, max_zone, unbalance_node, progress,
-                   config_text)
-    ctrl.info["rotor_mode"] = rotor_mode_shift(model, Kp, design_speed_hz)
+    return ctrl, aug
+
+
+def _complete_hinf(ctrl: Controller, aug: H.Augmented, weights: Weights, model: Model,
+                   config_text: str, speeds_hz: np.ndarray, sample_rate_hz: float,
+                   max_zone: str, unbalance_node: str | None, progress) -> Controller:
+    """A designed H-inf controller's weighted-channel singular values (design plant),
+    verification at ``speeds_hz`` (:func:`_finish`) and rotor-mode shift."""
+    f_sig = np.logspace(-1, np.log10(0.5 * sample_rate_hz), 500)
+    ctrl.sigma = H.channel_sigma(aug, ctrl.Kc, weights, ctrl.gamma_post, f_sig)
+    ctrl.sigma_freqs_hz = f_sig
+    ctrl = _finish(ctrl, model, speeds_hz, max_zone, unbalance_node, progress, config_text)
+    ctrl.info["rotor_mode"] = rotor_mode_shift(model, ctrl.Kc, ctrl.design_speed_hz)
     return ctrl
+
+
 
 
 def synth_mixsyn(model: Model, config_text: str, weights_spec: dict | None,

@@ -163,3 +163,75 @@ def test_loop_margins_on_frd_analytic():
     pm = 180 + np.degrees(-np.pi / 2 - np.arctan(wc) - np.arctan(wc / 2))
     assert m["pm_deg"] == pytest.approx(pm, abs=1e-2)
     assert m["gm_lower_db"] == -np.inf
+
+
+# ------------------------------------------------------------------------------------------
+# issue 21: the fast evaluations against the ones they replace
+
+
+def test_frd_margins_is_python_controls_algorithm():
+    """frd_margins (the spline evaluated per grid) returns exactly what python-control's
+    stability_margins on the same FRD returns, for a loop with several gain and phase
+    crossings, a sharp resonance and a delay; stab=False changes none of GM, PM and their
+    frequencies."""
+    import warnings
+
+    from rotorcli.control.verify import frd_margins
+
+    w = np.logspace(0, 4, 900)
+    s = 1j * w
+    res = 2e5 / (s**2 + 2 * 0.01 * 300 * s + 300.0**2)  # lightly damped mode at 300 rad/s
+    L = 40 * (s + 20) / (s * (s + 4) * (s / 2000 + 1)) * (1 + res) * np.exp(-s * 2e-4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = control.stability_margins(control.frd(L, w), returnall=True)
+        ours = frd_margins(L, w)
+        fast = frd_margins(L, w, stab=False)
+    assert len(np.atleast_1d(ref[3])) >= 2 and len(np.atleast_1d(ref[4])) >= 2
+    for a, b in zip(ref, ours, strict=True):
+        np.testing.assert_array_equal(np.atleast_1d(a), np.atleast_1d(b))
+    for k in (0, 1, 3, 4):
+        np.testing.assert_array_equal(np.atleast_1d(ref[k]), np.atleast_1d(fast[k]))
+
+
+def test_modal_and_synchronous_frf_against_direct_solves(model):
+    """The modal full-model responses (one eigendecomposition per speed) equal direct
+    solves of the dynamic stiffness to 1e-7 of the largest response; the batched
+    synchronous sweep equals one direct solve per speed; the Schur-based state-space
+    response equals a solve per point on a badly scaled 200-state loop."""
+    from rotorcli.control.verify import (
+        _ss_frf_schur,
+        full_frf,
+        full_modal,
+        full_plant,
+        synchronous_frf,
+    )
+
+    f = np.unique(np.concatenate([np.logspace(0, 3.5, 200), [137.0, 137.5]]))
+    for sp in (0.0, 120.0):
+        d = full_frf(model, f, sp, method="direct")
+        m = full_frf(model, f, sp, method="modal")
+        for k in ("rel_u", "abs_u", "rel_d", "abs_d"):
+            x, y = getattr(d, k), getattr(m, k)
+            assert np.abs(x - y).max() <= 1e-7 * np.abs(x).max(), (sp, k)
+        mod = full_modal(model, sp)
+        lam = np.linalg.eigvals(full_plant(model, sp).A)  # the same open-loop poles
+        assert max(np.min(np.abs(mod.lam - z)) / abs(z) for z in lam) < 1e-7
+    Fu = np.zeros((model.n_dof, 1), complex)
+    Fu[3, 0], Fu[4, 0] = 1.0, -1j
+    speeds = np.array([5.0, 60.0, 140.0])
+    sy = synchronous_frf(model, speeds, Fu)
+    for i, sp in enumerate(speeds):
+        one = full_frf(model, np.array([sp]), sp, extra_forces=Fu, method="direct")
+        np.testing.assert_allclose(sy.abs_w[i], one.abs_w[0], rtol=1e-12, atol=0)
+        np.testing.assert_allclose(sy.rel_u[i], one.rel_u[0], rtol=1e-12, atol=0)
+    pl = full_plant(model, 40.0)
+    A, B, C = pl.A, pl.Bu, pl.Crel
+    sv = 2j * np.pi * np.array([3.0, 50.0, 137.0, 900.0])
+    H = _ss_frf_schur(A, B, C, np.zeros((C.shape[0], B.shape[1])), sv)
+    eye = np.eye(A.shape[0])
+    Hd = np.stack([C @ np.linalg.solve(x * eye - A, B) for x in sv])
+    # two evaluations of this 200-state model near its 137 Hz mode agree to ~3e-8 (see
+    # test_sign_convention_closed_loop_equals_verification); unbalanced, the Schur route
+    # was 4e-5 off
+    assert np.abs(H - Hd).max() <= 1e-7 * np.abs(Hd).max()

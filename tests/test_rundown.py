@@ -193,6 +193,49 @@ def test_bad_inputs_exit_2_and_write_nothing(built):
               "-o", out, "--json"])
     assert r.exit_code == 0, r.output
     assert _json(r)["controller"] == "pd" and out.exists()
+    # a given unbalance: one engine run, the spin-up and coast-down, each second once
+    s = _json(r)
+    assert s["engine_calls"] == 1
+    assert s["simulated_s"] == pytest.approx(_recorded_s(out), abs=1e-9)
+
+
+def _recorded_s(path: Path) -> float:
+    """Length s of a run-down's spin-up + coast-down from its attributes (whole control
+    periods after the cut)."""
+    import math
+
+    from rotorcli.sim import profile as P
+
+    with h5py.File(path) as f:
+        at = dict(f.attrs)
+    drag = P.parse_drag(str(at["drag"]))
+    cut, cut_hz, end, rate = (float(at[k]) for k in ("cut_time_s", "cut_speed_hz", "end_hz",
+                                                     "control_rate_hz"))
+    coast = P.coast_time(drag, cut_hz, end) if cut_hz > end else 0.0
+    return math.ceil((cut + coast) * rate) / rate
+
+
+def test_engine_work_is_counted_and_nothing_is_simulated_twice(uncontrolled):
+    """Issue 21: `--json` and the artifact give the engine's runs and simulated seconds. The
+    calibrated uncontrolled run-down is the linear calibration spin-up plus one run (the
+    spin-up to the touchdown and the coast-down, which is also the nonlinear check run) when
+    the first scale touched down: no detection pass, no separate check run."""
+    from rotorcli.sim import profile as P
+
+    out, s = uncontrolled
+    with h5py.File(out) as f:
+        at = dict(f.attrs)
+        steps = int(f["calibration"].attrs["nonlinear_steps"])
+        t_end = float(f["series/time"][-1])
+    assert s["engine_calls"] == at["engine_calls"] == 2 + steps
+    assert at["simulated_s"] == pytest.approx(s["simulated_s"])
+    rec = _recorded_s(out)
+    assert rec - 1.0 / at["sample_rate_hz"] - 1e-9 <= t_end < rec  # the records end with it
+    t_lin = P.spinup_time(P.parse_spinup("ramp:5"), P.parse_drag(P.DEFAULT_DRAG), 100.0)
+    if steps == 0:
+        assert s["simulated_s"] == pytest.approx(t_lin + rec, abs=1e-9)
+    else:
+        assert s["simulated_s"] > t_lin + rec
 
 
 def test_measure_impulse_closed_loop_lowers_rotor_peak(built):

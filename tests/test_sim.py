@@ -354,3 +354,85 @@ def test_truth_effects_on_the_model(virtual):
     ecc2, ecc4 = off[1] - off[0], off[2] - off[0]
     assert ecc2 > 0  # x1 eccentricity is +1e-5 m: the bearing pulls the rotor towards +x
     assert ecc4 / ecc2 > 4.0
+
+
+# -- the drive cut at the first touchdown, in the same run (issue 21) ----------------------
+def test_cut_at_first_contact_equals_a_run_on_the_cut_profile(nominal):
+    """A run cut at its first contact (the period holding it integrated again on the new
+    profile) gives the records of a run made on the cut profile from the start: sensors with
+    noise, contacts and modal state bit-for-bit, and it is no longer than that profile."""
+    plant = make_plant(nominal)
+    dt = 1e-4  # the default 10 kHz control rate
+    n = 60_000
+    t = np.arange(n + 1) * dt
+    sweep = 40.0 + 2.0 * t  # through the 43.4 Hz critical, touchdown on the way up
+    cuts = []
+
+    def coast(t_c):
+        cuts.append(t_c)
+        k = int(np.floor(t_c / dt))
+        out = sweep[:k + 1 + 15_000].copy()
+        out[k + 1:] = sweep[k] - 5.0 * (t[k + 1:k + 1 + 15_000] - t[k])
+        return out
+
+    kw = dict(unbalance=[("R5", 0.004 * 0.04, 0.0)], record_rate_hz=2000.0, seed=5,
+              sensors=Sensors(internal_noise_m=1e-7), record_state=True)
+    cut = simulate(plant, n * dt, speed_hz=sweep, cut=coast, **kw)
+    assert len(cuts) == 1 and cut.info["cut_time_s"] == pytest.approx(cuts[0])
+    speed = cut.info["speed_profile_hz"]
+    ref = simulate(plant, (len(speed) - 1) * dt, speed_hz=speed, **kw)
+    assert cut.info["simulated_s"] == pytest.approx((len(speed) - 1) * dt)
+    assert len(cut.time) == len(ref.time) < n // 5
+    for name in ("internal", "external", "current", "eta", "speed_hz"):
+        np.testing.assert_array_equal(getattr(cut, name), getattr(ref, name), err_msg=name)
+    for k in ref.contacts:
+        np.testing.assert_array_equal(cut.contacts[k], ref.contacts[k], err_msg=k)
+    assert cut.contacts["time_s"][0] == pytest.approx(cuts[0], abs=dt)
+    # no contact before cut_before_s: the run goes on as it was
+    late = simulate(plant, n * dt, speed_hz=sweep, cut=coast, cut_before_s=0.01, **kw)
+    assert len(cuts) == 1 and "cut_time_s" not in late.info and len(late.time) == n // 5
+
+
+def test_modal_controller_keeps_the_transfer_and_falls_back_when_ill_conditioned():
+    """The controller in real modal coordinates (block-diagonal Ad) has the same Markov
+    parameters C A^k B; a defective (Jordan) Ad keeps its dense form."""
+    from rotorcli.sim.engine import modal_controller
+
+    rng = np.random.default_rng(2)
+    nc = 12
+    A = rng.normal(size=(nc, nc))
+    A *= 0.95 / np.max(np.abs(np.linalg.eigvals(A)))
+    B, C = rng.normal(size=(nc, 3)), rng.normal(size=(2, nc))
+    Az, Bz, Cz, blk = modal_controller(A, B, C)
+    assert len(blk) > 2 and np.all(np.diff(blk) <= 2)
+    inside = np.zeros_like(Az, dtype=bool)
+    for b0, b1 in zip(blk[:-1], blk[1:], strict=True):
+        inside[b0:b1, b0:b1] = True
+    assert np.all(Az[~inside] == 0)
+    x, z = B.copy(), Bz.copy()
+    for _ in range(30):
+        np.testing.assert_allclose(Cz @ z, C @ x, atol=1e-10 * np.abs(C @ B).max())
+        x, z = A @ x, Az @ z
+    J = np.eye(4) * 0.5 + np.diag(np.ones(3), 1)  # one Jordan block: no eigenvector basis
+    Aj, _, _, bj = modal_controller(J, np.ones((4, 1)), np.ones((1, 4)))
+    assert list(bj) == [0, 4] and np.array_equal(Aj, J)
+
+
+def test_mode_blocks_find_the_uncoupled_groups():
+    """A block-diagonal matrix with its rows and columns shuffled: the groups come back."""
+    from rotorcli.sim.engine import mode_blocks
+
+    rng = np.random.default_rng(0)
+    sizes = [3, 1, 4, 2]
+    M = np.zeros((10, 10))
+    o = 0
+    for s in sizes:
+        M[o:o + s, o:o + s] = rng.normal(size=(s, s)) + 5 * np.eye(s)
+        o += s
+    p = rng.permutation(10)
+    perm, blk = mode_blocks(M[np.ix_(p, p)], np.zeros((10, 10)), np.zeros((10, 10)))
+    assert sorted(np.diff(blk)) == sorted(sizes)
+    Q = M[np.ix_(p, p)][np.ix_(perm, perm)]
+    for b0, b1 in zip(blk[:-1], blk[1:], strict=True):
+        Q[b0:b1, b0:b1] = 0
+    assert not np.any(Q)

@@ -388,3 +388,56 @@ def test_hinf_sigma_and_figures(hinf_run, tmp_path):
         ch = {k: (g[f"{k}_sigma"][()], g[f"{k}_bound"][()], k) for k in keys}
         png = save_png(sigma_figure(g["frequency_hz"][()], ch, gam), tmp_path / "s.png")
     assert png.stat().st_size > 10_000
+
+
+# ------------------------------------------------------------------------------------------
+# derived weights: the relaxation retries catch only the errors they expect
+
+
+def _relax_setup(monkeypatch, retry_error: BaseException):
+    """synth_hinf with a stubbed first design that fails verification on derived weights
+    and retries that raise ``retry_error``; returns (call counter, first controller)."""
+    import rotorcli.control.weights as W
+    import rotorcli.synth as S
+
+    first = S.Controller("hinf", ["x1"], None, None, "tustin", np.ones(1), np.ones(1), 2,
+                         "", "", verified=False, reasons=["stub failure"])
+    calls = {"n": 0}
+
+    def once(*args, **kw):  # the first design
+        calls["n"] += 1
+        return first
+
+    def design(*args, **kw):  # every relaxed retry
+        calls["n"] += 1
+        raise retry_error
+
+    monkeypatch.setattr(S, "_synth_hinf_once", once)
+    monkeypatch.setattr(S, "_design_hinf", design)
+    monkeypatch.setattr(W, "plant_weights", lambda *a, **k: object())
+    w = W.Weights("", W.DERIVED_SOURCE, {}, None, None,
+                  {"derived_from_plant": {"rules": {"rotor_target_dc_per_static": 1.2}}})
+    return S, w, calls, first
+
+
+@pytest.mark.parametrize("make", [
+    lambda: __import__("rotorcli.errors", fromlist=["x"]).CheckFailed("no gamma"),
+    lambda: __import__("rotorcli.errors", fromlist=["x"]).InputError("ill-posed"),
+    lambda: np.linalg.LinAlgError("schur did not converge"),
+    lambda: __import__("slycot.exceptions", fromlist=["x"]).SlycotArithmeticError("sb10fd", 2),
+])
+def test_relaxation_skips_expected_retry_errors(monkeypatch, make):
+    S, w, calls, first = _relax_setup(monkeypatch, make())
+    out = S.synth_hinf(None, "", w, np.array([0.0, 100.0]))
+    assert out is first and not out.verified
+    assert calls["n"] == 1 + S.RELAX_MAX  # every retry was tried, each failure skipped
+    assert "did not give a design that passes" in out.notes[-1]
+
+
+@pytest.mark.parametrize("exc", [ZeroDivisionError("bug"), KeyError("bug"),
+                                 TypeError("bug")])
+def test_relaxation_propagates_unexpected_errors(monkeypatch, exc):
+    S, w, calls, _ = _relax_setup(monkeypatch, exc)
+    with pytest.raises(type(exc)):
+        S.synth_hinf(None, "", w, np.array([0.0, 100.0]))
+    assert calls["n"] == 2  # the first design, then the first retry raised

@@ -127,7 +127,7 @@ def identify(
                    "writes them for editing")
     with progress_bar("identify") as prog:
         ident = identify(m, rig, prm, recs, progress=prog, require_convergence=False)
-        ps = param_system(m, rig, prm)
+        ps = ident.system if ident.system is not None else param_system(m, rig, prm)
         m_id = identified_model(m, ps, ident.theta)
         result = build_identified(rig, config_text, m_id)
         red = reduce(m_id, "second-order", cutoff_hz)
@@ -154,6 +154,11 @@ def identify(
                f"{ident.fit_before['overall']:.4f} -> {ident.fit_after['overall']:.4f}")
     for i, name in enumerate(ident.names):
         typer.echo(f"  {name:28s} {parameter_line(ident, i)}")
+    for row in s.get("bearing_constants", []):
+        se = (f" +- {row['k0_stderr']:.4g}" if row["k0_stderr"] is not None else "")
+        typer.echo(f"  k0 {row['axis']} at {row['bias_a']:g} A (from kn and ki, eq. 5.12): "
+                   f"{row['k0']:.4g}{se} N m^2/A^2, g0 {row['g0_m'] * 1e3:.4g} mm "
+                   f"(nominal {row['k0_nominal']:.4g}, {row['g0_nominal_m'] * 1e3:.4g} mm)")
     for note in explain_correlations(ident):
         typer.echo(f"  note: {note}")
     typer.echo("  natural frequencies of each member alone, Hz:")

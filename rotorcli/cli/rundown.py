@@ -144,6 +144,7 @@ def rundown(
                + (f" and {len(pngs)} figures" if pngs else ""))
     for line in res.summary_text.splitlines()[1:]:
         typer.echo(f"  {line}")
+    typer.echo(f"  engine: {s['engine_calls']} run(s), {s['simulated_s']:.1f} s simulated")
     if json_out:
         s["figures"] = [str(p) for p in pngs]
         emit_json(s)

@@ -128,36 +128,166 @@ class FRF:
     abs_w: np.ndarray | None = None
 
 
-def full_frf(model: Model, freqs_hz: np.ndarray, speed_hz: float = 0.0,
-             extra_forces: np.ndarray | None = None, chunk: int = 128) -> FRF:
-    """Direct solves of the dynamic stiffness ``K - w^2 M + j w (C - Omega G)`` (eq. 3.20);
-    the current inputs go through the model's actuator (:func:`actuator_frf`).
-
-    ``extra_forces`` (n, k) complex: further force patterns (e.g. a rotating unbalance).
-    """
-    kn, ki = bearing_gains(model.kn, model.ki, model.bias_current, model.bearing_constant,
-                           model.gap, None)
-    M, C, G, K = mechanical_matrices(model)
-    Kb = K - model.Bf @ np.diag(kn) @ model.Bf.T
-    Dm = C - TWO_PI * speed_hz * G
-    a = len(model.axes)
+def _frf_inputs(model: Model, extra_forces: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """(Bq (n, 2a [+ k]) complex force patterns [ki Bf, rotor force, extra], Cy (ny, n))."""
+    _, ki = bearing_gains(model.kn, model.ki, model.bias_current, model.bearing_constant,
+                          model.gap, None)
     cols = [model.Bf * ki, rotor_force_matrix(model)]
     if extra_forces is not None:
         cols.append(extra_forces)
-    Bq = np.hstack(cols).astype(complex)
-    Cy = np.vstack([model.C_internal, model.C_external])
+    return np.hstack(cols).astype(complex), np.vstack([model.C_internal, model.C_external])
+
+
+def _dynamic_parts(model: Model, speed_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(M, Kb, Dm) (n, n): mass, stiffness with the bearings' negative stiffness, damping
+    minus the gyroscopic term at ``speed_hz``."""
+    kn, _ = bearing_gains(model.kn, model.ki, model.bias_current, model.bearing_constant,
+                          model.gap, None)
+    M, C, G, K = mechanical_matrices(model)
+    return M, K - model.Bf @ np.diag(kn) @ model.Bf.T, C - TWO_PI * speed_hz * G
+
+
+def _frf_direct(M: np.ndarray, Kb: np.ndarray, Dm: np.ndarray, Bq: np.ndarray, Cy: np.ndarray,
+                freqs_hz: np.ndarray, chunk: int = 128) -> np.ndarray:
+    """(f, ny, m) Cy (Kb - w^2 M + j w Dm)^-1 Bq by direct solves (eq. 3.20)."""
     w = TWO_PI * np.asarray(freqs_hz, dtype=float)
     out = np.zeros((len(w), Cy.shape[0], Bq.shape[1]), dtype=complex)
     for s in range(0, len(w), chunk):
         ww = w[s:s + chunk, None, None]
         Z = Kb[None] - ww**2 * M[None] + 1j * ww * Dm[None]
         out[s:s + chunk] = Cy @ np.linalg.solve(Z, np.broadcast_to(Bq, (len(ww),) + Bq.shape))
+    return out
+
+
+def energy_basis(model: Model) -> tuple[np.ndarray, np.ndarray] | None:
+    """(sq (n,) rad/s, P (n, n)): the mechanical structure's undamped modes (K P = M P sq^2,
+    P^T M P = I), speed-independent; None if K is not positive definite (a free body)."""
+    import scipy.linalg as sla
+
+    M, _, _, K = mechanical_matrices(model)
+    w2, P = sla.eigh(K, M)
+    if w2.min() <= 1e-12 * max(float(np.abs(w2).max()), 1.0):
+        return None
+    return np.sqrt(w2), P
+
+
+@dataclass
+class ModalFRF:
+    """The full model's responses at one speed in modal form (:func:`full_modal`):
+    ``H(jw) = sum_k X_k / (j w - lam_k)``, ``lam`` (2n,) the mechanical poles (rad/s),
+    ``X`` (2n, ny, m) their residues for the inputs of :func:`_frf_inputs` (no actuator).
+    ``checked``: None until compared with direct solves, then whether it agreed."""
+
+    speed_hz: float
+    lam: np.ndarray
+    X: np.ndarray
+    checked: bool | None = None
+
+    def __call__(self, freqs_hz: np.ndarray) -> np.ndarray:
+        """(f, ny, m) at ``freqs_hz`` (f,) Hz."""
+        w = TWO_PI * np.asarray(freqs_hz, dtype=float)
+        R = 1.0 / (1j * w[:, None] - self.lam[None])  # (f, 2n)
+        nl, ny, m = self.X.shape
+        return (R @ self.X.reshape(nl, ny * m)).reshape(len(w), ny, m)
+
+
+def _modal(M: np.ndarray, Kb: np.ndarray, Dm: np.ndarray, Bq: np.ndarray, Cy: np.ndarray,
+           basis: tuple[np.ndarray, np.ndarray], speed_hz: float = 0.0) -> ModalFRF:
+    """:func:`_frf_direct` by eigenvectors: the first-order form in the energy coordinates
+    ``[S eta; eta']`` (q = P eta, S = diag(sq)) is nearly normal, so its eigenvectors are
+    well conditioned; then ``H = C V diag(1 / (j w - lambda)) V^-1 B`` (nothing truncated).
+    One O(n^3) decomposition per speed, O(n) per frequency and channel."""
+    import scipy.linalg as sla
+
+    sq, P = basis
+    n = len(sq)
+    A = np.block([[np.zeros((n, n)), np.diag(sq)],
+                  [-(P.T @ Kb @ P) / sq[None, :], -(P.T @ Dm @ P)]])
+    lam, V = sla.eig(A)
+    CV = (Cy @ P / sq[None, :]) @ V[:n]
+    WB = np.linalg.solve(V, np.vstack([np.zeros_like(P.T @ Bq), P.T @ Bq]))
+    return ModalFRF(float(speed_hz), lam, CV.T[:, :, None] * WB[:, None, :])
+
+
+def full_modal(model: Model, speed_hz: float = 0.0,
+               basis: tuple[np.ndarray, np.ndarray] | None = None) -> ModalFRF | None:
+    """The full model's :class:`ModalFRF` at ``speed_hz`` (inputs: current demand, rotor
+    force), to evaluate at several frequency sets (:func:`full_frf` ``modal=``) and whose
+    ``lam`` are the open-loop poles of :func:`full_plant` with an ideal actuator (a real
+    actuator only adds real poles); None if the structure has no :func:`energy_basis`."""
+    basis = energy_basis(model) if basis is None else basis
+    if basis is None:
+        return None
+    M, Kb, Dm = _dynamic_parts(model, speed_hz)
+    Bq, Cy = _frf_inputs(model, None)
+    return _modal(M, Kb, Dm, Bq, Cy, basis, speed_hz)
+
+
+def full_frf(model: Model, freqs_hz: np.ndarray, speed_hz: float = 0.0,
+             extra_forces: np.ndarray | None = None, chunk: int = 128,
+             method: str = "auto", basis: tuple[np.ndarray, np.ndarray] | None = None,
+             check: int = 8, tol: float = 1e-6, modal: ModalFRF | None = None) -> FRF:
+    """Responses of the dynamic stiffness ``K - w^2 M + j w (C - Omega G)`` (eq. 3.20); the
+    current inputs go through the model's actuator (:func:`actuator_frf`).
+
+    ``extra_forces`` (n, k) complex: further force patterns (e.g. a rotating unbalance).
+    ``method``: ``direct`` (a solve per frequency), ``modal`` (:func:`_modal`, exact to
+    rounding) or ``auto``: modal when more than ``check`` frequencies are asked, checked
+    against direct solves at ``check`` of them, direct everywhere if they differ by more
+    than ``tol`` of the largest |H| there. ``basis``: :func:`energy_basis` (reused across
+    speeds; computed if None). ``modal``: :func:`full_modal` of this model at ``speed_hz``
+    (reused across frequency sets; only without ``extra_forces``), checked once.
+    """
+    if method not in ("auto", "modal", "direct"):
+        raise ValueError(f"method {method!r}")
+    if modal is not None and (extra_forces is not None or modal.speed_hz != speed_hz):
+        raise ValueError("modal= is for the same speed and no extra forces")
+    M, Kb, Dm = _dynamic_parts(model, speed_hz)
+    Bq, Cy = _frf_inputs(model, extra_forces)
+    a = len(model.axes)
+    freqs_hz = np.asarray(freqs_hz, float)
+    out = None
+    if method == "modal" or (method == "auto" and len(freqs_hz) > check):
+        if modal is None:
+            basis = energy_basis(model) if basis is None else basis
+            modal = _modal(M, Kb, Dm, Bq, Cy, basis, speed_hz) if basis is not None else None
+        if modal is not None and modal.checked is not False:
+            out = modal(freqs_hz)
+            if method == "auto" and modal.checked is None:
+                pick = np.unique(np.linspace(0, len(freqs_hz) - 1, check).astype(int))
+                Hd = _frf_direct(M, Kb, Dm, Bq, Cy, freqs_hz[pick], chunk)
+                scale = max(float(np.abs(Hd).max()), np.finfo(float).tiny)
+                modal.checked = bool(float(np.abs(out[pick] - Hd).max()) <= tol * scale)
+                if not modal.checked:
+                    out = None
+    if out is None:
+        out = _frf_direct(M, Kb, Dm, Bq, Cy, freqs_hz, chunk)
     out[:, :, :a] *= actuator_frf(model, freqs_hz)[:, None, None]  # demand -> current
-    r = FRF(np.asarray(freqs_hz, float), out[:, :a, :a], out[:, a:, :a], out[:, :a, a:2 * a],
+    r = FRF(freqs_hz, out[:, :a, :a], out[:, a:, :a], out[:, :a, a:2 * a],
             out[:, a:, a:2 * a])
     if extra_forces is not None:
         r.rel_w, r.abs_w = out[:, :a, 2 * a:], out[:, a:, 2 * a:]
     return r
+
+
+def synchronous_frf(model: Model, speeds_hz: np.ndarray, extra_forces: np.ndarray,
+                    chunk: int = 128) -> FRF:
+    """:class:`FRF` at frequency = speed for each of ``speeds_hz`` (k,) (the synchronous
+    response: each point its own speed's gyroscopic matrix), by batched direct solves."""
+    speeds_hz = np.asarray(speeds_hz, float)
+    M, C, G, K = mechanical_matrices(model)
+    _, Kb, _ = _dynamic_parts(model, 0.0)
+    Bq, Cy = _frf_inputs(model, extra_forces)
+    a = len(model.axes)
+    w = TWO_PI * speeds_hz
+    out = np.zeros((len(w), Cy.shape[0], Bq.shape[1]), dtype=complex)
+    for s in range(0, len(w), chunk):
+        ww = w[s:s + chunk, None, None]
+        Z = Kb[None] - ww**2 * M[None] + 1j * ww * (C[None] - ww * G[None])
+        out[s:s + chunk] = Cy @ np.linalg.solve(Z, np.broadcast_to(Bq, (len(ww),) + Bq.shape))
+    out[:, :, :a] *= actuator_frf(model, speeds_hz)[:, None, None]
+    return FRF(speeds_hz, out[:, :a, :a], out[:, a:, :a], out[:, :a, a:2 * a],
+               out[:, a:, a:2 * a], out[:, :a, 2 * a:], out[:, a:, 2 * a:])
 
 
 def ss_frf(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, s: np.ndarray
@@ -171,8 +301,33 @@ def ss_frf(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, s: np.nda
         CV = C @ V
         WB = np.linalg.solve(V, B)
         return np.einsum("ik,fk,kj->fij", CV, 1.0 / (s[:, None] - lam[None]), WB) + D
-    eye = np.eye(A.shape[0])
-    return np.stack([C @ np.linalg.solve(si * eye - A, B) for si in s]) + D
+    return _ss_frf_schur(A, B, C, D, s)
+
+
+def _ss_frf_schur(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, s: np.ndarray
+                  ) -> np.ndarray:
+    """:func:`ss_frf` when the eigenvectors are ill-conditioned: complex Schur form
+    A = Z T Z^H once, then one back-substitution of (s I - T) Y = Z^H B for all the points
+    at once (backward stable like a solve per point; O(n^2) per point instead of O(n^3))."""
+    import scipy.linalg as sla
+
+    # balanced first (an exact diagonal similarity, powers of 2): the unitary Schur
+    # transformations would otherwise mix rows of very different scale (stiffness and
+    # velocity blocks 1e10 apart), and lose what a pivoted solve per point keeps
+    Ab, (sc, _) = sla.matrix_balance(np.asarray(A, float), permute=False, separate=True)
+    B = np.asarray(B) / sc[:, None]
+    C = np.asarray(C) * sc[None, :]
+    T, Z = sla.schur(Ab, output="complex")
+    Bt = Z.conj().T @ B
+    n, m = Bt.shape
+    f = len(s)
+    d = s[None, :] - np.diag(T)[:, None]  # (n, f)
+    Y = np.zeros((n, f * m), complex)  # row i: y_i at every point, (f, m) flattened
+    for i in range(n - 1, -1, -1):
+        acc = T[i, i + 1:] @ Y[i + 1:] + np.tile(Bt[i], f)
+        Y[i] = (acc.reshape(f, m) / d[i][:, None]).ravel()
+    H = (C @ Z) @ Y  # (p, f m)
+    return H.reshape(-1, f, m).transpose(1, 0, 2) + D
 
 
 # --------------------------------------------------------------------------------------------
@@ -239,10 +394,80 @@ def digital_frf(Ad: np.ndarray, Bd: np.ndarray, Cd: np.ndarray, Dd: np.ndarray, 
     return H * (z ** (-delay) * zoh)[:, None, None]
 
 
+def frd_margins(L: np.ndarray, omega: np.ndarray, stab: bool = True
+                ) -> tuple[np.ndarray, ...]:
+    """python-control 0.10's ``stability_margins(frd(L, omega), returnall=True)`` for a SISO
+    response ``L`` (f,) at increasing ``omega`` (f,) rad/s, the same computation step for step:
+    the same interpolating parametric spline (``splprep`` of Re, Im on omega, weights
+    1 / (|L| + 0.001), s = 0), the same sign-change brackets, ``brentq`` roots and
+    ``minimize_scalar`` searches (so the same results and the same exceptions), but with the
+    spline evaluated once per sample grid instead of once per sample.
+    Returns (GM, PM, SM, w_180, wc, wstab) as arrays.
+
+    ``stab=False`` skips the stability-margin search (SM and wstab are returned empty): it
+    cannot change GM, PM or their frequencies, and it cannot raise either (from a
+    two-point bracket, scipy's ``minimize_scalar`` turns a failed bracket into
+    ``success=False``; ``bracket``'s other error needs 1000 downhill expansions of a
+    function that grows like |w|^3 outside the data)."""
+    import scipy.optimize as so
+    from scipy.interpolate import splev, splprep
+
+    frd = np.asarray(L, dtype=complex).ravel()
+    w = np.array(omega, dtype=float, ndmin=1)
+    if w.size < 2:
+        raise ValueError("can't smooth with only 1 frequency")
+    if frd.shape != w.shape:
+        raise TypeError("response and frequency vector sizes differ")
+    degree = 3 if w.size > 3 else w.size - 1
+    tck, _ = splprep(u=w, x=[frd.real, frd.imag], w=1.0 / (np.abs(frd) + 0.001), s=0.0,
+                     k=degree)
+
+    def ev(x: np.ndarray) -> np.ndarray:  # the spline on a grid (f,)
+        if not len(x):
+            return np.zeros(0, complex)
+        re, im = splev(np.asarray(x, float), tck, der=0)
+        return np.asarray(re) + 1.0j * np.asarray(im)
+
+    def ev1(x: float) -> complex:  # at one point, as FRD.eval does it
+        raw = splev(np.array(x, ndmin=1)[0], tck, der=0)
+        out = np.empty(1, complex)
+        out[0] = raw[0] + 1.0j * raw[1]
+        return out[0]
+
+    def _mod(x):
+        return np.abs(ev1(x)) - 1
+
+    def _arg(x):
+        return np.angle(-ev1(x))
+
+    def _dstab(x):
+        return np.abs(ev1(x) + 1.0)
+
+    Lw = ev(w)
+    widx = np.where(np.diff(np.sign(np.angle(-Lw))))[0]
+    widx = widx[np.real(Lw[widx]) <= 0]
+    w_180 = np.array([so.brentq(_arg, w[i], w[i + 1]) for i in widx])
+    w180_resp = ev(w_180)
+    widx = np.where(np.diff(np.sign(np.abs(Lw) - 1)))[0]
+    wc = np.array([so.brentq(_mod, w[i], w[i + 1]) for i in widx])
+    wc_resp = ev(wc)
+    widx, = np.where(np.diff(np.sign(np.diff(np.abs(Lw + 1.0)))) > 0) if stab else (
+        np.zeros(0, int),)
+    wstab = np.array([so.minimize_scalar(_dstab, bracket=(w[i], w[i + 1])).x for i in widx])
+    wstab = wstab[(wstab >= w[0]) * (wstab <= w[-1])]
+    ws_resp = ev(wstab)
+    with np.errstate(all="ignore"):
+        GM = 1.0 / np.abs(w180_resp)
+    PM = np.remainder(np.angle(wc_resp, deg=True), 360.0) - 180.0
+    SM = np.abs(ws_resp + 1.0)
+    return GM, PM, SM, w_180, wc, wstab
+
+
 def loop_margins(L: np.ndarray, freqs_hz: np.ndarray) -> dict:
     """Gain and phase margins of one SISO negative-feedback return ratio L (f,) sampled at
     ``freqs_hz``: python-control's ``stability_margins`` on the FRD data (crossings found
-    on its smoothed interpolation of the samples, ``returnall=True``).
+    on its smoothed interpolation of the samples, ``returnall=True``; computed by
+    :func:`frd_margins`, the same algorithm with the spline evaluated per grid).
 
     ``gm_db``: smallest gain increase to instability (-20 log10 |L| at a -180 deg crossing
     with |L| < 1; inf if none); ``gm_lower_db``: the smallest gain decrease (crossings with
@@ -251,8 +476,6 @@ def loop_margins(L: np.ndarray, freqs_hz: np.ndarray) -> dict:
     """
     import warnings
 
-    import control
-
     L = np.asarray(L, complex)
     f = np.asarray(freqs_hz, float)
     gm, gml, pm = np.inf, -np.inf, np.inf
@@ -260,8 +483,7 @@ def loop_margins(L: np.ndarray, freqs_hz: np.ndarray) -> dict:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            g, p, _, wpc, wgc, _ = control.stability_margins(control.frd(L, TWO_PI * f),
-                                                             returnall=True)
+            g, p, _, wpc, wgc, _ = frd_margins(L, TWO_PI * f, stab=False)
     except (RuntimeError, ValueError):  # its root bracketing fails on some sharp peaks
         return _margins_interp(L, f)
     for gk, wk in zip(np.atleast_1d(g), np.atleast_1d(wpc), strict=True):
@@ -439,6 +661,7 @@ def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: 
     base = np.logspace(0, np.log10(0.98 * fnyq), n_freq)
     s_dev = 0.0  # max |S_ii - 1| over speeds, axes, frequencies
     z_all: list[complex] = []  # the sampled loop's largest pole per speed
+    basis = energy_basis(model)  # speed-independent: one decomposition for every speed
     for i, sp in enumerate(speeds_hz):
         if progress:
             progress("verify", i, s_n)
@@ -448,10 +671,11 @@ def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: 
         zd = np.linalg.eigvals(digital_loop_matrix(pl, dt, Ad, Bd, Cd, Dd))
         rho[i] = np.abs(zd).max()
         z_worst = complex(zd[np.argmax(np.abs(zd))])
-        lam_ol = np.linalg.eigvals(pl.A)
+        mod = full_modal(model, float(sp), basis)  # its poles are the open-loop ones
+        lam_ol = mod.lam if mod is not None else np.linalg.eigvals(pl.A)
         extra = np.abs(np.concatenate([lam.imag, lam_ol.imag])) / TWO_PI
         f = np.unique(np.concatenate([base, extra[(extra > 1) & (extra < 0.98 * fnyq)]]))
-        fr = full_frf(model, f, sp)
+        fr = full_frf(model, f, float(sp), basis=basis, modal=mod)
         K = digital_frf(Ad, Bd, Cd, Dd, dt, f)
         cl = closed_loop_responses(fr, K)
         Sc = np.einsum("fii->fi", cl["S"])
@@ -498,10 +722,11 @@ def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: 
                            f"{z}, worse than the accepted zone {max_zone}")
     # design speed: modes and response curves
     pl = full_plant(model, design_speed_hz)
-    fo, zo = _modes(np.linalg.eigvals(pl.A))
+    mod = full_modal(model, float(design_speed_hz), basis)
+    fo, zo = _modes(mod.lam if mod is not None else np.linalg.eigvals(pl.A))
     fc, zc = _modes(np.linalg.eigvals(closed_loop_matrix(pl, Ak, Bk, Ck, Dk)))
     f = np.unique(np.concatenate([np.linspace(1.0, 200.0, 800), fo[fo < 200], fc[fc < 200]]))
-    fr = full_frf(model, f, design_speed_hz)
+    fr = full_frf(model, f, float(design_speed_hz), basis=basis, modal=mod)
     cl = closed_loop_responses(fr, digital_frf(Ad, Bd, Cd, Dd, dt, f))
     diag = np.arange(min(a, e))
     # unbalance over speed
@@ -553,28 +778,32 @@ def unbalance_sweep(model: Model, Fu: np.ndarray, me: float, Ad: np.ndarray, Bd:
     are sharp: ~1 % damping). Returns (speeds (k,), open (k, e), closed (k, e), current
     demand amplitude (k, a) A)."""
 
-    def at(sp: float) -> tuple[np.ndarray, np.ndarray]:
-        fr1 = full_frf(model, np.array([sp]), sp, extra_forces=Fu)
-        K1 = digital_frf(Ad, Bd, Cd, Dd, dt, np.array([sp]))
+    def at(sp: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(open (k, e), closed (k, e), current (k, a)) at the speeds ``sp`` (k,)."""
+        if not len(sp):
+            return (np.zeros((0, len(model.external_axes))),) * 2 + (
+                np.zeros((0, len(model.axes))),)
+        fr1 = synchronous_frf(model, sp, Fu)
+        K1 = digital_frf(Ad, Bd, Cd, Dd, dt, sp)
         c1 = closed_loop_responses(fr1, K1)
-        amp = me * (TWO_PI * sp) ** 2
-        cur = amp * np.abs((K1 @ c1["rel_w"])[0, :, 0])
-        return (amp * np.abs(fr1.abs_w[0, :, 0]), amp * np.abs(c1["abs_w"][0, :, 0]), cur)
+        amp = (me * (TWO_PI * sp) ** 2)[:, None]
+        cur = amp * np.abs((K1 @ c1["rel_w"])[:, :, 0])
+        return (amp * np.abs(fr1.abs_w[:, :, 0]), amp * np.abs(c1["abs_w"][:, :, 0]), cur)
 
-    sp = list(np.asarray(speeds_hz, float))
-    res = [at(x) for x in sp]
+    sp = np.asarray(speeds_hz, float)
+    res = at(sp)
     extra = []
     for curve in (0, 1):
-        y = np.array([r[curve].max() for r in res])
+        y = res[curve].max(axis=1)
         for k in range(1, len(sp) - 1):
             if y[k] >= y[k - 1] and y[k] >= y[k + 1]:
                 extra.extend(np.linspace(sp[k - 1], sp[k + 1], refine + 2)[1:-1])
-    for x in extra:
-        sp.append(float(x))
-        res.append(at(float(x)))
+    ex = np.asarray(extra, float)
+    res2 = at(ex)
+    sp = np.concatenate([sp, ex])
     order = np.argsort(sp)
-    return (np.asarray(sp)[order], np.array([res[i][0] for i in order]),
-            np.array([res[i][1] for i in order]), np.array([res[i][2] for i in order]))
+    return (sp[order],) + tuple(np.concatenate([x, y])[order] for x, y in zip(res, res2,
+                                                                              strict=True))
 
 
 @dataclass
@@ -614,12 +843,15 @@ def loop_curves(model: Model, Kd: tuple, dt: float, speeds_hz, n_freq: int = 600
     dense = (low[:, None] * (1 + 0.04 * np.linspace(-1, 1, 25)[None] ** 3)).ravel()
     f = np.unique(np.concatenate([np.logspace(0, np.log10(0.98 * fny), n_freq), ex,
                                   dense[(dense > 1) & (dense < 0.98 * fny)]]))
+    basis = energy_basis(model)
+    modal = [full_modal(model, float(sp), basis) for sp in speeds_hz]  # one per speed
+
     def curves(fq: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         K = digital_frf(Ad, Bd, Cd, Dd, dt, fq)
         S, KS, L = (np.zeros((len(speeds_hz), len(fq), len(model.axes)), complex)
                     for _ in range(3))
         for i, sp in enumerate(speeds_hz):
-            cl = closed_loop_responses(full_frf(model, fq, sp), K)
+            cl = closed_loop_responses(full_frf(model, fq, float(sp), modal=modal[i]), K)
             S[i] = np.einsum("fii->fi", cl["S"])
             KS[i] = np.einsum("fii->fi", K @ cl["S"])
             L[i] = cl["L"]

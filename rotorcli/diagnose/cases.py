@@ -269,15 +269,29 @@ def local_stiffness(rig: dict[str, Any], node: str) -> float:
     return float(1.0 / np.linalg.solve(K, F)[j])
 
 
+def _draw_geometry(rng: np.random.Generator) -> str:
+    return str(rng.choice(["thesis", "case_study", "random", "random"],
+                          p=[0.15, 0.35, 0.25, 0.25]))
+
+
+def _draw_kind(rng: np.random.Generator) -> str:
+    return str(rng.choice(["clean", "single", "pair", "outside"], p=[0.2, 0.4, 0.2, 0.2]))
+
+
+def draw_kind(seed: int) -> str:
+    """The kind :func:`make_case` draws for ``seed`` (without building the case)."""
+    rng = np.random.default_rng(seed)
+    _draw_geometry(rng)
+    return _draw_kind(rng)
+
+
 def make_case(seed: int, geometry: str | None = None, kind: str | None = None) -> Case:
     """Draw case ``seed``: geometry ('thesis', 'case_study' (the generated rig at its mid
     geometry) or 'random'), kind (clean 20 %, single 40 %, pair 20 %, outside 20 %) and
     the effects."""
     rng = np.random.default_rng(seed)
-    geometry = geometry or str(rng.choice(["thesis", "case_study", "random", "random"],
-                                          p=[0.15, 0.35, 0.25, 0.25]))
-    kind = kind or str(rng.choice(["clean", "single", "pair", "outside"],
-                                  p=[0.2, 0.4, 0.2, 0.2]))
+    geometry = geometry or _draw_geometry(rng)
+    kind = kind or _draw_kind(rng)
     if geometry == "thesis":
         nominal, params = thesis_rig(), thesis_params()
         truth_rig = perturbed(nominal, rng)
@@ -437,4 +451,12 @@ def run_case(case: Case, duration: float = 1.0, ident_duration: float = 1.0
             "param_error": param_errors(case, d.chosen),
             "rejected": {c["name"]: c.get("rejected_because", [])
                          for c in s["candidates"][:4]},
+            "rounds": [{"accepted": rd.accepted,
+                        "top": [{"name": c["name"], "delta_bic": c["delta_bic"],
+                                 "explained": c["explained"],
+                                 "held_out_z": (c["held_out"] or {}).get("z"),
+                                 "rejected": c["rejected_because"]}
+                                for c in rd.candidates[:5] + [c for c in rd.candidates[5:]
+                                                              if c.get("pair")]]}
+                       for rd in d.rounds],
             "seconds_identify": t1 - t0, "seconds": time.perf_counter() - t0}

@@ -371,21 +371,95 @@ def transplant(ctx: Context, new: Model, moved: dict[str, str] | None = None) ->
     return dataclasses.replace(new, **upd)
 
 
-def _plate_builder(ctx: Context, model: Model, params: tuple) -> Model:
+PLATE_ROLE, SUPPORTS_ROLE = "plate", "supports"
+
+
+def _rig_structure(ctx: Context, model: Model, items: tuple) -> Model:
+    """The model with every re-assembling structural effect of ``items`` ((effect name,
+    params), ...): the supports' scale factors (:class:`SupportAnisotropy`) and then the
+    base plate under the (scaled) supports (:class:`BasePlatePlate`), in the virtual rig's
+    order (rotorcli.sim.truth: ``base_plate_rig(scaled_supports_rig(rig))``), assembled once
+    and transplanted (:func:`transplant`). Joint (:meth:`Context.model_for`): each of these
+    re-assembles the rig from its YAML, so one at a time the last would discard the first."""
     from ..config import parse_rig
-    from ..sim.truth import PLATE_NODES, BasePlate, Truth, base_plate_rig
+    from ..sim.truth import (
+        PLATE_NODES,
+        BasePlate,
+        SupportScale,
+        Truth,
+        base_plate_rig,
+        scaled_supports_rig,
+    )
 
     if ctx.rig is None:
         ctx.rig = parse_rig(ctx.rig_text)
     rig = ctx.rig
-    f, zeta, mass = params
-    truth = Truth(base_plate=BasePlate(mass=mass, frequency_hz=f, damping_ratio=zeta))
-    m = assemble(base_plate_rig(rig, truth))
+    roles = ctx.extra.get("structure_roles", {})
+    plate, scales = None, []
+    for name, params in items:
+        if roles.get(name) == PLATE_ROLE:
+            f, zeta, mass = params
+            plate = BasePlate(mass=mass, frequency_hz=f, damping_ratio=zeta)
+        elif roles.get(name) == SUPPORTS_ROLE:
+            for k, names in enumerate(_support_groups(ctx).values()):
+                scales += [SupportScale(support=n, x=params[2 * k], y=params[2 * k + 1])
+                           for n in names]
+    truth = Truth(base_plate=plate, supports=scales)
+    m = assemble(base_plate_rig(scaled_supports_rig(rig, truth), truth))
+    if plate is None:
+        return transplant(ctx, m)
     ip = m.node_index[PLATE_NODES[0]]
     for r, ax in enumerate(m.external_axes):
         m.C_external[r, ip + (0 if ax[0] == "x" else 1)] -= 1.0
     moved = {sp.node: PLATE_NODES[0] for sp in rig.supports if sp.name}
     return transplant(ctx, m, moved)
+
+
+_rig_structure.joint = True  # type: ignore[attr-defined]
+
+
+def _register(ctx: Context, name: str, role: str) -> None:
+    """Effect ``name`` re-assembles the rig as ``role`` (:func:`_rig_structure`)."""
+    ctx.builders.setdefault(name, _rig_structure)
+    ctx.extra.setdefault("structure_roles", {})[name] = role
+
+
+PLATE_GRID_HZ = tuple(float(f) for f in np.geomspace(10.0, 400.0, 14))
+
+
+def _input_rss(ctx: Context, spec: Spec) -> float:
+    """Weighted RSS (1 / channel RMS) of ``spec``'s prediction over the records with an
+    input current; inf for a structure the reduction refuses."""
+    recs = [i for i, r in enumerate(ctx.records) if np.std(r.current) > 0]
+    try:
+        return float(sum(np.sum(((ctx.measured(i) - predict(ctx, i, spec))
+                                 / ctx.channel_scale(i)) ** 2) for i in recs))
+    except Exception:  # noqa: BLE001 - a grid point the structure cannot take
+        return math.inf
+
+
+def _plate_builder(ctx: Context, model: Model, params: tuple) -> Model:
+    """The model with a base plate of ``params`` (f Hz, zeta, mass kg) alone."""
+    ctx.extra.setdefault("structure_roles", {})["base_plate"] = PLATE_ROLE
+    return _rig_structure(ctx, model, (("base_plate", params),))
+
+
+def _anisotropy_builder(ctx: Context, model: Model, params: tuple) -> Model:
+    """The model with the support scale factors ``params`` (x, y per member) alone."""
+    ctx.extra.setdefault("structure_roles", {})["support_anisotropy"] = SUPPORTS_ROLE
+    return _rig_structure(ctx, model, (("support_anisotropy", params),))
+
+
+def _with_current(ctx: Context, spec: Spec) -> Spec:
+    """``spec`` with the effects already chosen (``ctx.extra['current']``, set by the ranking
+    round: (effects, params)) applied ahead of it: a start search for a further effect must
+    see the model it will be added to."""
+    effects, params = ctx.extra.get("current", ([], []))
+    out = Spec()
+    for e, p in zip(effects, params, strict=True):
+        e.apply(ctx, out, p)
+    out.struct = out.struct + spec.struct
+    return out
 
 
 @dataclass(frozen=True)
@@ -401,7 +475,7 @@ class BasePlatePlate(Effect):
     def available(self, ctx: Context) -> bool:
         if not ctx.rig_text:
             return False
-        ctx.builders.setdefault(self.name, _plate_builder)
+        _register(ctx, self.name, PLATE_ROLE)
         return True
 
     def initial(self, ctx: Context, sig: dict[str, Any]) -> list[np.ndarray]:
@@ -412,8 +486,20 @@ class BasePlatePlate(Effect):
             f = p["frequency_hz"]
             if all(abs(f - s) > 0.1 * s for s in starts) and 5.0 < f < 400.0:
                 starts.append(f)
-        starts = starts[:2] or [60.0]
-        return [np.log([f, 0.02, 60.0]) for f in starts]
+        starts = starts[:2]
+        # the plate's frequency on a coarse grid (the model with the effects already chosen):
+        # a peak of a residual that another effect distorts (a sensor scale) may lie far
+        # from the plate's mode, and a local fit from it slides to a plate that mimics that
+        # effect instead
+        best, fb = math.inf, 60.0
+        for f in PLATE_GRID_HZ:
+            key = tuple(float(f"{v:.6g}") for v in (f, 0.02, 60.0))
+            r = _input_rss(ctx, _with_current(ctx, Spec(struct=((self.name, key),))))
+            if r < best:
+                best, fb = r, f
+        if all(abs(fb - s) > 0.1 * s for s in starts):
+            starts.insert(0, fb)
+        return [np.log([f, 0.02, 60.0]) for f in starts[:3]]
 
     def bounds(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return np.log([3.0, 0.002, 5.0]), np.log([500.0, 0.3, 1000.0])
@@ -422,7 +508,7 @@ class BasePlatePlate(Effect):
         return np.exp(np.asarray(x, float))
 
     def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
-        ctx.builders.setdefault(self.name, _plate_builder)
+        _register(ctx, self.name, PLATE_ROLE)
         key = tuple(float(f"{v:.6g}") for v in p)
         spec.struct = spec.struct + ((self.name, key),)
 
@@ -817,17 +903,6 @@ def _support_groups(ctx: Context) -> dict[str, list[str]]:
 GRID = (0.4, 0.55, 0.75, 1.35, 1.8, 2.5)
 
 
-def _anisotropy_builder(ctx: Context, model: Model, params: tuple) -> Model:
-    from ..sim.truth import SupportScale, Truth, scaled_supports_rig
-
-    groups = _support_groups(ctx)
-    scales = []
-    for k, names in enumerate(groups.values()):
-        for n in names:
-            scales.append(SupportScale(support=n, x=params[2 * k], y=params[2 * k + 1]))
-    return transplant(ctx, assemble(scaled_supports_rig(ctx.rig, Truth(supports=scales))))
-
-
 @dataclass(frozen=True)
 class SupportAnisotropy(Effect):
     """x and y stiffness scale of the named supports of each non-rotating member; internal
@@ -842,20 +917,21 @@ class SupportAnisotropy(Effect):
     def available(self, ctx: Context) -> bool:
         if not ctx.rig_text or not _with_input(ctx) or not _support_groups(ctx):
             return False
-        ctx.builders.setdefault(self.name, _anisotropy_builder)
+        _register(ctx, self.name, SUPPORTS_ROLE)
         return True
 
     def initial(self, ctx: Context, sig: dict[str, Any]) -> list[np.ndarray]:
         """A shifted lightly damped resonance is far outside a local fit's reach, so each
         scale is first searched on a coarse grid with the others at 1 (the members and planes
         barely interact), and the best values combined."""
-        ctx.builders.setdefault(self.name, _anisotropy_builder)
+        _register(ctx, self.name, SUPPORTS_ROLE)
         n = 2 * len(_support_groups(ctx))
         recs = [i for i, r in enumerate(ctx.records) if np.std(r.current) > 0]
         w = [1.0 / ctx.channel_scale(i) for i in recs]
 
         def rss(p: np.ndarray) -> float:
-            spec = Spec(struct=((self.name, tuple(float(f"{v:.6g}") for v in p)),))
+            spec = _with_current(ctx, Spec(struct=((self.name, tuple(float(f"{v:.6g}")
+                                                                     for v in p)),)))
             try:
                 return float(sum(np.sum((wi * (ctx.measured(i) - predict(ctx, i, spec))) ** 2)
                                  for i, wi in zip(recs, w, strict=True)))
@@ -885,7 +961,7 @@ class SupportAnisotropy(Effect):
         return np.zeros(len(self.param_names(ctx)))
 
     def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
-        ctx.builders.setdefault(self.name, _anisotropy_builder)
+        _register(ctx, self.name, SUPPORTS_ROLE)
         key = tuple(float(f"{v:.6g}") for v in p)
         spec.struct = spec.struct + ((self.name, key),)
 

@@ -13,9 +13,9 @@ fewer independent samples than it has samples; using N would make any tiny syste
 improvement "significant". An effect is accepted when ``Delta BIC = BIC_before - BIC_after >
 DELTA_BIC`` (10: "very strong" evidence, Kass & Raftery 1995; a likelihood ratio of e^5 ~ 150
 after the parameter penalty) *and* it explains at least ``MIN_EXPLAINED`` (5%) of the
-dynamic residual energy of the bare model (its residual less each channel's mean: the same
-yardstick in every round, so that a second effect must matter as much as a first, and one
-that a large constant reading explained first does not dwarf): below that the change is
+dynamic residual energy the round starts from (its residual less each channel's mean, so
+that a large constant reading explained first does not dwarf a dynamic effect; the stage
+passes it as ``reference_rss``): below that the change is
 within the accuracy of the linear reduced model itself (the bearings' nonlinearity at a
 0.05 A test amplitude leaves ~1%).
 
@@ -29,12 +29,15 @@ A candidate whose fitted parameter ends on a bound of its physical range (a sens
 explaining it; the best significant candidate within its range wins.
 
 Greedy: the winner is added, its parameters kept as the start of a joint re-fit, and the
-ranking rerun with it included, up to ``MAX_EFFECTS`` effects.
+ranking rerun with it included, up to ``MAX_EFFECTS`` effects. A round in which no single
+effect passes tries pairs of the strongest candidates fitted jointly (:func:`pair_step`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import time
 import warnings
 from dataclasses import dataclass, field
 from typing import Any
@@ -55,6 +58,11 @@ Z_HELD_OUT = 3.0     # held-out gain > 3 standard errors of its block-to-block s
 KEEP_HELD_OUT = 0.5  # and at least half the in-sample gain on the same samples
 NULL_SIGMA = 3.0     # a parameter > 3 standard errors from "no effect"
 BOUND_SIGMA = 2.0    # a parameter within 2 standard errors of a bound is at the bound
+SINGLE_STARTS = 2    # fits per candidate at most: from the starts of least weighted RSS
+PAIR_STARTS = 1      # joint fits per pair of candidates, likewise
+SCREEN_FRACTION = 0.25  # a structural candidate whose linearised gain is below this share
+#                         of the gain acceptance needs is not fitted (:func:`screen`)
+PAIR_TOP = 3         # pairs tried when no single candidate passed (:func:`pair_step`)
 
 
 @dataclass
@@ -347,7 +355,8 @@ def rank_round(ctx: Context, current: Fit, library: list[Effect],
                sig: dict[str, Any], reference_rss: float | None = None) -> Round:
     """Fit every library effect not yet in ``current`` (jointly with it) and rank by Delta
     BIC against ``current``; ``explained`` is the RSS reduction as a fraction of
-    ``reference_rss`` (the bare model's RSS; default ``current.rss``).
+    ``reference_rss`` (the stage passes the dynamic RSS of ``current``, the residual the
+    round starts from; default ``current.rss``).
 
     A candidate is accepted only if, besides the in-sample tests (Delta BIC, explained,
     material), its parameters are off their bounds and off "no effect" by more than their
@@ -360,14 +369,24 @@ def rank_round(ctx: Context, current: Fit, library: list[Effect],
     prev_starts = [_internal(ctx, e, p) for e, p in zip(current.effects, current.params,
                                                          strict=True)]
     cands, fits = [], {}
+    ctx.extra["current"] = (list(current.effects), list(current.params))
     for eff in library:
         if eff.name in [e.name for e in current.effects] or not eff.available(ctx):
             continue
+        t0 = time.process_time()
         starts = [prev_starts + [s] for s in eff.initial(ctx, sig)]
-        f = fit(ctx, current.effects + [eff], starts, n_eff)
+        if len(starts) > SINGLE_STARTS:
+            starts = best_starts(ctx, current.effects + [eff], starts, SINGLE_STARTS)
+        ref = reference_rss if reference_rss is not None else current.rss
+        scr = None
+        if eff.name in ctx.builders:  # re-assembled per evaluation: screen first
+            scr = screen(ctx, current, eff, starts[0][-1], N, n_eff, b0, ref)
+        if scr is not None and scr["skip"]:
+            f = scr["fit"]
+        else:
+            f = fit(ctx, current.effects + [eff], starts, n_eff)
         fits[eff.name] = f
         b1 = bic(f.rss, N, n_eff, f.k)
-        ref = reference_rss if reference_rss is not None else current.rss
         explained = (current.rss - f.rss) / ref if ref > 0 else 0.0
         finite = math.isfinite(f.rss)
         at = at_bound(ctx, eff, f.params[-1], sd_x=_sd_x(eff, ctx, f)) if finite else []
@@ -376,7 +395,12 @@ def rank_round(ctx: Context, current: Fit, library: list[Effect],
         in_sample = bool(finite and b0 - b1 > DELTA_BIC and explained >= MIN_EXPLAINED
                          and material)
         reasons = []
-        if not finite:
+        if scr is not None and scr["skip"]:
+            reasons.append(f"screened out: a linearised fit from its best start would lower "
+                           f"the residual by {100 * scr['gain'] / max(ref, 1e-300):.2g}% of "
+                           f"the dynamic residual, < {100 * SCREEN_FRACTION:g}% of what "
+                           "acceptance needs (not fitted)")
+        elif not finite:
             reasons.append("the fit failed (no structure the model accepts)")
         else:
             if b0 - b1 <= DELTA_BIC:
@@ -392,6 +416,8 @@ def rank_round(ctx: Context, current: Fit, library: list[Effect],
             if sigma <= NULL_SIGMA:
                 reasons.append(f"only {sigma:.2g} sigma from no effect (needs "
                                f"> {NULL_SIGMA:g})")
+        if scr is not None and scr["skip"]:
+            in_sample, at, sigma = False, [], 0.0
         cands.append({"name": eff.name, "score": b0 - b1 if finite else -math.inf,
                       "delta_bic": b0 - b1 if finite else -math.inf,
                       "explained": explained if finite else 0.0, "rss_after": f.rss,
@@ -399,7 +425,8 @@ def rank_round(ctx: Context, current: Fit, library: list[Effect],
                       "error_after": math.sqrt(f.rss / N) if finite else math.inf,
                       "at_bound": at, "material": bool(material), "in_sample": in_sample,
                       "sigma_from_null": sigma, "held_out": None,
-                      "significant": False, "rejected_because": reasons})
+                      "significant": False, "rejected_because": reasons,
+                      "cpu_s": time.process_time() - t0, "nfev": f.nfev})
     cands.sort(key=lambda c: -c["score"])
     # held-out check on the candidates that passed the rest, best first, until one passes
     acc = None
@@ -417,9 +444,197 @@ def rank_round(ctx: Context, current: Fit, library: list[Effect],
             f"held-out check failed: gain on unseen data {ho['z']:.2g} standard errors "
             f"(needs > {Z_HELD_OUT:g}), keeps {100 * ho['keep']:.2g}% of its in-sample gain "
             f"(needs >= {100 * KEEP_HELD_OUT:g}%)")
+    if acc is None:
+        acc = pair_step(ctx, current, cands, fits, by, sig, n_eff, N, b0,
+                        reference_rss if reference_rss is not None else current.rss)
+    ctx.extra.pop("current", None)
     if cands and acc is not None and cands[0]["name"] != acc:
         cands.insert(0, cands.pop([c["name"] for c in cands].index(acc)))
     return Round(current.rss, n_eff, cands, fits, acc)
+
+
+
+
+def with_fixed(ctx: Context, current: Fit, effects: list[Effect], params: list[np.ndarray]
+               ) -> Fit:
+    """``current`` with ``effects`` added at ``params`` (not re-fitted): the comparison
+    model of one member of a pair."""
+    w = weights(ctx)
+    res, preds = evaluate(ctx, current.effects + effects, current.params + params)
+    return Fit(effects=current.effects + effects, params=current.params + params,
+               sd=current.sd + [np.zeros(len(p)) for p in params],
+               rss=float(np.sum(_stack(res, w) ** 2)), residuals=res, preds=preds,
+               k=current.k + sum(len(p) for p in params))
+
+
+def pair_step(ctx: Context, current: Fit, cands: list[dict[str, Any]], fits: dict[str, Fit],
+              by: dict[str, Effect], sig: dict[str, Any], n_eff: float, N: int, b0: float,
+              ref: float) -> str | None:
+    """When no single candidate passed: two effects that each distort the other's fit alone
+    (a base plate fitted without the sensor scale error slides to a 7 Hz plate that mimics
+    the scale, and is then refused at its bounds; the scale alone explains little beside the
+    plate's peak). Each of the two best candidates by Delta BIC that are strong in-sample
+    (Delta BIC > ``DELTA_BIC``) is paired with the next best ones (``PAIR_TOP`` pairs at
+    most) and the pair fitted jointly (from their own starts and their single fits). A pair
+    is accepted when the joint fit passes the in-sample tests against ``current`` and each
+    member passes them against the model with the other one (Delta BIC > ``DELTA_BIC`` for
+    its own parameters, off its bounds and off "no effect") and the held-out check
+    (:func:`held_out`, the other member held at the joint fit). The best such pair (Delta
+    BIC) is added to ``cands`` as "A+B" with its fit in ``fits``; returns that name or
+    None."""
+    finite = [c["name"] for c in cands if math.isfinite(c["delta_bic"])]
+    strong = [c["name"] for c in cands if math.isfinite(c["delta_bic"])
+              and c["delta_bic"] > DELTA_BIC][:2]
+    pairs: list[tuple[str, str]] = []
+    for a in strong:
+        for b in finite[:PAIR_TOP + 1]:
+            if b != a and (b, a) not in pairs and len(pairs) < PAIR_TOP:
+                pairs.append((a, b))
+    best: tuple[float, dict[str, Any], Fit] | None = None
+    prev = [_internal(ctx, e, p) for e, p in zip(current.effects, current.params, strict=True)]
+    for na, nb in pairs:
+        ea, eb = by[na], by[nb]
+        sa = eff_starts(ctx, ea, sig, fits.get(ea.name))
+        sb = eff_starts(ctx, eb, sig, fits.get(eb.name))
+        starts = best_starts(ctx, current.effects + [ea, eb],
+                             [prev + [a, b] for a in sa for b in sb], PAIR_STARTS)
+        f = fit(ctx, current.effects + [ea, eb], starts, n_eff)
+        if not math.isfinite(f.rss):
+            continue
+        b1 = bic(f.rss, N, n_eff, f.k)
+        explained = (current.rss - f.rss) / ref if ref > 0 else 0.0
+        reasons = []
+        if b0 - b1 <= 2 * DELTA_BIC or explained < MIN_EXPLAINED or (
+                current.rss - f.rss) < MIN_ABSOLUTE**2 * N:
+            reasons.append("the pair fails the in-sample tests")
+        ka = len(ea.param_names(ctx))
+        parts = {ea.name: (f.params[-2], f.extra["sd_x"][-ka - len(eb.param_names(ctx)):
+                                                      -len(eb.param_names(ctx))]),
+                 eb.name: (f.params[-1], f.extra["sd_x"][-len(eb.param_names(ctx)):])}
+        for e, other in ((ea, eb), (eb, ea)):
+            p, sdx = parts[e.name]
+            alone = with_fixed(ctx, current, [other], [parts[other.name][0]])
+            d = bic(alone.rss, N, n_eff, alone.k) - b1
+            if d <= DELTA_BIC:
+                reasons.append(f"{e.name}: Delta BIC {d:.3g} beside {other.name}")
+            at = at_bound(ctx, e, p, sd_x=sdx)
+            if at:
+                reasons.append(f"{e.name}: {', '.join(at)} at a bound")
+            null = e.null(ctx)
+            if null is not None:
+                x = _internal(ctx, e, p)
+                z = np.abs(x - np.asarray(null, float)) / np.maximum(sdx, 1e-300)
+                z = z[np.isfinite(np.asarray(null, float))]
+                if len(z) and float(np.max(z)) <= NULL_SIGMA:
+                    reasons.append(f"{e.name}: within {NULL_SIGMA:g} sigma of no effect")
+            if not reasons:
+                # the joint fit with ``e`` last (held_out starts from its last block)
+                order = [*range(len(current.effects)), len(f.effects) - (
+                    1 if e is ea else 2), len(f.effects) - (2 if e is ea else 1)]
+                one = dataclasses.replace(f, effects=[f.effects[j] for j in order],
+                                          params=[f.params[j] for j in order])
+                ho = held_out(ctx, alone, e, one, n_eff)
+                if not ho["passed"]:
+                    reasons.append(f"{e.name}: held-out check failed ({ho['z']:.2g} "
+                                   "standard errors)")
+        c = {"name": f"{ea.name}+{eb.name}", "score": b0 - b1, "delta_bic": b0 - b1,
+             "explained": explained, "rss_after": f.rss,
+             "added_params": f.k - current.k, "error_after": math.sqrt(f.rss / N),
+             "at_bound": [], "material": True, "in_sample": not reasons,
+             "sigma_from_null": math.inf, "held_out": None, "significant": False,
+             "rejected_because": reasons, "pair": [ea.name, eb.name]}
+        fits[c["name"]] = f
+        cands.append(c)
+        if not reasons and (best is None or b0 - b1 > best[0]):
+            best = (b0 - b1, c, f)
+    if best is None:
+        return None
+    best[1]["significant"] = True
+    return best[1]["name"]
+
+
+def screen(ctx: Context, current: Fit, eff: Effect, x0: np.ndarray, N: int, n_eff: float,
+           b0: float, ref: float, h: float = 1e-3) -> dict[str, Any]:
+    """Linearised screen of a costly candidate (one that re-assembles the structure at every
+    evaluation): the residual r0 at its best start ``x0`` (internal; the chosen effects at
+    their values) and the forward-difference Jacobian J there (k + 1 evaluations instead
+    of a least-squares fit's ~(k + 1) x 20) give the Gauss-Newton estimate of the least
+    RSS, |r0|^2 - |proj_J r0|^2, bounds ignored. ``skip`` when the estimated gain
+    (current.rss minus it) is below ``SCREEN_FRACTION`` of the least gain that passes the
+    in-sample tests (Delta BIC > ``DELTA_BIC``, ``MIN_EXPLAINED`` of ``ref``,
+    ``MIN_ABSOLUTE``). The starts come from a coarse search (plate frequency, support scale
+    grids), so the estimate is local to the basin a fit would descend. Returns {skip, gain,
+    fit (the start, as a Fit, for the ranking's table)}."""
+    w = weights(ctx)
+    lo, hi = eff.bounds(ctx)
+    x0 = np.clip(np.asarray(x0, float), lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
+
+    def stack(x: np.ndarray) -> np.ndarray | None:
+        try:
+            res, _ = evaluate(ctx, current.effects + [eff], current.params + [eff.to_phys(x)])
+        except (InputError, np.linalg.LinAlgError, ValueError):
+            return None
+        out = _stack(res, w)
+        return out if np.all(np.isfinite(out)) else None
+
+    r0 = stack(x0)
+    if r0 is None:
+        return {"skip": False, "gain": math.nan, "fit": None}
+    cols = []
+    for j in range(len(x0)):
+        step = h if x0[j] + h <= hi[j] else -h
+        x = x0.copy()
+        x[j] += step
+        rj = stack(x)
+        if rj is None:
+            return {"skip": False, "gain": math.nan, "fit": None}
+        cols.append((rj - r0) / step)
+    J = np.column_stack(cols)
+    dx, *_ = np.linalg.lstsq(J, -r0, rcond=None)
+    rss_min = float(np.sum((r0 + J @ dx) ** 2))
+    k_add = len(x0)
+    need_bic = current.rss * (1.0 - math.exp(-(DELTA_BIC + k_add * math.log(max(n_eff, 2.0)))
+                                             / max(n_eff, 1.0)))
+    need = max(need_bic, MIN_EXPLAINED * ref, MIN_ABSOLUTE**2 * N)
+    gain = current.rss - rss_min
+    res, preds = evaluate(ctx, current.effects + [eff], current.params + [eff.to_phys(x0)])
+    f = Fit(effects=current.effects + [eff], params=current.params + [eff.to_phys(x0)],
+            sd=current.sd + [np.full(k_add, np.inf)], rss=float(r0 @ r0), residuals=res,
+            preds=preds, nfev=k_add + 1, k=current.k + k_add,
+            extra={"x": np.concatenate([*(_internal(ctx, e, p) for e, p in zip(
+                current.effects, current.params, strict=True)), x0]),
+                   "sd_x": np.full(current.k + k_add, np.inf), "screened": True})
+    return {"skip": bool(gain < SCREEN_FRACTION * need), "gain": gain, "fit": f}
+
+
+def best_starts(ctx: Context, effects: list[Effect], starts: list[list[np.ndarray]],
+                n: int) -> list[list[np.ndarray]]:
+    """The ``n`` start vectors (internal, per effect) of least weighted RSS: one prediction
+    each instead of a least-squares fit from each."""
+    w = weights(ctx)
+    cost = []
+    for st in starts:
+        lo_hi = [e.bounds(ctx) for e in effects]
+        x = [np.clip(s_, lo, hi) for s_, (lo, hi) in zip(st, lo_hi, strict=True)]
+        try:
+            res, _ = evaluate(ctx, effects, [e.to_phys(xi) for e, xi in
+                                             zip(effects, x, strict=True)])
+            c = float(np.sum(_stack(res, w) ** 2))
+        except (InputError, np.linalg.LinAlgError, ValueError):
+            c = math.inf
+        cost.append(c if math.isfinite(c) else math.inf)
+    order = np.argsort(cost, kind="stable")
+    return [starts[j] for j in order[:n]]
+
+
+def eff_starts(ctx: Context, eff: Effect, sig: dict[str, Any], single: Fit | None
+               ) -> list[np.ndarray]:
+    """Internal start vectors of ``eff`` for a joint fit: its own proposals (at most two)
+    and where its single fit ended."""
+    out = list(eff.initial(ctx, sig))[:2]
+    if single is not None and math.isfinite(single.rss):
+        out.append(_internal(ctx, eff, single.params[-1]))
+    return out
 
 
 def _sd_x(eff: Effect, ctx: Context, f: Fit) -> np.ndarray | None:

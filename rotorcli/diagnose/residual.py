@@ -100,12 +100,26 @@ class Context:
         return channel_scale(rms(self.measured(i)), RECORD_FLOOR)
 
     def model_for(self, struct: tuple) -> Model:
-        """The model with the structural effects of ``struct`` that re-assemble it."""
+        """The model with the structural effects of ``struct`` that re-assemble it.
+
+        A builder marked ``joint`` (one that re-assembles the rig from its YAML, and so
+        cannot start from another builder's model) is called once with all of its effects'
+        items ``((name, params), ...)``, so that two such effects compose (a base plate under
+        anisotropic supports) instead of the last one discarding the first."""
         mstruct = tuple(s for s in struct if s[0] in self.builders)
         if mstruct not in self._models:
             model = self.model
+            joint: dict[Callable[..., Model], list[tuple]] = {}
             for name, params in mstruct:
-                model = self.builders[name](self, model, params)
+                b = self.builders[name]
+                if getattr(b, "joint", False):
+                    joint.setdefault(b, []).append((name, params))
+            for b, items in joint.items():
+                model = b(self, model, tuple(items))
+            for name, params in mstruct:
+                b = self.builders[name]
+                if not getattr(b, "joint", False):
+                    model = b(self, model, params)
             self._models[mstruct] = model
         return self._models[mstruct]
 

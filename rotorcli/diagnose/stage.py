@@ -318,25 +318,35 @@ def run(model: Model, records: list[Record], rig_text: str = "",
     before = rank.baseline(ctx)
     sig0 = signatures(ctx, before.residuals, before.preds)
     current, sig = before, sig0
-    ref_rss = rank.dynamic_rss(ctx, before)
     rounds: list[rank.Round] = []
     reasons: dict[str, str] = {}
     for k in range(rank.MAX_EFFECTS):
+        if len(current.effects) >= rank.MAX_EFFECTS:
+            break
         progress("ranking effects", k, rank.MAX_EFFECTS)
+        # the yardstick of "explained": the dynamic residual this round starts from (a
+        # second effect beside a dominant first, e.g. a sensor scale beside a base plate
+        # that explained 96 % of the bare residual, is measured against what is left)
+        ref_rss = rank.dynamic_rss(ctx, current)
         rd = rank.rank_round(ctx, current, lib, sig, reference_rss=ref_rss)
         rounds.append(rd)
         if rd.accepted is None:
             break
+        n_before = len(current.effects)
         current = rd.fits[rd.accepted]
-        eff = current.effects[-1]
         c = rd.candidates[0]
-        reasons[eff.name] = (f"{eff.evidence(ctx, sig, current.params[-1])}; Delta BIC "
-                             f"{c['delta_bic']:.4g} (threshold {rank.DELTA_BIC:g}), explains "
-                             f"{100 * c['explained']:.3g}% of the bare model's dynamic "
-                             "residual energy")
-        if len(rd.candidates) > 1:
-            reasons[eff.name] += (f"; runner-up {rd.candidates[1]['name']} Delta BIC "
-                                  f"{rd.candidates[1]['delta_bic']:.4g}")
+        for j in range(n_before, len(current.effects)):
+            eff = current.effects[j]
+            reasons[eff.name] = (f"{eff.evidence(ctx, sig, current.params[j])}; Delta BIC "
+                                 f"{c['delta_bic']:.4g} (threshold {rank.DELTA_BIC:g}), "
+                                 f"explains {100 * c['explained']:.3g}% of the dynamic "
+                                 "residual energy left before it")
+            if c.get("pair"):
+                reasons[eff.name] += (f"; fitted jointly with {' and '.join(c['pair'])} "
+                                      "(neither fits alone)")
+            if len(rd.candidates) > 1:
+                reasons[eff.name] += (f"; runner-up {rd.candidates[1]['name']} Delta BIC "
+                                      f"{rd.candidates[1]['delta_bic']:.4g}")
         sig = signatures(ctx, current.residuals, current.preds, _struct(ctx, current))
     progress("ranking effects", rank.MAX_EFFECTS, rank.MAX_EFFECTS)
     effects_only, reid = None, None

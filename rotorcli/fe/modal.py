@@ -23,6 +23,7 @@ NO_ROTOR = 0.01  # below this share of kinetic energy in the rotor a mode has no
 EPS = np.finfo(float).eps
 RIGID_REL = 3e-5  # |lambda| below this fraction of the largest one found: rigid body, 0 Hz
 ACCURATE = 1e-6  # estimated relative eigenvalue error above which the dense result is redone
+TRUNCATION_TOL = 2e-7  # Campbell basis: largest relative change of an eigenvalue to the next
 
 
 def _dense(A) -> np.ndarray:
@@ -567,6 +568,9 @@ class Campbell:
     damping_ratio: np.ndarray
     whirl: np.ndarray  # (s, k) of str
     rotor_fraction: np.ndarray | None = None  # (s, k) share of kinetic energy in the rotor
+    # estimated relative truncation error of the projected eigenvalues (the change at the
+    # top speed from the basis used to the next larger one; None: not estimated)
+    truncation_error: float | None = None
 
     def critical_speeds(self, order: float = 1.0, min_rotor_fraction: float = 0.1
                         ) -> list[tuple[float, str]]:
@@ -621,38 +625,251 @@ def _modal_basis(M, K, n_basis: int, method: Method = "auto") -> tuple[np.ndarra
     return w2[:nb], phi[:, :nb]
 
 
+def _factor_shifted(M, K, sigma: float):
+    """A solver x = (K - sigma M)^-1 b for b (n, c): dense LU or sparse LU."""
+    A = K - sigma * M
+    if sp.issparse(A):
+        lu = sp.linalg.splu(sp.csc_array(A))
+        return lu.solve
+    lu = sla.lu_factor(_dense(A), check_finite=False)
+    return lambda b: sla.lu_solve(lu, b, check_finite=False)
+
+
+#: augmentation directions of the Campbell basis whose M-norm, after projection out of the
+#: basis so far, is below this share of their own are dropped (their effect on a Ritz
+#: eigenvalue is of second order, ~1e-8)
+NEW_DIRECTION = 1e-6
+
+
+def _m_orthonormal(M, W: np.ndarray, T: np.ndarray, tol: float | None = None
+                   ) -> np.ndarray:
+    """The part of ``W`` (n, c) M-orthogonal to the M-orthonormal ``T`` (n, r), itself
+    M-orthonormalised: each column scaled to unit M-norm, projected and orthonormalised
+    twice (through the eigenvectors of its Gram matrix); directions whose M-norm falls
+    below ``tol`` in the first pass (1e-7 in the second) are dropped."""
+    tol = NEW_DIRECTION if tol is None else tol
+    norms = np.sqrt(np.abs(np.sum(W * (M @ W), axis=0)))
+    W = W[:, norms > 0] / norms[norms > 0]
+    for floor in (tol, 1e-7):
+        W = W - T @ (T.T @ (M @ W))
+        gram = W.T @ (M @ W)
+        e, U = np.linalg.eigh((gram + gram.T) / 2)
+        keep = e > floor**2 * max(e.max(initial=0.0), 1.0 if floor == tol else 1e-300)
+        W = W @ (U[:, keep] / np.sqrt(e[keep]))
+    return W
+
+
+def _ritz(M, K, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``T`` rotated to the Ritz modes of (K, M), and their w^2 (rigid: exactly 0)."""
+    Kt, Mt = T.T @ (K @ T), T.T @ (M @ T)
+    s, U = sla.eigh((Kt + Kt.T) / 2, (Mt + Mt.T) / 2)
+    s = np.where(np.abs(s) <= 1e-9 * max(np.abs(s).max(initial=0.0), 1.0), 0.0, s)
+    return T @ U, s
+
+
+def _ritz_levels(M, K, D0, G, n_rest: int, method: Method = "auto"):
+    """Successive Campbell bases (T (n, r), s (r,)) of :func:`campbell_basis` for levels
+    0, 1, 2, ...: each level adds the static responses to the gyroscopic (and damping)
+    forces of the previous level's new vectors; ends when nothing new is added."""
+    w2, phi = _modal_basis(M, K, n_rest, method)
+    yield _ritz(M, K, phi)
+    elastic = w2[w2 > 1e-6 * max(np.abs(w2).max(initial=0.0), 1e-300)]
+    sigma = -0.1 * (elastic.min() if elastic.size else 1.0)
+    solve = _factor_shifted(M, K, sigma)
+    T, last = phi, phi
+    while T.shape[1] < M.shape[0]:
+        forces = solve(np.concatenate([G @ last] + ([D0 @ last] if _any(D0) else []),
+                                      axis=1))
+        last = _m_orthonormal(M, forces, T)
+        if last.shape[1] == 0:  # nothing above NEW_DIRECTION: take the small ones too
+            last = _m_orthonormal(M, forces, T, tol=1e-7)
+        if last.shape[1] == 0:
+            return
+        T = np.concatenate([T, last], axis=1)
+        yield _ritz(M, K, T)
+
+
+def campbell_basis(M, K, D0, G, n_rest: int, method: Method = "auto", levels: int = 2
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Ritz basis T (n, r) and its stiffnesses s (r,), (rad/s)^2, for the Campbell problem
+    M q'' + (D0 - Omega G) q' + K q = 0: T^T M T = I and T^T K T = diag(s).
+
+    The ``n_rest`` lowest undamped modes at rest, augmented ``levels`` times with static
+    responses to the gyroscopic (and damping) forces, (K - sigma M)^-1 [G V, D0 V] for the
+    vectors V added last (the rest modes first; sigma a tenth of the lowest elastic w^2
+    below zero, so that rigid-body modes do not make it singular): a Krylov space of
+    (K - sigma M)^-1 G, in which the change of a mode with speed lies to high order, where
+    more rest modes converge only slowly (case study, 12 modes, 150 Hz: 48 rest modes,
+    5e-5 relative; 24 rest modes and 1 level, 32 vectors, 2e-8). The basis is rotated to the
+    Ritz modes of (K, M); rigid-body ones (|s| <= 1e-9 max |s|) get s = 0 exactly."""
+    basis = None
+    for level, basis in enumerate(_ritz_levels(M, K, D0, G, n_rest, method)):  # noqa: B007
+        if level == levels:
+            break
+    assert basis is not None
+    return basis
+
+
+def _basis_modes(s: np.ndarray, Dr: np.ndarray, Gr: np.ndarray, speeds_hz: np.ndarray,
+                 n_modes: int) -> tuple[np.ndarray, np.ndarray]:
+    """(eigenvalues (p, k), basis shapes (p, r, k)) in a Ritz basis: the batched Hermitian
+    path for an undamped, statically stable basis, else the batched first-order one."""
+    if not np.any(Dr) and np.all(s > 0):
+        return _gyroscopic_modes(s, Gr, speeds_hz, n_modes)
+    return _damped_batch(s, Dr, Gr, speeds_hz, n_modes)
+
+
+def _level_change(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest relative change of the eigenvalues (1, k) between two bases (0 Hz ones and
+    modes found in one basis only count as a change of 1)."""
+    a, b = a.ravel(), b.ravel()
+    k = min(len(a), len(b))
+    if len(a) != len(b):
+        return 1.0
+    big = np.maximum(np.abs(a[:k]), np.abs(b[:k]))
+    d = np.abs(a[:k] - b[:k]) / np.where(big > 0, big, 1.0)
+    return float(d.max(initial=0.0))
+
+
+def adaptive_campbell_basis(M, K, D0, G, n_rest: int, top_speed_hz: float, n_modes: int,
+                            tol: float = TRUNCATION_TOL, method: Method = "auto"
+                            ) -> tuple[np.ndarray, np.ndarray, float]:
+    """The smallest basis of :func:`campbell_basis` (level >= 1) whose ``n_modes``
+    eigenvalues at ``top_speed_hz`` (where the gyroscopic terms are largest) move by at
+    most ``tol`` relative when the next level is added: (T, s, that change: the estimated
+    truncation error). When no level passes, the last (largest) basis is returned with
+    its last change, or 0 when it spans every DOF (the projection is then exact)."""
+    speed = np.array([float(top_speed_hz)])
+    prev, lam_prev, change = None, None, np.inf
+    for level, (T, s) in enumerate(_ritz_levels(M, K, D0, G, n_rest, method)):
+        Gr, Dr = T.T @ (G @ T), T.T @ (D0 @ T)
+        lam = _basis_modes(s, Dr, Gr, speed, n_modes)[0]
+        if prev is not None and level >= 2:
+            change = _level_change(lam_prev, lam)
+            if change <= tol:
+                return prev[0], prev[1], change
+        prev, lam_prev = (T, s), lam
+    assert prev is not None
+    exact = prev[0].shape[1] >= M.shape[0] or not np.isfinite(change)
+    return prev[0], prev[1], (0.0 if exact else change)
+
+
+def _gyroscopic_modes(s: np.ndarray, Gr: np.ndarray, speeds_hz: np.ndarray, n_modes: int
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Undamped gyroscopic modes in a Ritz basis (T^T M T = I, T^T K T = diag(s), s > 0):
+    (eigenvalues (p, k) j w, w > 0 ascending, rad/s; shapes z (p, r, k) in the basis) at each
+    of the p speeds, k = min(n_modes, r).
+
+    With u = sqrt(s) z and v = z' the equations z'' - Omega Gr z' + diag(s) z = 0 read
+    x' = A x, A = [[0, S], [-S, Omega Gr]] with S = diag(sqrt(s)): real skew-symmetric, so
+    j A is Hermitian and its eigenvalues mu = j lambda are real, in +- pairs; only the k
+    negative ones nearest 0 are computed (LAPACK zheevx, speed by speed: with threaded BLAS
+    on a loaded machine the batched numpy.linalg.eigh was up to 100x slower). lambda =
+    -j mu, Im lambda > 0 for mu < 0."""
+    r = len(s)
+    k = min(n_modes, r)
+    Sq = np.sqrt(s)
+    Gs = (Gr - Gr.T) / 2
+    H = np.zeros((len(speeds_hz), 2 * r, 2 * r), dtype=complex)
+    H[:, :r, r:] = 1j * np.diag(Sq)
+    H[:, r:, :r] = -1j * np.diag(Sq)
+    H[:, r:, r:] = 1j * TWO_PI * speeds_hz[:, None, None] * Gs[None]
+    w = np.zeros((len(speeds_hz), k))
+    Z = np.zeros((len(speeds_hz), r, k), dtype=complex)
+    for i, h in enumerate(H):
+        # ascending, the spectrum is +-symmetric: the k negative ones nearest 0 are r-k..r-1
+        mu, V = sla.eigh(h, subset_by_index=[r - k, r - 1], driver="evx",
+                         check_finite=False)
+        w[i] = -mu[::-1]
+        Z[i] = V[:r, ::-1] / Sq[:, None]
+    return 1j * w, Z
+
+
+def _damped_batch(s: np.ndarray, Dr: np.ndarray, Gr: np.ndarray, speeds_hz: np.ndarray,
+                  n_modes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Damped (or rigid, or unstable) modes in a Ritz basis (T^T M T = I, T^T K T = diag(s)):
+    eigenvalues (p, n_modes) rad/s and basis shapes (p, r, n_modes), as
+    :func:`damped_modes` selects, sorts and zeroes them (one of each pair, rigid-body ones
+    exactly 0), every speed's first-order matrix [[0, I], [-diag(s), -(Dr - Omega Gr)]]
+    solved in one batched call; columns past the modes found are 0."""
+    r = len(s)
+    A = np.zeros((len(speeds_hz), 2 * r, 2 * r))
+    A[:, :r, r:] = np.eye(r)
+    A[:, r:, :r] = -np.diag(s)
+    A[:, r:, r:] = -(Dr[None] - TWO_PI * speeds_hz[:, None, None] * Gr[None])
+    lam_all, V_all = np.linalg.eig(A)
+    Kr = np.diag(s)
+    lam = np.zeros((len(speeds_hz), n_modes), dtype=complex)
+    Z = np.zeros((len(speeds_hz), r, n_modes), dtype=complex)
+    for i in range(len(speeds_hz)):
+        lk, Vk = _one_of_each_pair(lam_all[i], V_all[i, :r], n_modes)
+        Vk = Vk / np.linalg.norm(Vk, axis=0, keepdims=True)
+        lam[i, :len(lk)] = np.where(_rigid_mask(lk, Vk, Kr), 0j, lk)
+        Z[i, :, :len(lk)] = Vk
+    return lam, Z
+
+
+def _whirl_labels(V: np.ndarray, tol: float = 0.1) -> np.ndarray:
+    """:func:`whirl_direction` of each rotor shape V[..., :, j] (4 DOF per node), (..., k)."""
+    Xc, Yc = V[..., X::4, :], V[..., Y::4, :]
+    rf = np.sum(np.abs(Xc + 1j * Yc) ** 2, axis=-2)
+    rb = np.sum(np.abs(Xc - 1j * Yc) ** 2, axis=-2)
+    tot = rf + rb
+    sgn = np.where(tot > 0, (rf - rb) / np.where(tot > 0, tot, 1.0), 0.0)
+    return np.where(sgn > tol, "forward", np.where(sgn < -tol, "backward", "planar"))
+
+
 def campbell(model: Model, speeds_hz: np.ndarray, n_modes: int = 12,
              couplings: Couplings = "active", bearings: bool = True,
              n_basis: int | None = None, method: Method = "auto") -> Campbell:
     """Damped natural frequencies of the coupled system at each speed (Campbell diagram).
 
-    The speed-dependent eigenproblem is solved in the basis of the ``n_basis`` lowest
-    undamped modes at rest (default max(4 n_modes, 40), or every DOF if fewer), into which
-    M, C, G and K are projected exactly; ``n_basis=0`` solves the full problem at each speed.
+    By default (``n_basis`` None) the speed-dependent eigenproblem is solved in the Ritz
+    basis of :func:`campbell_basis` (2 n_modes rest modes and their static gyroscopic and
+    damping corrections), into which M, C, G and K are projected once. The basis grows
+    level by level until the eigenvalues at the top speed change by at most
+    TRUNCATION_TOL (:func:`adaptive_campbell_basis`; the change is kept as
+    ``truncation_error``). All speeds are then solved in one batched call: as a Hermitian
+    problem for an undamped model whose basis stiffnesses are all positive
+    (:func:`_gyroscopic_modes`), else as the first-order problem (:func:`_damped_batch`).
+    ``n_basis`` > 0: the basis of the ``n_basis`` lowest rest modes alone (slower to
+    converge), solved speed by speed; ``n_basis=0`` solves the full problem at each speed.
     Rigid-body basis modes keep exactly zero stiffness in the projection, so they stay at
-    0 Hz. tests/test_modal.py checks the projected frequencies against the full ones.
-    """
+    0 Hz.
+    tests/test_modal.py checks the projected frequencies against the full ones (1e-6)."""
     speeds_hz = np.asarray(speeds_hz, dtype=float)
     n = model.n_dof
-    nb = n if n_basis == 0 else min(n, n_basis or max(4 * n_modes, 40))
+    n_rest = min(n, 2 * n_modes)
+    nb = n if n_basis == 0 else min(n, n_basis or n_rest)
     large = model.is_sparse or _use_sparse(n, nb, method)
     M, D0, K = system_matrices(model, 0.0, couplings=couplings, bearings=bearings,
                                sparse=large)
     G = model.sparse("G") if large else model.dense("G")
+    nr = model.rotor.n_dof
+    if n_basis is None and n_rest < n and len(speeds_hz):
+        top = float(np.abs(speeds_hz).max())
+        phi, s, change = adaptive_campbell_basis(M, K, D0, G, n_rest, top, n_modes,
+                                                 method=method)
+        Gr, Dr = phi.T @ (G @ phi), phi.T @ (D0 @ phi)
+        Mrot = phi[:nr].T @ (_sub(M, slice(0, nr), slice(0, nr)) @ phi[:nr])
+        lam, Z = _basis_modes(s, Dr, Gr, speeds_hz, n_modes)
+        out = _campbell_result(speeds_hz, n_modes, lam, Z, phi[:nr], Mrot)
+        out.truncation_error = change
+        return out
     if nb < n:
         w2, phi = _modal_basis(M, K, nb, method)
         Mr, Kr, Dr, Gr = (phi.T @ X @ phi for X in (M, K, D0, G))
         rigid = np.abs(w2) < 1e-9 * max(np.abs(w2).max(), 1.0)
         Kr[rigid, :] = 0.0
         Kr[:, rigid] = 0.0
+        Mrot = phi[:nr].T @ _sub(M, slice(0, nr), slice(0, nr)) @ phi[:nr]
     else:
         phi, Mr, Kr, Dr, Gr = np.eye(n), _dense(M), _dense(K), _dense(D0), _dense(G)
+        Mrot = phi[:nr].T @ _sub(M, slice(0, nr), slice(0, nr)) @ phi[:nr]
     F = np.zeros((len(speeds_hz), n_modes))
     Z = np.zeros_like(F)
     R = np.zeros_like(F)
     W = np.full(F.shape, "planar", dtype=object)
-    nr = model.rotor.n_dof
-    Mrot = phi[:nr].T @ _sub(M, slice(0, nr), slice(0, nr)) @ phi[:nr]  # rotor kinetic form
     for i, sp_ in enumerate(speeds_hz):
         m = damped_modes(Mr, Dr - TWO_PI * sp_ * Gr, Kr, n_modes, method="dense")
         rotor_shapes = phi[:nr] @ m.shapes
@@ -664,3 +881,24 @@ def campbell(model: Model, speeds_hz: np.ndarray, n_modes: int = 12,
         R[i, :k] = np.real(np.sum(q.conj() * (Mrot @ q), axis=0)) / total
         W[i, :k][R[i, :k] < NO_ROTOR] = "none"
     return Campbell(speeds_hz, F, Z, W.astype(str), R)
+
+
+def _campbell_result(speeds_hz: np.ndarray, n_modes: int, lam: np.ndarray, Z: np.ndarray,
+                     phi_rotor: np.ndarray, Mrot: np.ndarray) -> Campbell:
+    """Campbell data from eigenvalues lam (p, k) rad/s and M-normalisable basis shapes
+    Z (p, r, k) (the basis M-orthonormal): frequencies, damping ratios, whirl of the rotor
+    part phi_rotor @ z, and the rotor's share of kinetic energy z^H Mrot z / z^H z."""
+    p, k = lam.shape
+    F = np.zeros((p, n_modes))
+    zeta = np.zeros_like(F)
+    R = np.zeros_like(F)
+    F[:, :k] = np.abs(lam.imag) / TWO_PI
+    mag = np.abs(lam)
+    zeta[:, :k] = np.where(mag > 0, -lam.real / np.where(mag > 0, mag, 1.0), 0.0)
+    total = np.real(np.sum(Z.conj() * Z, axis=1))
+    found = total > 0  # columns past the modes found stay 0 Hz, 'planar'
+    R[:, :k] = np.real(np.sum(Z.conj() * (Mrot @ Z), axis=1)) / np.where(found, total, 1.0)
+    W = np.full(F.shape, "planar", dtype=object)
+    W[:, :k] = np.where(found, _whirl_labels(phi_rotor @ Z), "planar")
+    W[:, :k][found & (R[:, :k] < NO_ROTOR)] = "none"
+    return Campbell(speeds_hz, F, zeta, W.astype(str), R)

@@ -8,8 +8,13 @@ import numpy as np
 
 from . import sweep as rb
 from .assembly import Model, X, Y, unbalance_vector
+from .banded import BandedSweep
 from .modal import TWO_PI, Couplings, system_matrices
 from .sparse import DENSE_MAX_DOF
+
+#: largest n kl (kl + ku) of a banded LU that 'auto' prefers to the reduced basis of a large
+#: model (about the cost of one dense solve of a 100-vector reduced problem)
+BANDED_MAX_COST = 4e5
 
 
 def _large(model: Model, method: str) -> bool:
@@ -39,7 +44,10 @@ def unbalance_response(
     zero speed the force m e Omega^2 and so the response are 0 (also for a free-free rotor,
     whose static problem is singular). ``method``: 'dense' solves every speed directly,
     'reduced' in a checked reduced basis (:func:`rotorcli.fe.sweep.unbalance`), 'auto' the
-    latter above DENSE_MAX_DOF DOFs.
+    latter above DENSE_MAX_DOF DOFs; 'auto' solves directly in band form instead
+    (:func:`_unbalance_banded`, as accurate as 'dense' and ~50 times faster on the case
+    study) whenever the reordered bandwidth is narrow: always below DENSE_MAX_DOF DOFs,
+    above when a banded LU costs less than BANDED_MAX_COST.
     """
     speeds_hz = np.asarray(speeds_hz, dtype=float)
     large = _large(model, method)
@@ -47,19 +55,36 @@ def unbalance_response(
                                sparse=large)
     f1 = sum((unbalance_vector(model, n, me, ph) for n, me, ph in unbalances),
              start=np.zeros(model.n_dof, dtype=complex))
+    G = model.sparse("G") if large else model.dense("G")
+    w = TWO_PI * speeds_hz
+    if method != "dense" and method != "reduced":
+        bs = BandedSweep([K, D0, G, M])
+        if bs.useful and (not large or bs.cost() <= BANDED_MAX_COST):
+            return _unbalance_banded(bs, f1, w)
     if large:
-        w = TWO_PI * speeds_hz
-        s = rb.Sweep(M, D0, model.sparse("G"), K, g_scale=1.0)
+        s = rb.Sweep(M, D0, G, K, g_scale=1.0)
         V0 = rb.rest_basis(M, K, float(w.max(initial=0.0)))
         return rb.unbalance(s, f1, w, V0)
     out = np.zeros((len(speeds_hz), model.n_dof), dtype=complex)
-    G = model.dense("G")
     for i, sp in enumerate(speeds_hz):
         w = TWO_PI * sp
         if w == 0:
             continue  # no force, no response
         D = D0 - w * G
         out[i] = np.linalg.solve(K - w**2 * M + 1j * w * D, w**2 * f1)
+    return out
+
+
+def _unbalance_banded(bs: BandedSweep, f1: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Q (s, n) of Z(w) q = w^2 f1, Z(w) = K + j w D0 - j w^2 G - w^2 M (synchronous: the
+    spin speed is the forcing frequency), w (s,) rad/s, by banded LU in reverse
+    Cuthill-McKee order; ``bs`` holds [K, D0, G, M] (:class:`rotorcli.fe.banded.BandedSweep`).
+    0 at w = 0 (no force)."""
+    out = np.zeros((len(w), len(f1)), dtype=complex)
+    live = w != 0  # no force, no response
+    wl = w[live]
+    coefs = np.stack([np.ones_like(wl), 1j * wl, -1j * wl**2, -(wl**2)], axis=1)
+    out[live] = bs.solve(coefs, (wl**2)[:, None] * f1[None, :])
     return out
 
 

@@ -59,7 +59,11 @@ earlier measurement on the thesis rig (residual autocorrelation time 0.7-1.2 sam
 holds there: HAC and textbook agree on its white-residual records.
 
 Records at several bias currents: each record is simulated with kn x (ib / ib_model)^2 and
-ki x (ib / ib_model) (eq. 5.12 with k0 and g0 fixed), one set of factors for all.
+ki x (ib / ib_model) (eq. 5.12 with k0 and g0 fixed), one set of factors for all; with
+``bearings_per_bias`` the bearing factors are fitted per bias instead
+(:func:`.model.per_bias_system`). Either way the k0 and g0 that kn and ki imply together are
+reported per axis (:func:`.artifact.bearing_constants`). A ``sensor_scale`` factor scales a
+sensor's output row (a calibration error, which would otherwise end up in ki).
 
 PRBS records at a rate that the PRBS clock does not divide (5 kHz, 400 Hz clock): the
 current switches between samples (:func:`prbs_edges`) and :func:`simulate` integrates the
@@ -76,6 +80,7 @@ from __future__ import annotations
 
 from .artifact import (
     _nominal,
+    bearing_constants,
     build_identified,
     explain_correlations,
     summary,
@@ -110,6 +115,7 @@ from .model import (
     identified_model,
     natural_frequencies,
     param_system,
+    per_bias_system,
     reduced_system,
 )
 from .params import KINDS, ParamsFile, check_against, load_params, parse_params
@@ -118,7 +124,7 @@ from .stats import _jacobian, covariance, nonlinearity_shift, unidentifiable
 __all__ = [
     "CORRELATED", "FRF", "KINDS", "NONLINEARITY_SHIFT_UNCERTAINTY", "TWO_PI", "Identification",
     "ParamSystem", "ParamsFile", "RecordData", "RecordError", "record_error", "ReducedSystem",
-    "StageResult", "_jacobian",
+    "StageResult", "_jacobian", "bearing_constants", "per_bias_system",
     "_nominal", "_residual_freq", "_residual_time", "basis_error", "build_identified",
     "check_against", "check_frf_records", "check_sample_rates", "covariance",
     "delayed_input", "explain_correlations", "fit_table", "identified_model", "identify",

@@ -48,20 +48,85 @@ def summary(ident: Identification, model: Model, ps: ParamSystem,
                    for s in ident.stages],
         "basis_error": ident.basis_error,
         "seconds": round(ident.seconds, 3),
+        "bearing_constants": bearing_constants(ident, model),
     }
+
+
+def bearing_constants(ident: Identification, model: Model) -> list[dict]:
+    """Per bearing axis and bias group: the bearing constant k0 (N m^2 / A^2) and gap g0 (m)
+    that the identified kn and ki imply together through eq. 5.12 (kn = k0 ib^2 / g0^3,
+    ki = k0 ib / g0^2, so k0 = ib ki^3 / kn^2 and g0 = ib ki / kn), with first-order
+    standard errors from the factors' covariance (d ln k0 = 3 d ln ki - 2 d ln kn,
+    d ln g0 = d ln ki - d ln kn); ``k0_from_ki`` = ki g0_nominal^2 / ib is the value ki
+    alone gives at the nominal gap (what the identified model keeps). Axes whose kn and ki
+    are both factors; standard errors None unless both are estimated. One row per bias
+    with ``bearings_per_bias`` (that bias's factors), else one at the model's bias."""
+    ps = ident.system
+    if ps is None:
+        return []
+    out = []
+    group = (ps.bias_group if ps.bias_group is not None
+             else np.full(len(ident.names), np.nan))
+    biases = sorted({float(g) for g in group if np.isfinite(g)}) or [None]
+    for j, ax in enumerate(model.axes):
+        ib0 = float(model.bias_current[j])
+        if not (ib0 > 0 and model.gap[j] > 0 and model.kn[j] > 0 and model.ki[j] > 0):
+            continue
+        for b in biases:
+            def one(kind: str, j: int = j, b: float | None = b) -> int | None:
+                hit = [i for i in range(len(ident.names)) if ps.kinds[i] == kind
+                       and (ps.dkn if kind == "bearing_kn" else ps.dki)[i, j] != 0
+                       and (b is None or not np.isfinite(group[i])
+                            or abs(group[i] - b) <= 0.01 * b)]
+                return hit[0] if len(hit) == 1 else None
+            i_kn, i_ki = one("bearing_kn"), one("bearing_ki")
+            if i_kn is None or i_ki is None:
+                continue
+            ib = ib0 if b is None else b
+            sc = ib / ib0
+            kn = ident.theta[i_kn] * model.kn[j] * sc**2
+            ki = ident.theta[i_ki] * model.ki[j] * sc
+            k0 = ib * ki**3 / kn**2
+            g0 = ib * ki / kn
+            row = {"axis": ax, "bias_a": ib, "kn": float(kn), "ki": float(ki),
+                   "k0": float(k0), "g0_m": float(g0),
+                   "k0_from_ki": float(ki * model.gap[j] ** 2 / ib),
+                   "k0_nominal": float(model.bearing_constant[j]),
+                   "g0_nominal_m": float(model.gap[j]),
+                   "factors": [ident.names[i_kn], ident.names[i_ki]],
+                   "k0_stderr": None, "g0_stderr_m": None}
+            est = [ident.status(ident.names[i]) in ("estimated", "undetermined")
+                   for i in (i_kn, i_ki)]
+            if all(est):
+                a = ident.stderr[i_kn] / ident.theta[i_kn]
+                c = ident.stderr[i_ki] / ident.theta[i_ki]
+                r = ident.correlation[i_kn, i_ki]
+                r = float(r) if np.isfinite(r) else 0.0
+                vk = 9 * c**2 + 4 * a**2 - 12 * r * a * c
+                vg = c**2 + a**2 - 2 * r * a * c
+                row["k0_stderr"] = float(k0 * np.sqrt(max(vk, 0.0)))
+                row["g0_stderr_m"] = float(g0 * np.sqrt(max(vg, 0.0)))
+            out.append(row)
+    return out
 
 
 def _nominal(model: Model, ps: ParamSystem, i: int) -> tuple[float, str]:
     """A representative nominal value of factor i: the mean of what it scales, with units."""
     kind = ps.kinds[i]
+    # a per-bias bearing factor (bearings_per_bias): its nominal is the eq. 5.12 law's
+    s = 1.0
+    if ps.bias_group is not None and np.isfinite(ps.bias_group[i]) and ps.bias_ref > 0:
+        s = float(ps.bias_group[i]) / ps.bias_ref
     if kind == "bearing_kn":
         v = ps.dkn[i][ps.dkn[i] != 0]
-        return float(np.mean(v)), "N/m"
+        return float(np.mean(v)) * s**2, "N/m"
     if kind == "bearing_ki":
         v = ps.dki[i][ps.dki[i] != 0]
-        return float(np.mean(v)), "N/A"
+        return float(np.mean(v)) * s, "N/A"
     if kind == "member_damping":
         return 1.0, "1 (factor on Rayleigh damping)"
+    if kind == "sensor_scale":
+        return 1.0, "1 (factor on the sensor gain)"
     d = np.diag(ps.dK[i])
     return float(np.mean(d[d != 0])), "N/m" if kind == "support_lateral" else "N m/rad"
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.signal import lfilter
+from numba import njit
 
 from ..errors import InputError
 from ..fe.assembly import Model
@@ -190,14 +190,15 @@ def simulate(rs: ReducedSystem, theta: np.ndarray, d: RecordData,
     inside the interval, at t_k + delta (``d.edge``, :func:`prbs_edges`), the exact
     increment adds (e^{lambda (h - delta)} - 1)/lambda W (u_{k+1} - u_k). The model's
     actuator (``actuator``): its lag as a state per axis, its delay by moving every switch
-    of the current (:func:`delayed_input`).
+    of the current (:func:`delayed_input`). The recursions of all the modes run in one
+    compiled pass in real arithmetic (:func:`_modal_scan`: 1.7 ms for 26 modes x 8000
+    samples, a third of the per-mode ``lfilter`` loop with its complex products).
     """
-    lam, Cv, W = rs.eigen(theta, actuator, d.bias_scale)
+    lam, Cv, W = rs.eigen(theta, actuator, d.bias_scale, d.bias_a)
     h = 1.0 / d.fs
     if actuator and rs.ps.delay_s > 0:
         u2, e2 = delayed_input(d.u, d.edge, h, rs.ps.delay_s)
         d = replace(d, u=u2, edge=e2)
-    n = d.u.shape[0]
     e1 = np.exp(lam * h)
     small = np.abs(lam) < 1e-9
     g = np.where(small, h, (e1 - 1.0) / np.where(small, 1.0, lam))
@@ -205,18 +206,112 @@ def simulate(rs: ReducedSystem, theta: np.ndarray, d: RecordData,
     real = np.abs(lam.imag) <= 1e-9 * np.maximum(np.abs(lam), 1.0)
     sel = np.nonzero(up | real)[0]
     fac = np.where(up[sel], 2.0, 1.0)
-    v = d.u @ (g[sel, None] * W[sel]).T  # (N, m) modal inputs
-    if d.edge is not None:
+    G = g[sel, None] * W[sel]  # (m', a) per-sample modal input gain
+    extra = np.zeros((0, 2 * len(sel)))
+    if d.edge is not None:  # the exact increment of the switches inside an interval
         du = np.diff(d.u, axis=0)
+        extra = np.zeros((len(d.u), 2 * len(sel)))
         for f in np.unique(d.edge[d.edge < 1.0]):
-            mask = d.edge == f
+            mask = np.nonzero(d.edge == f)[0]
             g2 = (np.exp(lam[sel] * h * (1.0 - f)) - 1.0) / np.where(small[sel], 1.0, lam[sel])
             g2 = np.where(small[sel], h * (1.0 - f), g2)
-            v[:-1][mask] += du[mask] @ (g2[:, None] * W[sel]).T
-    z = np.empty((n, len(sel)), dtype=complex)
-    for j, k in enumerate(sel):
-        z[:, j] = lfilter([0.0, 1.0], [1.0, -e1[k]], v[:, j])
-    return (z @ (Cv[:, sel] * fac).T).real
+            G2 = g2[:, None] * W[sel]
+            extra[mask] = du[mask] @ np.hstack([G2.real.T, G2.imag.T])
+    mu = e1[sel]
+    z = _modal_scan(mu.real.copy(), mu.imag.copy(), np.ascontiguousarray(G.real.T),
+                    np.ascontiguousarray(G.imag.T), np.ascontiguousarray(d.u, dtype=float),
+                    extra)  # (N, 2 m') [Re, Im] of z
+    Cs = Cv[:, sel] * fac  # (ny, m')
+    return z @ np.vstack([Cs.real.T, -Cs.imag.T])
+
+
+@njit(cache=True, nogil=True)
+def _modal_scan(mr: np.ndarray, mi: np.ndarray, gr: np.ndarray, gi: np.ndarray,
+                u: np.ndarray, extra: np.ndarray) -> np.ndarray:
+    """The modes' first-order recursions z_k[0] = 0, z_k[t] = mu_k z_k[t - 1] + v_k[t - 1]
+    with the modal inputs v_k[t] = sum_a G_ka u_a[t] (+ ``extra``) (what
+    ``lfilter([0, 1], [1, -mu_k], v_k)`` gives per mode, for every mode in one compiled
+    pass, the modes side by side in the inner loop). ``mr``, ``mi`` (m,) real and imaginary
+    parts of mu; ``gr``, ``gi`` (a, m) of G; ``u`` (N, a); ``extra`` (N, 2 m) real then
+    imaginary parts added to v, or (0, 2 m) for none. Returns z (N, 2 m), real then
+    imaginary parts."""
+    n, na = u.shape
+    m = mr.shape[0]
+    has_extra = extra.shape[0] > 0
+    z = np.empty((n, 2 * m))
+    zr = np.zeros(m)
+    zi = np.zeros(m)
+    vr = np.empty(m)
+    vi = np.empty(m)
+    for t in range(n):
+        for k in range(m):
+            vr[k] = 0.0
+            vi[k] = 0.0
+        for j in range(na):
+            uj = u[t, j]
+            for k in range(m):
+                vr[k] += gr[j, k] * uj
+                vi[k] += gi[j, k] * uj
+        if has_extra:
+            for k in range(m):
+                vr[k] += extra[t, k]
+                vi[k] += extra[t, m + k]
+        for k in range(m):
+            a = zr[k]
+            b = zi[k]
+            z[t, k] = a
+            z[t, m + k] = b
+            zr[k] = mr[k] * a - mi[k] * b + vr[k]
+            zi[k] = mr[k] * b + mi[k] * a + vi[k]
+    return z
+
+
+@dataclass(frozen=True)
+class _InputSpectra:
+    """The input side of :func:`welch_frf` for one current record and band: segment
+    indices idx (S, L), Hann window w (L,), bins sel (L//2+1,) bool and freq_hz (F,), input
+    transforms Uf (S, F, a), S_uu (F, a, a) and its inverse."""
+
+    idx: np.ndarray
+    w: np.ndarray
+    sel: np.ndarray
+    freq_hz: np.ndarray
+    Uf: np.ndarray
+    Suu: np.ndarray
+    Suu_inv: np.ndarray
+
+
+#: the last few records' input spectra: {key: (u, spectra)} (u held so that its id stays
+#: its own); a frequency stage evaluates the FRF of every simulated output against the
+#: same recorded currents
+_SPECTRA_CACHE: dict[tuple, tuple[np.ndarray, _InputSpectra]] = {}
+_SPECTRA_CACHE_SIZE = 8
+
+
+def _input_spectra(u: np.ndarray, fs: float, segment_s: float, f_lo: float, f_hi: float
+                   ) -> _InputSpectra:
+    """:class:`_InputSpectra` of the currents ``u`` (N, a), cached per array (never
+    modified in place here: the records' currents are read-only inputs)."""
+    key = (id(u), u.shape, float(fs), float(segment_s), float(f_lo), float(f_hi))
+    hit = _SPECTRA_CACHE.get(key)
+    if hit is not None and hit[0] is u:
+        return hit[1]
+    n = len(u)
+    L = int(min(round(segment_s * fs), n // 2))
+    step = max(L // 2, 1)
+    starts = np.arange(0, n - L + 1, step)
+    w = np.hanning(L)
+    idx = starts[:, None] + np.arange(L)[None, :]
+    Uf = np.fft.rfft((u[idx] - u[idx].mean(axis=1, keepdims=True)) * w[None, :, None], axis=1)
+    f = np.fft.rfftfreq(L, 1.0 / fs)
+    sel = (f >= f_lo) & (f <= f_hi)
+    Uf, f = Uf[:, sel], f[sel]
+    Suu = np.einsum("sfa,sfb->fab", Uf, Uf.conj()) / len(starts)
+    out = _InputSpectra(idx, w, sel, f, Uf, Suu, np.linalg.inv(Suu))
+    if len(_SPECTRA_CACHE) >= _SPECTRA_CACHE_SIZE:
+        _SPECTRA_CACHE.pop(next(iter(_SPECTRA_CACHE)))
+    _SPECTRA_CACHE[key] = (u, out)
+    return out
 
 
 def welch_frf(u: np.ndarray, y: np.ndarray, fs: float, segment_s: float, f_lo: float,
@@ -226,28 +321,19 @@ def welch_frf(u: np.ndarray, y: np.ndarray, fs: float, segment_s: float, f_lo: f
     |H_oa| / sigma. S_nn = S_yy - H S_uu H^* is the residual of a fit of a inputs to
     n_segments averages: it has n_segments - a degrees of freedom (with n_segments in the
     denominator, 4 inputs and 7 segments, sigma came out 0.65 x too small and 2 % of the
-    bins of a structurally zero x-to-y entry passed as significant)."""
-    n = len(u)
-    L = int(min(round(segment_s * fs), n // 2))
-    step = max(L // 2, 1)
-    starts = np.arange(0, n - L + 1, step)
-    w = np.hanning(L)
-    idx = starts[:, None] + np.arange(L)[None, :]
-    Uf = np.fft.rfft((u[idx] - u[idx].mean(axis=1, keepdims=True)) * w[None, :, None], axis=1)
-    Yf = np.fft.rfft((y[idx] - y[idx].mean(axis=1, keepdims=True)) * w[None, :, None], axis=1)
-    f = np.fft.rfftfreq(L, 1.0 / fs)
-    sel = (f >= f_lo) & (f <= f_hi)
-    Uf, Yf, f = Uf[:, sel], Yf[:, sel], f[sel]
-    Suu = np.einsum("sfa,sfb->fab", Uf, Uf.conj()) / len(starts)
-    Syu = np.einsum("sfo,sfb->fob", Yf, Uf.conj()) / len(starts)
-    Syy = np.einsum("sfo,sfo->fo", Yf, Yf.conj()).real / len(starts)
-    Suu_inv = np.linalg.inv(Suu)
-    H = Syu @ Suu_inv
-    Spred = np.einsum("foa,fab,fob->fo", H, Suu, H.conj()).real
+    bins of a structurally zero x-to-y entry passed as significant). The input side
+    (segments, U, S_uu^-1) is computed once per current record (:func:`_input_spectra`)."""
+    sp = _input_spectra(u, fs, segment_s, f_lo, f_hi)
+    S = len(sp.idx)
+    yi = y[sp.idx]
+    Yf = np.fft.rfft((yi - yi.mean(axis=1, keepdims=True)) * sp.w[None, :, None],
+                     axis=1)[:, sp.sel]
+    Syu = np.einsum("sfo,sfb->fob", Yf, sp.Uf.conj()) / S
+    Syy = np.einsum("sfo,sfo->fo", Yf, Yf.conj()).real / S
+    H = Syu @ sp.Suu_inv
+    Spred = np.einsum("foa,fab,fob->fo", H, sp.Suu, H.conj()).real
     Snn = np.maximum(Syy - Spred, 1e-12 * Syy.max())
-    dof = max(len(starts) - u.shape[1], 1)
-    var = Snn[:, :, None] * np.real(np.einsum("faa->fa", Suu_inv))[:, None, :] / dof
+    dof = max(S - u.shape[1], 1)
+    var = Snn[:, :, None] * np.real(np.einsum("faa->fa", sp.Suu_inv))[:, None, :] / dof
     sigma = np.sqrt(var)
-    return FRF(f, H, np.abs(H) / sigma, sigma)
-
-
+    return FRF(sp.freq_hz, H, np.abs(H) / sigma, sigma)

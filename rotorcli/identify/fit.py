@@ -3,11 +3,18 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg as sla
 from scipy.optimize import least_squares
+
+try:  # scipy's private trust-region-reflective module: see _fast_trf_svd
+    from scipy.optimize._lsq import trf as _trf
+except ImportError:  # pragma: no cover - a scipy that moved it: keep its own SVD
+    _trf = None
 
 from ..config import Rig
 from ..errors import CheckFailed, InputError
@@ -15,7 +22,14 @@ from ..fe.assembly import Model
 from ..records import Record
 from .data import RecordData, check_frf_records, check_sample_rates, prepare, simulate, welch_frf
 from .error import fit_table, offset_free
-from .model import ReducedSystem, basis_error, param_system, reduced_system
+from .model import (
+    ParamSystem,
+    ReducedSystem,
+    basis_error,
+    param_system,
+    per_bias_system,
+    reduced_system,
+)
 from .params import ParamsFile
 from .stats import (
     DETERMINING_RECORD,
@@ -83,6 +97,9 @@ class Identification:
     bound_values: dict[str, float] = field(default_factory=dict)
     # fitted, but not determined by these records: name -> why and what record would
     undetermined: dict[str, str] = field(default_factory=dict)
+    # the parametrised system fitted (its factors are ``names``; with ``bearings_per_bias``
+    # it has the per-bias copies of the bearing factors, :func:`.model.per_bias_system`)
+    system: ParamSystem | None = None
 
     def status(self, name: str) -> str:
         """'at_bound' (its value is a stage's bound), 'frozen' (fixed after the first time
@@ -109,6 +126,53 @@ class Identification:
                     out.append((self.names[i], self.names[j], float(r)))
         return out
 
+
+
+#: largest condition number of the tall matrix for which :func:`thin_svd` uses Cholesky-QR2
+#: (orthogonality O(eps) up to about eps^-1/2 = 6.7e7); above it, LAPACK's gesdd
+CHOLQR_MAX_COND = 1e6
+
+
+def thin_svd(a: np.ndarray, full_matrices: bool = False, **kw: object
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(U (m, n), s (n,), Vt (n, n)) of a tall ``a`` (m, n), m >= 4 n, the same as
+    ``scipy.linalg.svd(a, full_matrices=False)`` to rounding, by Cholesky-QR2: R1 from
+    a^T a, Q1 = a R1^-1, R2 from Q1^T Q1, a = Q R with R = R2 R1 and Q = Q1 R2^-1, then the
+    small SVD R = Ur s Vt and U = a (R^-1 Ur) (one m x n x n product each step, not
+    LAPACK's bidiagonalisation of the whole of a: 128000 x 23 in about a quarter of
+    gesdd's time). Falls back to gesdd for a wide, rank-deficient or ill-conditioned a
+    (Cholesky fails or cond(R) > :data:`CHOLQR_MAX_COND`) and for ``full_matrices``."""
+    m, n = a.shape
+    if full_matrices or m < 4 * n or n == 0:
+        return sla.svd(a, full_matrices=full_matrices, **kw)
+    try:
+        R1 = np.linalg.cholesky(a.T @ a).T
+        Q1 = a @ sla.solve_triangular(R1, np.eye(n))
+        R2 = np.linalg.cholesky(Q1.T @ Q1).T
+    except np.linalg.LinAlgError:
+        return sla.svd(a, full_matrices=False, **kw)
+    R = R2 @ R1
+    Ur, s, Vt = np.linalg.svd(R)
+    if not (np.all(np.isfinite(s)) and s[-1] > 0 and s[0] / s[-1] < CHOLQR_MAX_COND):
+        return sla.svd(a, full_matrices=False, **kw)
+    return a @ sla.solve_triangular(R, Ur), s, Vt
+
+
+@contextmanager
+def _fast_trf_svd() -> Iterator[None]:
+    """Within the block, scipy's trust-region-reflective solver takes the SVD of its
+    (scaled, augmented) Jacobian each iteration with :func:`thin_svd` instead of gesdd (the
+    same factors to rounding; gesdd of the 128000 x 23 time-domain Jacobian of the thesis
+    rig was a third of `rotor identify`'s time)."""
+    if _trf is None or not callable(getattr(_trf, "svd", None)):
+        yield  # a scipy whose solver is laid out differently: its own SVD, same results
+        return
+    old = _trf.svd
+    _trf.svd = thin_svd
+    try:
+        yield
+    finally:
+        _trf.svd = old
 
 
 def _residual_time(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData]) -> np.ndarray:
@@ -178,10 +242,14 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
     check_sample_rates(data, params.basis_max_hz, fo.f_max_hz)
     if any(s.domain == "frequency" for s in params.stages):
         check_frf_records(data, fo.segment_s, model.axes)
+    src = list(range(len(ps.names)))
+    if params.bearings_per_bias:
+        ib = float(np.max(model.bias_current)) if len(model.bias_current) else 0.0
+        ps, src = per_bias_system(ps, [d.bias_a for d in data], ib)
     P = len(ps.names)
-    lo_abs = np.array([p.bounds[0] for p in params.parameters])
-    hi_abs = np.array([p.bounds[1] for p in params.parameters])
-    widen_ok = np.array([p.widen for p in params.parameters])
+    lo_abs = np.array([params.parameters[j].bounds[0] for j in src])
+    hi_abs = np.array([params.parameters[j].bounds[1] for j in src])
+    widen_ok = np.array([params.parameters[j].widen for j in src])
     kinds = np.array(ps.kinds)
     theta = np.ones(P)
     width = np.full(P, params.stage_width)
@@ -245,9 +313,11 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
         budget = params.max_nfev * (1 + len(fi) // 10) * (len(fi) + 1)
         fun = _reporting(fun, progress, f"stage {k + 1} ({st.domain})", budget)
         try:
-            res = least_squares(fun, x0, bounds=(lower[fi], upper[fi]), x_scale="jac",
-                                diff_step=1e-4, max_nfev=params.max_nfev * (1 + len(fi) // 10),
-                                xtol=1e-6, ftol=1e-8, gtol=1e-8)
+            with _fast_trf_svd():
+                res = least_squares(fun, x0, bounds=(lower[fi], upper[fi]), x_scale="jac",
+                                    diff_step=1e-4,
+                                    max_nfev=params.max_nfev * (1 + len(fi) // 10),
+                                    xtol=1e-6, ftol=1e-8, gtol=1e-8)
         except (np.linalg.LinAlgError, ValueError) as exc:
             raise CheckFailed(f"stage {k + 1} ({st.domain}) failed: {exc}") from None
         theta_start = theta.copy()
@@ -338,7 +408,8 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
         basis_error=basis_error(rs_fin, theta, min(fo.f_max_hz * 2, params.basis_max_hz)),
         frozen={ps.names[i]: why for i, why in sorted(frozen.items())},
         bound_values=bound, undetermined=undetermined,
-        nonlinearity_shift=shift if params.small_signal else np.zeros(P), failure=failure)
+        nonlinearity_shift=shift if params.small_signal else np.zeros(P), failure=failure,
+        system=ps)
 
 
 

@@ -45,11 +45,38 @@ class ParamSystem:
     output_labels: list[str]
     bandwidth_hz: float | None = None  # the model's current actuator (None / 0: ideal)
     delay_s: float = 0.0
+    # (P,) bias current (A) at which each bearing factor applies (``bearings_per_bias``:
+    # :func:`per_bias_system`); NaN: at every bias. None: every factor at every bias
+    bias_group: np.ndarray | None = None
+    bias_ref: float = 0.0  # the model's bias current, A (the group of the base factors)
+    # (P, ny) each factor's contribution to the output rows' gains (sensor_scale; None: none)
+    dsy: np.ndarray | None = None
 
-    def matrices(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                   np.ndarray]:
-        """(K (n, n) without bearings, C (n, n), kn (a,), ki (a,)) at factors ``theta``."""
+    def sensor_gain(self, theta: np.ndarray) -> np.ndarray:
+        """(ny,) gain of each output row at ``theta`` (1 without sensor_scale factors)."""
+        ny = self.Cy.shape[0]
+        if self.dsy is None:
+            return np.ones(ny)
+        d = np.asarray(theta, float)[:len(self.names)] - 1.0
+        return 1.0 + d @ self.dsy
+
+    def active(self, theta: np.ndarray, bias_a: float | None = None) -> np.ndarray:
+        """theta - 1 (P,) with the factors that do not apply at bias ``bias_a`` (A; None or
+        0: the model's bias) set to 0: a per-bias bearing factor acts only on records at
+        its own bias."""
         d = np.asarray(theta, float) - 1.0
+        if self.bias_group is None:
+            return d
+        b = bias_a if bias_a else self.bias_ref
+        g = self.bias_group
+        on = np.isnan(g) | (np.abs(np.nan_to_num(g) - b) <= 0.01 * max(abs(b), 1e-9))
+        return np.where(on, d, 0.0)
+
+    def matrices(self, theta: np.ndarray, bias_a: float | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(K (n, n) without bearings, C (n, n), kn (a,), ki (a,)) at factors ``theta``
+        (kn, ki at the model's bias: the factors of the group ``bias_a``, :meth:`active`)."""
+        d = self.active(theta, bias_a)
         K = self.K0 + np.tensordot(d, self.dK, 1)
         C = self.C0 + np.tensordot(d, self.dC, 1)
         return K, C, self.kn0 + d @ self.dkn, self.ki0 + d @ self.dki
@@ -73,10 +100,18 @@ def param_system(model: Model, rig: Rig, params: ParamsFile) -> ParamSystem:
     P = len(params.parameters)
     dK, dC = np.zeros((P, n, n)), np.zeros((P, n, n))
     dkn, dki = np.zeros((P, a)), np.zeros((P, a))
+    ny = len(model.axes) + len(model.external_axes)
+    dsy = np.zeros((P, ny))
     supports = {s.name: s for s in rig.supports if s.name}
     C_base = None
     for i, p in enumerate(params.parameters):
-        if p.kind in ("bearing_kn", "bearing_ki"):
+        if p.kind == "sensor_scale":
+            for ax in p.axes:
+                if p.sensor == "internal":
+                    dsy[i, list(model.axes).index(ax)] = 1.0
+                elif ax in model.external_axes:
+                    dsy[i, len(model.axes) + list(model.external_axes).index(ax)] = 1.0
+        elif p.kind in ("bearing_kn", "bearing_ki"):
             for ax in p.axes:
                 j = model.axes.index(ax)
                 if p.kind == "bearing_kn":
@@ -108,7 +143,8 @@ def param_system(model: Model, rig: Rig, params: ParamsFile) -> ParamSystem:
                     else:
                         dof, val = (k + PHI, krx) if pl == "x" else (k + THETA, kry)
                     dK[i, dof, dof] += val
-        if not (np.any(dK[i]) or np.any(dC[i]) or np.any(dkn[i]) or np.any(dki[i])):
+        if not (np.any(dK[i]) or np.any(dC[i]) or np.any(dkn[i]) or np.any(dki[i])
+                or np.any(dsy[i])):
             raise InputError(f"parameter {p.name!r} scales a quantity that is zero in the "
                              "nominal model", field=f"parameters[{i}]")
     labels = ([f"internal_{ax}" for ax in model.axes]
@@ -119,7 +155,34 @@ def param_system(model: Model, rig: Rig, params: ParamsFile) -> ParamSystem:
         kn0=model.kn.copy(), ki0=model.ki.copy(), Cy=np.vstack([model.C_internal,
                                                                 model.C_external]),
         dK=dK, dC=dC, dkn=dkn, dki=dki, output_labels=labels,
-        bandwidth_hz=model.amplifier_bandwidth_hz or None, delay_s=float(model.loop_delay_s))
+        bandwidth_hz=model.amplifier_bandwidth_hz or None, delay_s=float(model.loop_delay_s),
+        dsy=dsy if np.any(dsy) else None)
+
+
+def per_bias_system(ps: ParamSystem, biases: list[float], ib_model: float
+                    ) -> tuple[ParamSystem, list[int]]:
+    """``ps`` with its bearing factors free per bias (``bearings_per_bias``): the bearing_kn
+    and bearing_ki factors apply at the model's bias ``ib_model`` (A) only, and a copy of
+    each, named ``NAME@<ib>A``, at each other bias in ``biases`` (A) instead of the joint
+    eq. 5.12 law (a copy's factor multiplies the law-scaled nominal kn (ib / ib_model)^2,
+    ki (ib / ib_model)). Returns (the system, the index in ``ps`` of each factor's source)."""
+    others = sorted({round(float(b), 9) for b in biases
+                     if b > 0 and abs(b - ib_model) > 0.01 * max(ib_model, 1e-9)})
+    bearing = [i for i, k in enumerate(ps.kinds) if k in ("bearing_kn", "bearing_ki")]
+    src = list(range(len(ps.names)))
+    group = np.full(len(ps.names), np.nan)
+    group[bearing] = ib_model
+    names, kinds = list(ps.names), list(ps.kinds)
+    for b in others:
+        for i in bearing:
+            src.append(i)
+            names.append(f"{ps.names[i]}@{b:g}A")
+            kinds.append(ps.kinds[i])
+        group = np.concatenate([group, np.full(len(bearing), b)])
+    s = np.array(src)
+    return replace(ps, names=names, kinds=kinds, dK=ps.dK[s], dC=ps.dC[s], dkn=ps.dkn[s],
+                   dki=ps.dki[s], bias_group=group, bias_ref=float(ib_model),
+                   dsy=None if ps.dsy is None else ps.dsy[s]), src
 
 
 # ------------------------------------------------------------------------------------------
@@ -136,21 +199,23 @@ class ReducedSystem:
     dC: np.ndarray
     Bf: np.ndarray  # (r, a)
     Cy: np.ndarray  # (ny, r)
+    outputs: bool = True  # Cy is the sensors' (their sensor_scale gains apply), not e.g. gaps
 
     @property
     def r(self) -> int:
         return self.Phi.shape[1]
 
-    def matrices(self, theta: np.ndarray, bias_scale: np.ndarray | None = None
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def matrices(self, theta: np.ndarray, bias_scale: np.ndarray | None = None,
+                 bias_a: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(K (r, r) incl. bearings, C (r, r), B (r, a) per A) at ``theta``; M_r = I.
 
         ``bias_scale`` (a,): a record's bias current over the model's, per axis: with the
         axis's bearing constant k0 and gap g0 fixed, kn = k0 ib^2 / g0^3 scales by its
         square and ki = k0 ib / g0^2 by it (eq. 5.12), so the factors stay those of the
-        model's bias and records at several biases are fitted jointly."""
-        d = np.asarray(theta, float) - 1.0
+        model's bias and records at several biases are fitted jointly. ``bias_a``: the
+        record's bias current, A, for per-bias bearing factors (:meth:`ParamSystem.active`)."""
         ps = self.ps
+        d = ps.active(theta, bias_a)
         kn = ps.kn0 + d @ ps.dkn
         ki = ps.ki0 + d @ ps.dki
         if bias_scale is not None:
@@ -161,12 +226,12 @@ class ReducedSystem:
         return K, C, self.Bf * ki
 
     def eigen(self, theta: np.ndarray, actuator: bool = True,
-              bias_scale: np.ndarray | None = None
+              bias_scale: np.ndarray | None = None, bias_a: float | None = None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Modal form of the first-order system: (lambda (m,) rad/s, Cv (ny, m), W (m, a))
         with x = V z, Cv = [Cy 0] V and W = V^-1 B; m = 2r, plus a lag state per axis when
         the actuator has a bandwidth (and ``actuator``): i' = w_c (i_demand - i)."""
-        K, C, B = self.matrices(theta, bias_scale)
+        K, C, B = self.matrices(theta, bias_scale, bias_a)
         r = self.r
         a = B.shape[1]
         bw = self.ps.bandwidth_hz if actuator else None
@@ -177,11 +242,17 @@ class ReducedSystem:
                           [np.zeros((a, 2 * r)), -wc * np.eye(a)]])
             Bin = np.vstack([np.zeros((2 * r, a)), wc * np.eye(a)])
         else:
-            A = np.block([[np.zeros((r, r)), np.eye(r)], [-K, -C]])
+            A = np.zeros((2 * r, 2 * r))
+            A[:r, r:] = np.eye(r)
+            A[r:, :r] = -K
+            A[r:, r:] = -C
             Bin = np.vstack([np.zeros_like(B), B])
-        lam, V = sla.eig(A)
+        lam, V = sla.eig(A, overwrite_a=True, check_finite=False)
         W = np.linalg.solve(V, Bin)
-        return lam, self.Cy @ V[:r], W
+        Cv = self.Cy @ V[:r]
+        if self.outputs and self.ps.dsy is not None:
+            Cv = Cv * self.ps.sensor_gain(theta)[:, None]
+        return lam, Cv, W
 
 
 def reduced_system(ps: ParamSystem, theta: np.ndarray, max_hz: float) -> ReducedSystem:
@@ -235,8 +306,15 @@ def identified_model(model: Model, ps: ParamSystem, theta: np.ndarray) -> Model:
 
     The bearing constant k0 is re-derived from the identified ki (k0 = ki g0^2 / ib) where
     the bias is positive, so that eq. 5.12 rescaling with the bias keeps the identified ki.
+    Identified sensor gains (sensor_scale) scale the sensors' output rows.
+    A ``theta`` longer than ``ps``'s factors (``bearings_per_bias``: the per-bias copies come
+    after the model's own factors, :func:`per_bias_system`) is taken at the model's bias.
     """
-    K, C, kn, ki = ps.matrices(theta)
+    K, C, kn, ki = ps.matrices(np.asarray(theta, float)[:len(ps.names)])
+    gain = ps.sensor_gain(theta)
+    a = len(model.axes)
+    model = replace(model, C_internal=model.C_internal * gain[:a, None],
+                    C_external=model.C_external * gain[a:, None])
     K = K - model.K_active
     C = C - model.C_active
     k0 = np.where(model.bias_current > 0,

@@ -17,6 +17,8 @@ damping) and the bearings' kn, ki per axis scaled the same way. Schema (YAML)::
     unidentifiable_correlation: 0.99  # standard error above 0.1, or |r| > 0.99 with another
     small_signal: true        # report the small-signal (tangent) factors: the fitted ones
                               # less the first-order bearing-nonlinearity shift
+    bearings_per_bias: false  # kn, ki factors free per record bias (NAME@<ib>A), not the
+                              # joint eq. 5.12 law
     frequency: {f_min_hz: 5, f_max_hz: 450, segment_s: 0.5}
     stages:                   # in order; 'kinds' limits the free parameters (default: all)
       - {domain: frequency, kinds: [bearing_kn, support_lateral, support_rotational]}
@@ -28,6 +30,7 @@ damping) and the bearings' kn, ki per axis scaled the same way. Schema (YAML)::
       - {name: rb1_x, kind: support_lateral, supports: [rolling_bearing_1], planes: [x]}
       - {name: clamp1_kr_x, kind: support_rotational, supports: [clamp_1a, clamp_1b],
          planes: [x], bounds: [0.3, 3.0], widen: false}
+      - {name: ext_x1, kind: sensor_scale, sensor: external, axes: [x1]}  # sensor gain
 
 ``bounds`` are the absolute limits of the factor (default [0.5, 2.0]) and must contain 1.
 """
@@ -44,9 +47,10 @@ from ..errors import InputError
 from ..units import Range
 from ..yaml_safe import load_mapping, read_text
 
-KINDS = ("bearing_kn", "bearing_ki", "member_damping", "support_lateral", "support_rotational")
+KINDS = ("bearing_kn", "bearing_ki", "member_damping", "support_lateral", "support_rotational",
+         "sensor_scale")
 Kind = Literal["bearing_kn", "bearing_ki", "member_damping", "support_lateral",
-               "support_rotational"]
+               "support_rotational", "sensor_scale"]
 
 
 # -- ranges of the parameters file's numbers -----------------------------------------------
@@ -81,6 +85,7 @@ class Parameter(_Strict):
     member: str | None = None
     supports: list[str] = []
     planes: list[Literal["x", "y"]] = ["x", "y"]
+    sensor: Literal["internal", "external"] = "external"  # sensor_scale: which sensor set
     bounds: tuple[Bound, Bound] = (0.5, 2.0)
     widen: bool = True
     description: str = ""
@@ -91,7 +96,7 @@ class Parameter(_Strict):
         if not (0 < lo <= 1.0 <= hi):
             raise ValueError(f"bounds [{lo:g}, {hi:g}] must satisfy 0 < low <= 1 <= high: a "
                              "factor's bounds must include the nominal value 1")
-        if self.kind in ("bearing_kn", "bearing_ki") and not self.axes:
+        if self.kind in ("bearing_kn", "bearing_ki", "sensor_scale") and not self.axes:
             raise ValueError(f"kind {self.kind} needs 'axes' (e.g. [x1])")
         if self.kind == "member_damping" and not self.member:
             raise ValueError("kind member_damping needs 'member'")
@@ -131,6 +136,9 @@ class ParamsFile(_Strict):
     unidentifiable_stderr: Q("dimensionless", STDERR) = 0.1
     unidentifiable_correlation: Q("dimensionless", CORRELATION) = 0.99
     small_signal: bool = True
+    # kn, ki factors free per record bias (a copy NAME@<ib>A per other bias) instead of
+    # the joint eq. 5.12 law kn ~ ib^2, ki ~ ib (docs/params.md)
+    bearings_per_bias: bool = False
     frequency: FrequencyOptions = FrequencyOptions()
     stages: list[Stage] = Field(default_factory=lambda: [Stage(domain="frequency"),
                                                          Stage(domain="time")], min_length=1,
@@ -175,7 +183,12 @@ def check_against(params: ParamsFile, rig: Rig, axes: list[str], file: str = "<p
             raise InputError(msg, file=file, field=f"{where}.{field}")
 
         keys: list[tuple] = []
-        if p.kind in ("bearing_kn", "bearing_ki"):
+        if p.kind == "sensor_scale":
+            for ax in p.axes:
+                if ax not in axes:
+                    fail("axes", f"unknown sensor axis {ax!r}; axes: {axes}")
+                keys.append((p.kind, p.sensor, ax))
+        elif p.kind in ("bearing_kn", "bearing_ki"):
             for ax in p.axes:
                 if ax not in axes:
                     fail("axes", f"unknown bearing axis {ax!r}; axes: {axes}")

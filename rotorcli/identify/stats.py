@@ -95,9 +95,10 @@ def nonlinearity_shift(rs: ReducedSystem, theta: np.ndarray, data: list[RecordDa
     on = (model.bias_current > 0) & (np.abs(ki) > 0) & (model.gap > 0)
     if not np.any(on):
         return np.zeros(J.shape[1])
-    gap_sys = replace(rs, Cy=rs.Bf.T)  # the gap displacements (through the actuator)
+    gap_sys = replace(rs, Cy=rs.Bf.T, outputs=False)  # the gap displacements
     parts = []
     for d in data:
+        _, _, kn, ki = ps.matrices(theta, d.bias_a)  # the record's group (per-bias factors)
         bs = np.ones(len(kn)) if d.bias_scale is None else d.bias_scale
         knd, kid = kn * bs**2, ki * bs
         x = simulate(gap_sys, theta, d)
@@ -266,4 +267,6 @@ DETERMINING_RECORD = {
                        "mode which bends the member at the support (a wider PRBS band)",
     "support_rotational": "a record with a sensor near that support, or a PRBS that excites "
                           "a mode which bends the member at the support (a wider PRBS band)",
+    "sensor_scale": "a sensor calibration (Table 4.5), or the other sensor set on that axis "
+                    "held calibrated",
 }

@@ -199,17 +199,71 @@ class SimResult:
         return float(self.contacts["time_s"][0]) if self.touchdown else None
 
 
-def _csr(A: np.ndarray, B: np.ndarray | None = None
-         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """CSR of the union pattern of A (and B): indptr, indices, values of A, values of B."""
+def _csr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """CSR of A (m, r): indptr (m + 1,), column indices, values (int64, int64, float64)."""
+    A = np.asarray(A, dtype=float)
     mask = A != 0
-    if B is not None:
-        mask |= B != 0
-    indptr = np.concatenate([[0], np.cumsum(mask.sum(axis=1))]).astype(np.int64)
     rows, cols = np.nonzero(mask)
-    va = A[rows, cols].astype(float)
-    vb = (B[rows, cols] if B is not None else np.zeros(len(rows))).astype(float)
-    return indptr, cols.astype(np.int64), np.ascontiguousarray(va), np.ascontiguousarray(vb)
+    indptr = np.concatenate([[0], np.cumsum(mask.sum(axis=1))]).astype(np.int64)
+    return indptr, cols.astype(np.int64), np.ascontiguousarray(A[rows, cols])
+
+
+def modal_controller(Ad: np.ndarray, Bd: np.ndarray, Cd: np.ndarray, max_cond: float = 1e6
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The discrete controller (nc, nc), (nc, ai), (a, nc) in real modal coordinates z = V^-1 x
+    (V the real eigenvector basis): Ad becomes block diagonal with 1 x 1 and 2 x 2 blocks, so
+    the kernel's state update costs O(nc) instead of O(nc^2); inputs and outputs are the same
+    to round-off (relative cond(V) x 1e-16). Kept as it is (one dense block) when the
+    eigenvectors are ill-conditioned (cond > ``max_cond``), defective or nc < 3. Returns Ad,
+    Bd, Cd (C-contiguous) and the block offsets (nblk + 1,) int64."""
+    import scipy.linalg as sl
+
+    nc = Ad.shape[0]
+    dense = (np.ascontiguousarray(Ad), np.ascontiguousarray(Bd), np.ascontiguousarray(Cd),
+             np.array([0, nc], dtype=np.int64))
+    if nc < 3 or not np.all(np.isfinite(Ad)):
+        return dense
+    try:
+        w, V = sl.eig(Ad)
+        wr, Vr = sl.cdf2rdf(w, V)
+    except (ValueError, np.linalg.LinAlgError):
+        return dense
+    if not np.linalg.cond(Vr) < max_cond:
+        return dense
+    if np.linalg.norm(Ad @ Vr - Vr @ wr) > 1e-12 * np.linalg.norm(Ad) * np.linalg.norm(Vr):
+        return dense
+    order, blk = mode_blocks(wr, wr, wr)  # cdf2rdf keeps each 2 x 2 block contiguous
+    if np.any(order != np.arange(nc)):
+        return dense
+    Ti = np.linalg.inv(Vr)
+    return (np.ascontiguousarray(wr), np.ascontiguousarray(Ti @ Bd),
+            np.ascontiguousarray(Cd @ Vr), blk)
+
+
+def mode_blocks(Kr: np.ndarray, Cr: np.ndarray, Gr: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """A reordering of the r modes into groups that Kr, Cr and Gr (r, r) do not couple (the
+    connected components of their union pattern): perm (r,) the new order, blk (nblk + 1,)
+    int64 offsets of the groups in it (e.g. the x-y pairs of an axisymmetric rotor's modes)."""
+    from scipy.sparse.csgraph import connected_components
+
+    pattern = (np.asarray(Kr) != 0) | (np.asarray(Cr) != 0) | (np.asarray(Gr) != 0)
+    n, label = connected_components(pattern | pattern.T, directed=False)
+    perm = np.argsort(label, kind="stable")
+    sizes = np.bincount(label, minlength=n)
+    return perm, np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+
+
+def _dense_plant(Kr: np.ndarray, Cr: np.ndarray, Gr: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The kernel's layout of the modal matrices (r, r): kdiag (r,) the diagonal of Kr, KoT
+    its off-diagonal part transposed ((0, r) when Kr is diagonal, the usual case), Cr^T and
+    Gr^T (C-contiguous: row p of a transpose is column p, the kernel's contiguous axpy)."""
+    kdiag = np.ascontiguousarray(np.diag(Kr), dtype=float)
+    off = np.asarray(Kr, dtype=float) - np.diag(kdiag)
+    KoT = np.ascontiguousarray(off.T) if np.any(off) else np.zeros((0, Kr.shape[0]))
+    return (kdiag, KoT, np.ascontiguousarray(np.asarray(Cr, dtype=float).T),
+            np.ascontiguousarray(np.asarray(Gr, dtype=float).T))
 
 
 def contact_pairs(axes: list[str]) -> list[tuple[int, int, str]]:
@@ -269,6 +323,8 @@ def simulate(
     record_state: bool = False,
     max_wh: float = 1.8,
     progress: Callable[[int, int], None] | None = None,
+    cut: Callable[[float], np.ndarray] | None = None,
+    cut_before_s: float | None = None,
 ) -> SimResult:
     """Integrate ``duration_s`` seconds and sample the outputs.
 
@@ -284,6 +340,14 @@ def simulate(
     w_max is that with the contact springs engaged (``substeps_contact``). q0, v0 (n_dof,) initial
     physical state, projected on the basis. progress(periods done, periods in all): called
     every kernel block (optional).
+
+    cut: the drive cut at the first touchdown, in the same run. If the first contact event
+    starts at t_c <= ``cut_before_s`` (default: the whole run), the period holding it is
+    integrated again on ``cut(t_c)``, the speed Hz at the control instants 0..n_new (n_new +
+    1,) that must equal ``speed_hz`` up to that period and not be longer; the run then follows
+    it and ends at n_new (the records are that long). ``info`` then holds ``cut_time_s`` and
+    ``cut_contact_speed_hz`` (the speed at the contact, on the profile before the cut).
+    SimResult.speed_hz and ``info['speed_profile_hz']`` (n + 1,) are the profile run.
     """
     from . import kernel
 
@@ -314,7 +378,7 @@ def simulate(
     speed = _profile(speed_hz, t_ctrl, "speed_hz")
     omega = np.ascontiguousarray(TWO_PI * speed)
     if current is None:
-        itest = np.zeros((n, a))
+        itest = np.zeros((1, a))  # the kernel reads one row as every period's
     elif callable(current):
         itest = np.asarray(current(t_ctrl[:n]), dtype=float).reshape(n, a)
     else:
@@ -324,11 +388,12 @@ def simulate(
     itest = np.ascontiguousarray(itest)
 
     b = plant.basis
-    kp, kix, kv, _ = _csr(b.Kr)
-    dp, dix, dcv, dgv = _csr(b.Cr, b.Gr)
-
-    bp, bix, bv, _ = _csr(plant.Pb)
-    phi = b.phi
+    # modes reordered so that Kr, Cr and Gr are block diagonal (the kernel skips the zeros)
+    perm, blk = mode_blocks(b.Kr, b.Cr, b.Gr)
+    kdiag, KoT, CT, GT = _dense_plant(*(np.asarray(x)[np.ix_(perm, perm)]
+                                        for x in (b.Kr, b.Cr, b.Gr)))
+    bcsr, icsr, ecsr = (_csr(P[:, perm]) for P in (plant.Pb, plant.Pi, plant.Pe))
+    phi = b.phi[:, perm]
     nu = len(unbalance)
     urows = np.zeros((2 * nu, r))
     ume = np.zeros(nu)
@@ -337,7 +402,6 @@ def simulate(
         i = model.node_index[node]
         urows[2 * k], urows[2 * k + 1] = phi[i], phi[i + 1]
         ume[k], upsi[k] = me, math.radians(ph)
-    up_, uix, uv, _ = _csr(urows)
     f0 = phi.T @ static_load if static_load is not None else np.zeros(r)
     f2 = phi.T @ speed2_load / TWO_PI**2 if speed2_load is not None else np.zeros(r)
 
@@ -353,8 +417,7 @@ def simulate(
         if bias.shape != (n, a):
             raise ValueError(f"bias_a has shape {bias.shape}, expected {(n, a)}")
     else:
-        bias = np.ascontiguousarray(np.broadcast_to(
-            axis_array(bearings.bias_a, model.bias_current), (n, a)))
+        bias = axis_array(bearings.bias_a, model.bias_current).reshape(1, a)  # every period
     k0 = axis_array(bearings.bearing_constant, model.bearing_constant)
     off = axis_array(bearings.offset_m, np.zeros(a))
     ilim = axis_array(bearings.current_limit_a, model.current_limit)
@@ -374,10 +437,12 @@ def simulate(
 
     if controller is not None:
         controller.check(ai, a)
-        Ad, Bd, Cd, Dd = (np.ascontiguousarray(np.asarray(x, dtype=float)) for x in
-                          (controller.Ad, controller.Bd, controller.Cd, controller.Dd))
+        Ad, Bd, Cd, cblk = modal_controller(*(np.asarray(x, dtype=float) for x in
+                                              (controller.Ad, controller.Bd, controller.Cd)))
+        Dd = np.ascontiguousarray(np.asarray(controller.Dd, dtype=float))
     else:
         Ad, Bd, Cd, Dd = np.zeros((0, 0)), np.zeros((0, ai)), np.zeros((a, 0)), np.zeros((a, ai))
+        cblk = np.zeros(1, dtype=np.int64)
 
     gi = axis_array(sensors.internal_gain, np.ones(ai)) if ai == a else (
         np.ones(ai) if sensors.internal_gain is None else np.asarray(sensors.internal_gain, float))
@@ -387,8 +452,8 @@ def simulate(
     roe = (np.zeros((ne, 2)) if sensors.runout_external is None
            else np.asarray(sensors.runout_external, dtype=float).reshape(ne, 2))
 
-    eta0 = plant.modal(q0) if q0 is not None else np.zeros(r)
-    deta0 = plant.modal(v0) if v0 is not None else np.zeros(r)
+    eta0 = plant.modal(q0)[perm] if q0 is not None else np.zeros(r)
+    deta0 = plant.modal(v0)[perm] if v0 is not None else np.zeros(r)
 
     top = float(np.max(np.abs(speed)))
     w_max = step_frequency(plant, None, top)
@@ -404,26 +469,48 @@ def simulate(
     ev = np.zeros((100_000, kernel.N_EV))
     ev_n = np.zeros(2, dtype=np.int64)
 
+    cut_at: dict = {}
+
+    def on_cut(kc: int, t_c: float, speed_c: float) -> np.ndarray:
+        sp = np.asarray(cut(t_c), dtype=float)
+        cut_at.update(cut_time_s=t_c - record_start_s, cut_contact_speed_hz=speed_c,
+                      speed=sp)
+        return TWO_PI * sp
+
+    stop_k = 0
+    if cut is not None:
+        stop_k = n if cut_before_s is None else min(n, int(math.ceil(
+            cut_before_s * control_rate_hz - 1e-9)))
     status = kernel.run(
         n, nsub, nsub_c, dtc, rec_every, rec_start,
-        kp, kix, kv, dp, dix, dcv, dgv,
-        bp, bix, bv, np.ascontiguousarray(plant.Pi), np.ascontiguousarray(plant.Pe),
-        up_, uix, uv, ume, upsi, np.ascontiguousarray(f0), np.ascontiguousarray(f2),
+        kdiag, KoT, CT, GT, blk,
+        *bcsr, *icsr, *ecsr,
+        np.ascontiguousarray(urows), ume, upsi, np.ascontiguousarray(f0),
+        np.ascontiguousarray(f2),
         omega, itest,
         law, bias, bpar, ilim, wc, delay,
         td, pairs, clr, tdpar,
-        controller is not None, Ad, Bd, Cd, Dd,
+        controller is not None, Ad, Bd, Cd, Dd, cblk,
         gi, ge, float(sensors.internal_noise_m), float(sensors.external_noise_m),
         float(sensors.adc_lsb_m), roi, roe, int(seed),
         np.ascontiguousarray(eta0, dtype=float), np.ascontiguousarray(deta0, dtype=float),
         out_cur, out_int, out_ext, out_eta, out_deta, bool(record_state),
-        ev, ev_n, progress=progress,
+        ev, ev_n, perm.astype(np.int64), progress=progress, stop_k=stop_k,
+        on_cut=on_cut if cut is not None else None,
     )
     if status >= 0:
         from ..errors import CheckFailed
 
         raise CheckFailed(f"the simulation diverged at t = {status * dtc:.4f} s "
                           f"(state not finite); an unstable loop or too large a step")
+    info = {}
+    if cut_at:
+        speed = cut_at.pop("speed")
+        n = len(speed) - 1
+        n_rec = (n - rec_start + rec_every - 1) // rec_every
+        out_cur, out_int, out_ext = out_cur[:n_rec], out_int[:n_rec], out_ext[:n_rec]
+        out_eta, out_deta = out_eta[:n_rec], out_deta[:n_rec]
+        info.update(cut_at)
     k_rec = rec_start + rec_every * np.arange(n_rec)
     m = int(ev_n[0])
     names = [p[2] for p in pairs_l]
@@ -442,5 +529,6 @@ def simulate(
         control_rate_hz=control_rate_hz, substeps=nsub, step_s=dtc / nsub,
         substeps_contact=nsub_c,
         eta=out_eta if record_state else None, deta=out_deta if record_state else None,
-        info={"w_max_rad_s": w_max, "modes": r},
+        info={"w_max_rad_s": w_max, "modes": r, "simulated_s": n * dtc,
+              "speed_profile_hz": speed, **info},
     )

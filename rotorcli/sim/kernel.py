@@ -14,6 +14,15 @@ clipped to [0, limit], follow a first-order amplifier lag exactly (exponential w
 period); then ``nsub`` RK4 steps of dtc/nsub, or ``nsub_c`` steps when a bearing end is in
 or may reach its touchdown clearance within the period (the stiff contact needs a finer step).
 
+The plant and controller matrices are dense and laid out so that the inner loops run over
+contiguous memory (column-by-column ``axpy`` of transposed matrices), which the compiler turns
+into SIMD instructions; the rotor-angle sines and cosines are taken once per RK4 stage time
+and combined with the fixed phases of the unbalances and run-outs by the angle-sum formulas.
+
+A run can be *cut* at its first contact (:func:`run` ``stop_k``, ``on_cut``): the state is
+rolled back to the start of the period's integration and the caller gives the speed profile
+from there on (the drive cut at touchdown), so a spin-up and its coast-down are one run.
+
 All arrays are float64 (int64 for indices); shapes are given at :func:`run`.
 """
 
@@ -31,22 +40,25 @@ LAW_OFF, LAW_LINEAR, LAW_NONLINEAR = 0, 1, 2
 # columns of the contact-event table
 EV_T, EV_SPEED, EV_BEARING, EV_PEN, EV_FORCE, EV_ANGLE, EV_DUR = range(7)
 N_EV = 7
+#: floating-point licences of the compiled loop: reassociation (sums vectorised in SIMD lanes)
+#: and fused multiply-add; not 'nnan'/'ninf', so the divergence check still sees inf and NaN
+FASTMATH = {"reassoc", "contract"}
 #: control periods per call of the compiled loop (0.2 s at 10 kHz; tens of ms of CPU)
 BLOCK = 2000
 
 
 def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
-        kp, kix, kv, dp, dix, dcv, dgv,
-        bp, bix, bv, Pi, Pe,
-        up_, uix, uv, ume, upsi, f0, f2,
+        kdiag, KoT, CT, GT, blk,
+        bp, bix, bv, ip_, iix, iv, ep, eix, evv,
+        urows, ume, upsi, f0, f2,
         omega, itest,
         law, bias, bpar, ilim, wc, delay,
         td, pairs, clr, tdpar,
-        has_ctrl, Ad, Bd, Cd, Dd,
+        has_ctrl, Ad, Bd, Cd, Dd, cblk,
         gi, ge, ni, ne, lsb, roi, roe, seed,
         eta0, deta0,
         out_cur, out_int, out_ext, out_eta, out_deta, rec_state,
-        ev, ev_n, block=BLOCK, progress=None):
+        ev, ev_n, perm, block=BLOCK, progress=None, stop_k=0, on_cut=None):
     """Integrate ``n_ctrl`` control periods; returns -1, or the period where the state diverged.
 
     The compiled loop (:func:`_periods`) runs ``block`` periods per call and keeps the
@@ -56,21 +68,34 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     periods: a signal (SIGINT/SIGTERM, handled only between bytecodes) stops a long run
     within milliseconds, and ``progress(done, n_ctrl)`` (optional) is called.
 
+    Cut at the first contact: if a first contact event starts in a period k < ``stop_k``,
+    the period's integration is undone (sensors, controller and records of period k stand)
+    and ``on_cut(k, t_s, speed_hz)`` (t_s, speed_hz of the contact) returns the rotor speed
+    rad/s at the control instants 0..n_new (n_new + 1,), equal to ``omega`` up to instant k
+    and n_new <= n_ctrl; the run continues from period k on it and ends at n_new.
+
     Shapes: r modes, a bearing axes, ai internal and e external sensor axes, nb contact pairs,
-    nu unbalances, nc controller states. kp/kix/kv and dp/dix CSR (r rows) of Kr and of
-    D = dcv - Omega dgv; bp/bix/bv CSR (a rows) of Pb = Bf^T Phi; Pi (ai, r), Pe (e, r);
-    up_/uix/uv CSR (2 nu rows: x then y of each) modal rows of the unbalance nodes' DOFs,
-    ume (nu,) kg m, upsi (nu,) rad; f0, f2 (r,) generalised static
-    and per-(rad/s)^2 loads; omega (n_ctrl + 1,) rad/s at the control instants; itest
-    (n_ctrl, a) A; bias (n_ctrl, a) A per period; ilim (a,) A; bpar (a, 4) [k0 N m^2/A^2,
-    g0 m, offset m, loss damping N s/m per A^2]; wc amplifier corner rad/s (<= 0: ideal);
-    delay whole periods; pairs (nb, 2) axis indices (x, y), clr (nb,) m,
-    tdpar (5,) [k N/m, c N s/m, mu, contact radius m, slip-velocity scale m/s]; Ad..Dd
-    controller (nc, nc), (nc, ai), (a, nc), (a, ai); gi (ai,), ge (e,) gains; ni, ne noise
-    RMS m; lsb ADC step m; roi (ai, 2), roe (e, 2) run-out [amplitude m, phase rad];
-    out_* (n_rec, .) filled at periods rec_start + j rec_every; ev (cap, 7) contact events,
-    ev_n (2,) [events stored, events dropped].
+    nu unbalances, nc controller states. kdiag (r,) diagonal of Kr; KoT (r, r) its
+    off-diagonal part transposed, or (0, r) if Kr is diagonal; CT, GT (r, r) Cr^T, Gr^T
+    (D = Cr - Omega Gr); blk (nblk + 1,) offsets of the modes' diagonal blocks: Kr, Cr and Gr
+    couple no two modes of different blocks (entries outside the blocks are not read);
+    bp/bix/bv, ip_/iix/iv, ep/eix/evv: CSR (indptr, indices, values) of Pb (a, r) = Bf^T Phi,
+    Pi (ai, r) and Pe (e, r);
+    urows (2 nu, r) modal rows of the unbalance nodes' x then y DOFs, ume (nu,) kg m, upsi
+    (nu,) rad; f0, f2 (r,) generalised static and per-(rad/s)^2 loads; omega (n_ctrl + 1,)
+    rad/s at the control instants; itest (n_ctrl, a) A, bias (n_ctrl, a) A per period (or
+    (1, a): the same every period); ilim
+    (a,) A; bpar (a, 4) [k0 N m^2/A^2, g0 m, offset m, loss damping N s/m per A^2]; wc
+    amplifier corner rad/s (<= 0: ideal); delay whole periods; pairs (nb, 2) axis indices
+    (x, y), clr (nb,) m, tdpar (5,) [k N/m, c N s/m, mu, contact radius m, slip-velocity
+    scale m/s]; Ad..Dd controller (nc, nc), (nc, ai), (a, nc), (a, ai), cblk (nblk + 1,)
+    offsets of Ad's diagonal blocks (none outside them; [0, nc]: dense); gi (ai,), ge (e,)
+    gains; ni, ne noise RMS m; lsb ADC step m; roi (ai, 2), roe (e, 2) run-out [amplitude m,
+    phase rad]; out_* (n_rec, .) filled at periods rec_start + j rec_every (out_eta,
+    out_deta: mode i of the kernel's order in column perm[i]); ev (cap, 7) contact events,
+    ev_n (2,) [events stored, events dropped]; perm (r,) int64.
     """
+    r = eta0.shape[0]
     a = bp.shape[0] - 1
     nb = pairs.shape[0]
     eta = eta0.copy()
@@ -82,135 +107,179 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     in_contact = np.zeros(nb, dtype=np.int64)
     cur_ev = np.full(nb, -1, dtype=np.int64)
     theta = np.zeros(1)
-    for k0 in range(0, n_ctrl, block):
-        status = _periods(k0, min(k0 + block, n_ctrl), nsub, nsub_c, dtc, rec_every,
-                          rec_start, kp, kix, kv, dp, dix, dcv, dgv, bp, bix, bv, Pi, Pe,
-                          up_, uix, uv, ume, upsi, f0, f2, omega, itest,
+    # state held across a cut: demands of the paused period, resume flag, rolled-back state
+    held = np.zeros((3, a))  # ipd, imd, ua
+    resume = np.zeros(1, dtype=np.int64)
+    snap = np.zeros((2, r))
+    AdT = np.ascontiguousarray(Ad.T)
+    BdT = np.ascontiguousarray(Bd.T)
+    CdT = np.ascontiguousarray(Cd.T)
+    ucs = np.ascontiguousarray(np.column_stack([np.cos(upsi), np.sin(upsi)])).reshape(-1, 2)
+    rci = np.ascontiguousarray(np.column_stack([roi[:, 0] * np.cos(roi[:, 1]),
+                                                roi[:, 0] * np.sin(roi[:, 1])])).reshape(-1, 2)
+    rce = np.ascontiguousarray(np.column_stack([roe[:, 0] * np.cos(roe[:, 1]),
+                                                roe[:, 0] * np.sin(roe[:, 1])])).reshape(-1, 2)
+    k = 0
+    while k < n_ctrl:
+        k1 = min(k + block, n_ctrl)
+        status = _periods(k, k1, nsub, nsub_c, dtc, rec_every, rec_start,
+                          kdiag, KoT, CT, GT, blk, bp, bix, bv, ip_, iix, iv, ep, eix, evv,
+                          urows, ume, ucs, f0, f2, omega, itest,
                           law, bias, bpar, ilim, wc, delay, td, pairs, clr, tdpar,
-                          has_ctrl, Ad, Bd, Cd, Dd, gi, ge, ni, ne, lsb, roi, roe, seed,
+                          has_ctrl, AdT, BdT, CdT, Dd, cblk, gi, ge, ni, ne, lsb, rci, rce, seed,
                           out_cur, out_int, out_ext, out_eta, out_deta, rec_state, ev, ev_n,
-                          eta, deta, xc, buf, ip0, im0, in_contact, cur_ev, theta)
+                          perm, eta, deta, xc, buf, ip0, im0, in_contact, cur_ev, theta,
+                          int(stop_k), held, resume, snap)
+        if status <= -2:  # the first contact, period kc undone: the caller cuts the drive
+            kc = -2 - status
+            new = np.ascontiguousarray(on_cut(kc, float(ev[0, EV_T]), float(ev[0, EV_SPEED])),
+                                       dtype=np.float64)
+            if not (len(new) - 1 <= n_ctrl and np.array_equal(new[:kc + 1], omega[:kc + 1])):
+                raise ValueError("the cut's speed profile must follow the run's up to the cut "
+                                 "and not be longer")
+            omega, n_ctrl, stop_k, k = new, len(new) - 1, 0, kc
+            continue
         if status >= 0:
             return status
+        k = k1
         if progress is not None:  # progress(periods done, periods in all)
-            progress(min(k0 + block, n_ctrl), n_ctrl)
+            progress(k, n_ctrl)
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
-             kp, kix, kv, dp, dix, dcv, dgv,
-             bp, bix, bv, Pi, Pe,
-             up_, uix, uv, ume, upsi, f0, f2,
+             kdiag, KoT, CT, GT, blk, bp, bix, bv, ip_, iix, iv, ep, eix, evv,
+             urows, ume, ucs, f0, f2,
              omega, itest,
              law, bias, bpar, ilim, wc, delay,
              td, pairs, clr, tdpar,
-             has_ctrl, Ad, Bd, Cd, Dd,
-             gi, ge, ni, ne, lsb, roi, roe, seed,
+             has_ctrl, AdT, BdT, CdT, Dd, cblk,
+             gi, ge, ni, ne, lsb, rci, rce, seed,
              out_cur, out_int, out_ext, out_eta, out_deta, rec_state,
-             ev, ev_n,
-             eta, deta, xc, buf, ip0, im0, in_contact, cur_ev, theta_s):
+             ev, ev_n, perm,
+             eta, deta, xc, buf, ip0, im0, in_contact, cur_ev, theta_s,
+             stop_k, held, resume, snap):
     """Periods ``k0 .. k1 - 1`` of :func:`run`; the state arrays (eta, deta, xc, buf, ip0,
-    im0, in_contact, cur_ev, theta_s (1,)) carry over from the previous block and are
-    updated in place. Returns -1, or the period where the state diverged."""
+    im0, in_contact, cur_ev, theta_s (1,), held (3, a), resume (1,)) carry over from the
+    previous block and are updated in place. AdT, BdT, CdT: the controller's Ad, Bd, Cd
+    transposed; ucs (nu, 2) cos, sin of the unbalance phases; rci, rce (., 2) run-out
+    amplitude x (cos, sin) of its phase. Returns -1, the period where the state diverged
+    (>= 0), or -2 - k: the first contact in period k < stop_k, its integration undone."""
     if k0 == 0:
         np.random.seed(seed)  # noqa: NPY002 - numba's own generator, seeded per run
     r = eta.shape[0]
     a = bp.shape[0] - 1
-    ai = Pi.shape[0]
-    ne_ = Pe.shape[0]
+    ai = ip_.shape[0] - 1
+    ne_ = ep.shape[0] - 1
     nb = pairs.shape[0]
-    nc = Ad.shape[0]
+    nc = AdT.shape[0]
     n_rec = out_cur.shape[0]
     nu = ume.shape[0]
+    k_full = KoT.shape[0] > 0
+    nblk = blk.shape[0] - 1
     xs = np.empty(r)
     vs_ = np.empty(r)
     VS = np.empty((4, r))
     AS = np.empty((4, r))
+    DT = np.empty((r, r))
+    acc = np.empty(r)
     d = np.empty(a)
     dd = np.empty(a)
     Fa = np.empty(a)
-    gen = np.empty(r)
-    dv = np.empty(dcv.shape[0])
     yint = np.empty(ai)
     yext = np.empty(ne_)
     u = np.empty(a)
-    ua = np.empty(a)
     xn = np.zeros(nc)
     L = delay + 1
-    ipd = np.empty(a)
-    imd = np.empty(a)
+    ipd = held[0]
+    imd = held[1]
+    ua = held[2]
     theta = theta_s[0]
     for k in range(k0, k1):
         t_k = k * dtc
+        kb = k if bias.shape[0] > 1 else 0  # one row: the same every period
+        ki_ = k if itest.shape[0] > 1 else 0
         om_k = omega[k]
         alpha = (omega[k + 1] - om_k) / dtc
         om_mid = om_k + 0.5 * alpha * dtc
-        for p in range(dv.shape[0]):
-            dv[p] = dcv[p] - om_mid * dgv[p]
-        # -- sensors at t_k
-        for j in range(ai):
-            s = 0.0
-            for i in range(r):
-                s += Pi[j, i] * eta[i]
-            s = gi[j] * (s + roi[j, 0] * math.cos(theta + roi[j, 1]))
-            if ni > 0.0:
-                s += ni * np.random.standard_normal()  # noqa: NPY002
-            if lsb > 0.0:
-                s = lsb * math.floor(s / lsb + 0.5)
-            yint[j] = s
-        for j in range(ne_):
-            s = 0.0
-            for i in range(r):
-                s += Pe[j, i] * eta[i]
-            s = ge[j] * (s + roe[j, 0] * math.cos(theta + roe[j, 1]))
-            if ne > 0.0:
-                s += ne * np.random.standard_normal()  # noqa: NPY002
-            if lsb > 0.0:
-                s = lsb * math.floor(s / lsb + 0.5)
-            yext[j] = s
-        # -- controller and test signal
-        for j in range(a):
-            u[j] = itest[k, j]
-        if has_ctrl:
+        for bl in range(nblk):
+            for p in range(blk[bl], blk[bl + 1]):
+                for i in range(blk[bl], blk[bl + 1]):
+                    DT[p, i] = CT[p, i] - om_mid * GT[p, i]
+        if resume[0] == 1 and k == k0:
+            resume[0] = 0  # sensors, controller, records and demands of period k stand
+        else:
+            # -- sensors at t_k
+            cth = math.cos(theta)
+            sth = math.sin(theta)
+            for j in range(ai):
+                s = 0.0
+                for p in range(ip_[j], ip_[j + 1]):
+                    s += iv[p] * eta[iix[p]]
+                s = gi[j] * (s + rci[j, 0] * cth - rci[j, 1] * sth)
+                if ni > 0.0:
+                    s += ni * np.random.standard_normal()  # noqa: NPY002
+                if lsb > 0.0:
+                    s = lsb * math.floor(s / lsb + 0.5)
+                yint[j] = s
+            for j in range(ne_):
+                s = 0.0
+                for p in range(ep[j], ep[j + 1]):
+                    s += evv[p] * eta[eix[p]]
+                s = ge[j] * (s + rce[j, 0] * cth - rce[j, 1] * sth)
+                if ne > 0.0:
+                    s += ne * np.random.standard_normal()  # noqa: NPY002
+                if lsb > 0.0:
+                    s = lsb * math.floor(s / lsb + 0.5)
+                yext[j] = s
+            # -- controller and test signal
             for j in range(a):
-                s = 0.0
+                u[j] = itest[ki_, j]
+            if has_ctrl:
                 for m in range(nc):
-                    s += Cd[j, m] * xc[m]
-                for m in range(ai):
-                    s += Dd[j, m] * yint[m]
-                u[j] += s
-            for m in range(nc):
-                s = 0.0
-                for q in range(nc):
-                    s += Ad[m, q] * xc[q]
-                for q in range(ai):
-                    s += Bd[m, q] * yint[q]
-                xn[m] = s
-            for m in range(nc):
-                xc[m] = xn[m]
-        if k >= rec_start and (k - rec_start) % rec_every == 0:
-            jr = (k - rec_start) // rec_every
-            if jr < n_rec:
+                    for j in range(a):
+                        u[j] += CdT[m, j] * xc[m]
                 for j in range(a):
-                    out_cur[jr, j] = u[j]
-                for j in range(ai):
-                    out_int[jr, j] = yint[j]
-                for j in range(ne_):
-                    out_ext[jr, j] = yext[j]
-                if rec_state:
-                    for i in range(r):
-                        out_eta[jr, i] = eta[i]
-                        out_deta[jr, i] = deta[i]
-        # -- loop delay and coil demands (zero-order hold over the period)
-        for j in range(a):
-            buf[k % L, j] = u[j]
-        kd = (k + 1) % L  # the row holding the demand of period k - delay
-        for j in range(a):
-            ua[j] = buf[kd, j]
-        for j in range(a):
-            ipd[j] = min(max(bias[k, j] + ua[j], 0.0), ilim[j])
-            imd[j] = min(max(bias[k, j] - ua[j], 0.0), ilim[j])
+                    s = 0.0
+                    for m in range(ai):
+                        s += Dd[j, m] * yint[m]
+                    u[j] += s
+                for m in range(nc):
+                    xn[m] = 0.0
+                for bl in range(cblk.shape[0] - 1):  # Ad's diagonal blocks
+                    for q in range(cblk[bl], cblk[bl + 1]):
+                        xq = xc[q]
+                        for m in range(cblk[bl], cblk[bl + 1]):
+                            xn[m] += AdT[q, m] * xq
+                for q in range(ai):
+                    yq = yint[q]
+                    for m in range(nc):
+                        xn[m] += BdT[q, m] * yq
+                for m in range(nc):
+                    xc[m] = xn[m]
+            if k >= rec_start and (k - rec_start) % rec_every == 0:
+                jr = (k - rec_start) // rec_every
+                if jr < n_rec:
+                    for j in range(a):
+                        out_cur[jr, j] = u[j]
+                    for j in range(ai):
+                        out_int[jr, j] = yint[j]
+                    for j in range(ne_):
+                        out_ext[jr, j] = yext[j]
+                    if rec_state:
+                        for i in range(r):
+                            out_eta[jr, perm[i]] = eta[i]
+                            out_deta[jr, perm[i]] = deta[i]
+            # -- loop delay and coil demands (zero-order hold over the period)
+            for j in range(a):
+                buf[k % L, j] = u[j]
+            kd = (k + 1) % L  # the row holding the demand of period k - delay
+            for j in range(a):
+                ua[j] = buf[kd, j]
+            for j in range(a):
+                ipd[j] = min(max(bias[kb, j] + ua[j], 0.0), ilim[j])
+                imd[j] = min(max(bias[kb, j] - ua[j], 0.0), ilim[j])
         # -- RK4 sub-steps; the four stages share one copy of the force code
         lag_on = wc > 0.0
         ns = nsub
@@ -231,7 +300,16 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                 reach = math.sqrt(sx * sx + sy * sy) + 2.0 * math.sqrt(vx * vx + vy * vy) * dtc
                 if reach > 0.98 * clr[bb]:
                     ns = nsub_c
+        # roll-back point of a cut at the first contact
+        watch = td and k < stop_k and ev_n[0] + ev_n[1] == 0
+        if watch:
+            for i in range(r):
+                snap[0, i] = eta[i]
+                snap[1, i] = deta[i]
         h = dtc / ns
+        lag = 0.0
+        cph = 1.0
+        sph = 0.0
         for sstep in range(ns):
             tau0 = sstep * h
             for st in range(4):
@@ -248,6 +326,7 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                         vs_[i] = deta[i] + c * AS[st - 1, i]
                 for i in range(r):
                     VS[st, i] = vs_[i]
+                fresh = st != 2  # stages 1 and 2 are at the same time
                 om = om_k + alpha * ts
                 for j in range(a):
                     sx = 0.0
@@ -257,10 +336,12 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                         sv += bv[p] * vs_[bix[p]]
                     d[j] = sx
                     dd[j] = sv
+                for j in range(a):
                     Fa[j] = 0.0
                 # magnetic bearings (eq. 5.9) or their linearisation (eq. 5.12)
                 if law == LAW_NONLINEAR:
-                    lag = math.exp(-wc * ts) if lag_on else 0.0
+                    if fresh:
+                        lag = math.exp(-wc * ts) if lag_on else 0.0
                     for j in range(a):
                         ip = ipd[j] + (ip0[j] - ipd[j]) * lag
                         im = imd[j] + (im0[j] - imd[j]) * lag
@@ -271,14 +352,14 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                         g1 = max(g0 - x, 0.02 * g0)
                         g2 = max(g0 + x, 0.02 * g0)
                         Fa[j] += 0.25 * bpar[j, 0] * (ip * ip / (g1 * g1) - im * im / (g2 * g2))
-                        Fa[j] -= bpar[j, 3] * bias[k, j] * bias[k, j] * dd[j]
+                        Fa[j] -= bpar[j, 3] * bias[kb, j] * bias[kb, j] * dd[j]
                 elif law == LAW_LINEAR:
                     for j in range(a):
                         g0 = bpar[j, 1]
-                        kn = bpar[j, 0] * bias[k, j] * bias[k, j] / (g0 * g0 * g0)
-                        ki = bpar[j, 0] * bias[k, j] / (g0 * g0)
+                        kn = bpar[j, 0] * bias[kb, j] * bias[kb, j] / (g0 * g0 * g0)
+                        ki = bpar[j, 0] * bias[kb, j] / (g0 * g0)
                         Fa[j] += kn * (d[j] + bpar[j, 2]) + ki * ua[j]
-                        Fa[j] -= bpar[j, 3] * bias[k, j] * bias[k, j] * dd[j]
+                        Fa[j] -= bpar[j, 3] * bias[kb, j] * bias[kb, j] * dd[j]
                 # touchdown: spring + damper beyond the clearance, regularised Coulomb friction
                 if td:
                     for bb in range(nb):
@@ -296,32 +377,41 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                             ft = -tdpar[TD_MU] * fn * math.tanh(vslip / tdpar[TD_VEPS])
                             Fa[jx] += -fn * nx - ft * ny
                             Fa[jy] += -fn * ny + ft * nx
+                # generalised force minus K eta and D eta' (D = Cr - Omega Gr at mid-period)
                 om2 = om * om
                 for i in range(r):
-                    gen[i] = f0[i] + om2 * f2[i]
+                    acc[i] = f0[i] + om2 * f2[i] - kdiag[i] * xs[i]
                 for j in range(a):
-                    if Fa[j] != 0.0:
+                    fj = Fa[j]
+                    if fj != 0.0:
                         for p in range(bp[j], bp[j + 1]):
-                            gen[bix[p]] += bv[p] * Fa[j]
+                            acc[bix[p]] += bv[p] * fj
                 if nu > 0:
-                    th = theta + om_k * ts + 0.5 * alpha * ts * ts
+                    if fresh:
+                        th = theta + om_k * ts + 0.5 * alpha * ts * ts
+                        cph = math.cos(th)
+                        sph = math.sin(th)
                     for uu in range(nu):
-                        ph = th + upsi[uu]
-                        cph = math.cos(ph)
-                        sph = math.sin(ph)
-                        fx = ume[uu] * (om2 * cph + alpha * sph)
-                        fy = ume[uu] * (om2 * sph - alpha * cph)
-                        for p in range(up_[2 * uu], up_[2 * uu + 1]):
-                            gen[uix[p]] += uv[p] * fx
-                        for p in range(up_[2 * uu + 1], up_[2 * uu + 2]):
-                            gen[uix[p]] += uv[p] * fy
+                        cu = cph * ucs[uu, 0] - sph * ucs[uu, 1]  # cos(th + psi)
+                        su = sph * ucs[uu, 0] + cph * ucs[uu, 1]  # sin(th + psi)
+                        fx = ume[uu] * (om2 * cu + alpha * su)
+                        fy = ume[uu] * (om2 * su - alpha * cu)
+                        for i in range(r):
+                            acc[i] += urows[2 * uu, i] * fx + urows[2 * uu + 1, i] * fy
+                for bl in range(nblk):
+                    b0 = blk[bl]
+                    b1 = blk[bl + 1]
+                    if k_full:
+                        for p in range(b0, b1):
+                            xp = xs[p]
+                            for i in range(b0, b1):
+                                acc[i] -= KoT[p, i] * xp
+                    for p in range(b0, b1):
+                        vp = vs_[p]
+                        for i in range(b0, b1):
+                            acc[i] -= DT[p, i] * vp
                 for i in range(r):
-                    sacc = gen[i]
-                    for p in range(kp[i], kp[i + 1]):
-                        sacc -= kv[p] * xs[kix[p]]
-                    for p in range(dp[i], dp[i + 1]):
-                        sacc -= dv[p] * vs_[dix[p]]
-                    AS[st, i] = sacc
+                    AS[st, i] = acc[i]
             h6 = h / 6.0
             for i in range(r):
                 eta[i] += h6 * (VS[0, i] + 2.0 * VS[1, i] + 2.0 * VS[2, i] + VS[3, i])
@@ -375,6 +465,18 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                     elif in_contact[b] == 1:
                         in_contact[b] = 0
                         cur_ev[b] = -1
+                if watch and ev_n[0] + ev_n[1] > 0:  # the first contact: undo the period
+                    for i in range(r):
+                        eta[i] = snap[0, i]
+                        deta[i] = snap[1, i]
+                    for b in range(nb):
+                        in_contact[b] = 0
+                        cur_ev[b] = -1
+                    ev_n[0] = 0  # row 0 keeps the event for the caller
+                    ev_n[1] = 0
+                    resume[0] = 1
+                    theta_s[0] = theta
+                    return -2 - k
         # -- amplifier state at the end of the period
         if wc > 0.0:
             lagf = math.exp(-wc * dtc)
