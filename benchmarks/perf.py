@@ -362,7 +362,14 @@ def row_rundown(runs: int, env: dict, work: Path) -> Row:
         row.notes += " -- differs from the engine calls' total"
     row.extra["rate_by_cpu"] = total / min(row.cpu_s)
     row.notes += f"; by the child's CPU time {row.extra['rate_by_cpu']:.1f}x"
-    return judge(row, total / row.min_s)
+    # the target is the engine's: all its calls' simulated seconds over the wall time spent
+    # inside them (the least disturbed run); the whole command's rate is in the notes
+    engine_wall = min(sum(probe_stats(r.stderr).get("engine_wall_s") or [math.inf]) for r in got)
+    row.extra["engine_wall_s"] = engine_wall
+    row.extra["rate_whole_command"] = total / row.min_s
+    row.notes += (f"; whole command (start-up, analysis, figures) {total / row.min_s:.1f}x; "
+                  f"judged: inside the engine calls, {engine_wall:.2f} s")
+    return judge(row, total / engine_wall)
 
 
 #: `rotor` as its script runs it (``python -c PROBE ARGS``), plus, on stderr before it exits,
@@ -371,11 +378,13 @@ def row_rundown(runs: int, env: dict, work: Path) -> Row:
 #: result's info["simulated_s"] where the engine reports it, e.g. a run cut short, else the
 #: duration_s asked for)
 PROBE = r"""
-import gc, json, sys
+import gc, json, sys, time
 import rotorcli.sim.engine as _engine
-_calls, _simulate = [], _engine.simulate
+_calls, _walls, _simulate = [], [], _engine.simulate
 def _counted(plant, duration_s, *args, **kwargs):
+    t0 = time.perf_counter()
     res = _simulate(plant, duration_s, *args, **kwargs)
+    _walls.append(time.perf_counter() - t0)
     info = getattr(res, "info", None) or {}
     _calls.append(float(info.get("simulated_s", duration_s)))
     return res
@@ -388,7 +397,7 @@ try:
 except SystemExit as e:
     code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
 stats = {"numba_loaded": "numba" in sys.modules, "compiled": 0, "loaded": 0, "functions": [],
-         "engine_s": _calls}
+         "engine_s": _calls, "engine_wall_s": _walls}
 if stats["numba_loaded"]:
     from numba.core.dispatcher import Dispatcher
 
@@ -716,6 +725,8 @@ STAGES: dict[str, Callable[[int, dict, Path], Row]] = {
     "diagnose": row_diagnose, "synth_hinf": row_synth, "rundown": row_rundown,
 }
 ALL = (*STAGES, *GROUPS["ross"], *GROUPS["make"], "scaling")
+#: the rows that read the bundled thesis rig's artifacts (the others run on a fresh clone)
+FROM_ARTIFACTS = ("identify", "diagnose", "synth_hinf", "rundown")
 
 
 def parse_only(text: str | None) -> list[str]:
@@ -757,7 +768,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     scaling, scaling_error = None, ""
     try:
         with tempfile.TemporaryDirectory(prefix="rotor-perf-") as tmp:
-            work = workspace(Path(tmp)) if any(n in STAGES for n in only) else Path(tmp)
+            work = workspace(Path(tmp)) if any(n in FROM_ARTIFACTS for n in only) else Path(tmp)
             for name in only:
                 if name in STAGES:
                     print(f"... {name}", file=sys.stderr, flush=True)

@@ -276,7 +276,9 @@ def test_make_rows_time_a_fake_command_in_a_fresh_clone(tmp_path):
 # ---------------------------------------------------------------------------- harness
 
 
-def test_main_writes_perf_json(tmp_path, capsys):
+def test_main_writes_perf_json(tmp_path, capsys, monkeypatch):
+    # `help` and the make rows need no pipeline artifacts (a fresh clone has none)
+    monkeypatch.setattr(perf, "TR", tmp_path / "no_results")
     out = tmp_path / "perf.json"
     assert perf.main(["--runs", "1", "--only", "help,make", "-o", str(out), "--json"]) == 0
     printed = capsys.readouterr().out.strip().splitlines()
