@@ -78,6 +78,8 @@ lock:
 	printf 'setuptools>=68\nwheel\n' | $(VENV)-lock/bin/uv pip compile pyproject.toml - \
 	  --extra dev --extra bench --universal --python-version 3.11 --generate-hashes \
 	  -c $(LOCK) -o $(BENCH_LOCK)
+	echo 'pip>=26' | $(VENV)-lock/bin/uv pip compile - --universal --python-version 3.11 \
+	  --generate-hashes -o requirements-pip.lock
 	rm -rf $(VENV)-lock
 
 # the newest versions the ranges in pyproject.toml allow, in their own venv (not in CI)
@@ -110,19 +112,25 @@ golden: reproduce
 
 # `make bench`: the performance table of issue 21 (benchmarks/perf.py: each stage's min/median of
 # 3 runs against its target, results/bench/perf.json; the ROSS comparison needs the `bench` extra,
-# installed here from its own lock, a superset of requirements.lock with the same pins), then the
-# older per-stage benchmarks. `make bench BENCH_ROSS=0` leaves ROSS out.
+# installed here from its own lock, a superset of requirements.lock with the same pins; and the
+# scaling table, results/bench/scaling.md), then the quick per-stage benchmarks. `make bench BENCH_ROSS=0` leaves ROSS out.
 BENCH_STAMP := $(VENV)/.bench-stamp
 BENCH_ROSS ?= 1
-$(BENCH_STAMP): $(STAMP) $(BENCH_LOCK)
+# (ROSS's dependencies ask for a package with an extra, which the venv's own pip 23 refuses in
+# --require-hashes mode: a newer pip, itself locked, installs them)
+PIP_LOCK := requirements-pip.lock
+$(BENCH_STAMP): $(STAMP) $(BENCH_LOCK) $(PIP_LOCK)
+	$(VENV)/bin/python -m pip install --quiet --no-cache-dir --require-hashes -r $(PIP_LOCK)
 	$(VENV)/bin/pip install --quiet --no-cache-dir --require-hashes -r $(BENCH_LOCK)
 	touch $@
 bench: $(STAMP) $(if $(filter 1,$(BENCH_ROSS)),$(BENCH_STAMP))
 	$(PY) benchmarks/perf.py $(PERF_ARGS)
-	$(PY) benchmarks/perf_scaling.py
-	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+	@for b in $(filter-out $(STAGE_BENCHES),$(wildcard benchmarks/bench_*.py)); do \
+	  echo "== $$b"; $(PY) $$b || exit 1; done
 
-# the randomised benchmarks of single stages (each writes results/bench/<stage>.json)
+# the randomised benchmarks of single stages (each writes results/bench/<stage>.json; long,
+# so `make bench` leaves them to their own targets)
+STAGE_BENCHES := benchmarks/bench_identify.py benchmarks/bench_robust.py
 bench-diagnose: $(STAMP)
 	$(PY) benchmarks/diagnose_matrix.py
 bench-identify: $(STAMP)
