@@ -333,15 +333,13 @@ def _unstable_at(ctrl: Controller, model: Model, speeds_hz: np.ndarray) -> bool:
     stability test of :func:`verify_controller` (the same matrices and eigenvalues, so
     True exactly when its verification would give an instability reason), without its
     frequency responses, margins and unbalance sweep."""
-    from .control.verify import closed_loop_matrix, digital_loop_matrix
+    from .control.verify import loop_poles
 
     Kc, Kd = ctrl.Kc, ctrl.Kd
     for sp in speeds_hz:
-        pl = full_plant(model, float(sp))
-        if np.linalg.eigvals(closed_loop_matrix(pl, Kc.A, Kc.B, Kc.C, Kc.D)).real.max() >= 0:
-            return True
-        zd = np.linalg.eigvals(digital_loop_matrix(pl, ctrl.dt, Kd.A, Kd.B, Kd.C, Kd.D))
-        if np.abs(zd).max() >= 1:
+        lam, zd = loop_poles(full_plant(model, float(sp)), ctrl.dt, (Kc.A, Kc.B, Kc.C, Kc.D),
+                             (Kd.A, Kd.B, Kd.C, Kd.D))
+        if lam.real.max() >= 0 or np.abs(zd).max() >= 1:
             return True
     return False
 

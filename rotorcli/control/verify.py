@@ -382,6 +382,15 @@ def digital_loop_matrix(pl: Plant, dt: float, Ad: np.ndarray, Bd: np.ndarray, Cd
         [Dd @ pl.Crel, Cd, np.zeros((a, a))]])
 
 
+def loop_poles(pl: Plant, dt: float, Kc: tuple, Kd: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """The loop's poles at one speed: the continuous closed loop with ``Kc`` = (A, B, C, D)
+    (1/s, (n,)) and the sampled loop with ``Kd`` = (A, B, C, D) at period ``dt`` s (z,
+    (n,)). The loop is stable when every Re lambda < 0 and every |z| < 1."""
+    lam = np.linalg.eigvals(closed_loop_matrix(pl, *Kc))
+    zd = np.linalg.eigvals(digital_loop_matrix(pl, dt, *Kd))
+    return lam, zd
+
+
 def digital_frf(Ad: np.ndarray, Bd: np.ndarray, Cd: np.ndarray, Dd: np.ndarray, dt: float,
                 freqs_hz: np.ndarray, delay: int = 1) -> np.ndarray:
     """Frequency response (f, a, a) of the implemented controller as seen by the continuous
@@ -666,9 +675,8 @@ def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: 
         if progress:
             progress("verify", i, s_n)
         pl = full_plant(model, sp)
-        lam = np.linalg.eigvals(closed_loop_matrix(pl, Ak, Bk, Ck, Dk))
+        lam, zd = loop_poles(pl, dt, (Ak, Bk, Ck, Dk), (Ad, Bd, Cd, Dd))
         maxre[i] = lam.real.max()
-        zd = np.linalg.eigvals(digital_loop_matrix(pl, dt, Ad, Bd, Cd, Dd))
         rho[i] = np.abs(zd).max()
         z_worst = complex(zd[np.argmax(np.abs(zd))])
         mod = full_modal(model, float(sp), basis)  # its poles are the open-loop ones
