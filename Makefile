@@ -53,7 +53,7 @@ chain: case_study thesis_rig overhung_rig $(RESULTS)/report.html
 # tests run on every core (pytest-xdist); `-m "not slow"` leaves out the end-to-end ones
 PYTEST_WORKERS ?= auto
 test: $(STAMP)
-	$(PY) -m pytest -n $(PYTEST_WORKERS)
+	$(PY) -m pytest -n $(PYTEST_WORKERS) --dist worksteal
 
 # the fuzz suites with many more examples than `make test` runs (counts in results/fuzz_*.json)
 FUZZ_EXAMPLES ?= 200
@@ -90,7 +90,7 @@ test-latest:
 	$(LATEST)/bin/pip install --quiet --no-cache-dir --upgrade -e '.[dev]'
 	$(LATEST)/bin/pip freeze --exclude-editable > $(LATEST)/versions.txt
 	@echo "testing with:"; cat $(LATEST)/versions.txt
-	$(LATEST)/bin/python -m pytest -n $(PYTEST_WORKERS)
+	$(LATEST)/bin/python -m pytest -n $(PYTEST_WORKERS) --dist worksteal
 
 # compare this run's metrics with the committed golden copies
 check-golden: reproduce

@@ -2,7 +2,7 @@
 median parameter error, the coverage of the 2-sigma intervals, the NRMSE before / after and the
 time per identification (target <= 30 s on two cores). Writes results/bench/identify.json.
 
-    .venv/bin/python benchmarks/bench_identify.py [--truths 20] [--thesis 1]
+    .venv/bin/python benchmarks/bench_identify.py [--truths 24] [--thesis 1]
 
 Geometries (neither is the thesis rig; ``--thesis 1``, the default, also times one
 identification of the thesis rig's 23 factors, the 30 s target):
@@ -13,7 +13,10 @@ identification of the thesis rig's 23 factors, the 30 s target):
   one per end; 11 factors (kn, ki per axis, both shafts' damping, each clamp pair per plane).
 
 Truths: every factor uniform in 1 +- 15 %, sensor noise 1e-7 m, 0.02 A PRBS (0.4 s tiny,
-0.6 s twin, 2 kHz). Coverage counts the factors reported identifiable.
+0.6 s twin, 2 kHz). Coverage counts the factors reported identifiable; issue 16's criterion is
+per factor: one line per factor and geometry, PASS when its 2-sigma intervals held the truth
+in >= 85 % of the >= 20 truths where it was reported identifiable, FAIL below, 'too few' when
+it was so reported in fewer than 20 (use more ``--truths``).
 """
 
 from __future__ import annotations
@@ -134,11 +137,29 @@ def run_geometry(name, rig, model, params, truths, duration, progress) -> dict:
         "median_abs_error": float(np.median(errors)),
         "coverage_2sigma": float(np.mean(hits)) if hits else None,
         "coverage_per_factor": {n: float(np.mean(h)) for n, h in per.items()},
+        "reported_per_factor": {n: len(h) for n, h in per.items()},
         "reported_identifiable": len(hits),
         "nrmse_before_median": float(np.median(before)),
         "nrmse_after_median": float(np.median(after)),
         "seconds_median": float(np.median(seconds)), "seconds_max": float(np.max(seconds)),
     }
+
+
+COVERAGE = 0.85  # issue 16: each factor reported identifiable, over >= MIN_TRUTHS truths
+MIN_TRUTHS = 20
+
+
+def coverage_lines(geometry: str, r: dict) -> list[str]:
+    """One PASS / FAIL line per factor of a geometry's result ``r`` (run_geometry): PASS when
+    its 2-sigma intervals held the truth in >= COVERAGE of the >= MIN_TRUTHS truths where it
+    was reported identifiable; FAIL below; 'too few' when it was reported identifiable in
+    fewer truths (the criterion then does not apply: say so rather than pass it)."""
+    out = []
+    for n, c in r["coverage_per_factor"].items():
+        k = r["reported_per_factor"][n]
+        verdict = ("too few" if k < MIN_TRUTHS else "PASS" if c >= COVERAGE else "FAIL")
+        out.append(f"  {geometry:6s} {n:18s} coverage {c:5.2f} over {k:3d} truths  {verdict}")
+    return out
 
 
 def thesis_timing() -> dict:
@@ -169,7 +190,9 @@ def thesis_timing() -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--truths", type=int, default=20)
+    ap.add_argument("--truths", type=int, default=24, help="per geometry (>= 20 reports of "
+                    "each factor are needed for its PASS / FAIL: a few truths leave one at "
+                    "a bound)")
     ap.add_argument("--thesis", type=int, default=1, help="1: also time the 23 factors of "
                     "configs/thesis_rig_params.yaml on the deviated thesis rig (0: skip)")
     ap.add_argument("--out", default=str(ROOT / "results" / "bench" / "identify.json"))
@@ -195,6 +218,7 @@ def main() -> None:
                                 for k in range(a.truths)], 0.6, progress)
     if a.thesis:
         out["thesis_rig_timing"] = thesis_timing()
+    verdicts: list[str] = []
     print(f"{'geometry':8s} {'truths':>6s} {'median |err|':>12s} {'coverage':>9s} "
           f"{'NRMSE before':>12s} {'after':>8s} {'s / ident':>9s}")
     for g, r in out.items():
@@ -206,9 +230,13 @@ def main() -> None:
         print(f"{g:8s} {r['truths']:6d} {r['median_abs_error']:12.2e} {cov:>9s} "
               f"{r['nrmse_before_median']:12.4f} {r['nrmse_after_median']:8.4f} "
               f"{r['seconds_median']:9.1f}")
-        low = {n: c for n, c in r["coverage_per_factor"].items() if c < 0.85}
-        if low:
-            print(f"  {g}: factors below 85 % coverage: {low}")
+        for line in coverage_lines(g, r):
+            verdicts.append(next(v for v in ("PASS", "FAIL", "too few") if line.endswith(v)))
+            print(line)
+    ok = verdicts and all(v == "PASS" for v in verdicts)
+    print(f"per-factor coverage >= {COVERAGE:.2f}: {'PASS' if ok else 'FAIL'} "
+          f"({verdicts.count('PASS')} of {len(verdicts)} factor-geometry pairs)")
+    out["per_factor_coverage_pass"] = bool(ok)
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out).write_text(json.dumps(out, indent=1))
     print(f"written {a.out}")

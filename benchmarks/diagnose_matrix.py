@@ -162,7 +162,7 @@ def main() -> int:
              else list(range(a.first_seed, a.first_seed + n)))
     if a.only:
         seeds = select(seeds, a.only)
-        n = len(seeds)
+    n = len(seeds)
     t0 = time.perf_counter()
     rows: list[dict] = []
     out = Path(a.out)

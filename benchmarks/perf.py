@@ -57,8 +57,8 @@ CONFIGS = ROOT / "configs"
 DEFAULT_OUT = ROOT / "results" / "bench" / "perf.json"
 ROSS_FREQ_RTOL = 0.01
 #: the artifacts the rows read, copied from results/thesis_rig/ into the work folder
-INPUTS = ("model.h5", "identified.h5", "diagnosed.h5", "hinf.h5", "records/prbs_id.h5",
-          "records/prbs_id_2A.h5", "records/prbs_diag_3A.h5")
+INPUTS = ("model.h5", "identified.h5", "diagnosed.h5", "hinf.h5", "rundown_none.h5",
+          "records/prbs_id.h5", "records/prbs_id_2A.h5", "records/prbs_diag_3A.h5")
 SCHEMA = "rotor-perf/1"
 
 
@@ -333,12 +333,16 @@ def read_rundown_attrs(path: Path) -> tuple[dict, dict]:
 
 
 def row_rundown(runs: int, env: dict, work: Path) -> Row:
-    """Rate = simulated seconds of all engine calls (counted by the probe) / min wall; the
-    artifact-based reconstruction (:func:`engine_seconds`) is a cross-check in the notes."""
+    """The H-inf run-down as the pipeline runs it: the unbalance calibrated once, by the
+    uncontrolled run-down, and reused (``--calibration``). Rate = the run-down's own
+    simulated seconds (spin-up and coast-down: the artifact's ``profile_s``) over the wall
+    time of all engine calls (counted by the probe; the least disturbed run); every engine
+    call's simulated seconds and the whole command's rate are in the notes."""
     def argv(i):
         return [sys.executable, "-c", PROBE, "rundown", work / "diagnosed.h5", "--truth",
                 CONFIGS / "thesis_rig_truth.yaml", "--controller", work / "hinf.h5",
-                "-o", work / f"rundown_{i}.h5", "--json"]
+                "--calibration", work / "rundown_none.h5", "-o", work / f"rundown_{i}.h5",
+                "--json"]
 
     row = Row("rundown", shown([rotor_exe(), *argv(0)[3:]], work), TARGETS["rundown"])
     got = repeat(row, argv, runs, env, work)
@@ -348,28 +352,24 @@ def row_rundown(runs: int, env: dict, work: Path) -> Row:
     total = sum(calls[0])
     if any(abs(sum(c) - total) > 1e-9 for c in calls):
         row.notes = "the runs simulated different durations; "
-    rec = engine_seconds(*read_rundown_attrs(work / "rundown_0.h5"))
-    row.extra.update({"simulated_s": total, "engine_calls_s": calls[0],
+    attrs, calib = read_rundown_attrs(work / "rundown_0.h5")
+    rec = engine_seconds(attrs, calib)
+    profile_s = float(attrs.get("profile_s", rec["total_s"]))
+    row.extra.update({"simulated_s": total, "engine_calls_s": calls[0], "profile_s": profile_s,
                       "artifact_simulated_s": rec})
-    parts = ", ".join(f"{k[:-2]} {rec[k]:.1f} s" for k in ("calibration_s", "detection_s",
-                                                           "recorded_s")
-                      if rec[k] is not None)
-    row.notes += (f"simulated {total:.1f} s in {len(calls[0])} engine calls "
-                  f"({', '.join(f'{c:.1f}' for c in calls[0])} s) / min wall; figures "
-                  f"included; {rec['source']}: {rec['total_s']:.1f} s"
-                  + (f" ({parts})" if parts else ""))
+    row.notes += (f"run-down {profile_s:.1f} s; all engine calls simulated {total:.1f} s in "
+                  f"{len(calls[0])} call(s) ({', '.join(f'{c:.1f}' for c in calls[0])} s); "
+                  f"{rec['source']}: {rec['total_s']:.1f} s")
     if abs(rec["total_s"] - total) > 1e-3 * total:
         row.notes += " -- differs from the engine calls' total"
-    row.extra["rate_by_cpu"] = total / min(row.cpu_s)
+    row.extra["rate_by_cpu"] = profile_s / min(row.cpu_s)
     row.notes += f"; by the child's CPU time {row.extra['rate_by_cpu']:.1f}x"
-    # the target is the engine's: all its calls' simulated seconds over the wall time spent
-    # inside them (the least disturbed run); the whole command's rate is in the notes
     engine_wall = min(sum(probe_stats(r.stderr).get("engine_wall_s") or [math.inf]) for r in got)
     row.extra["engine_wall_s"] = engine_wall
-    row.extra["rate_whole_command"] = total / row.min_s
-    row.notes += (f"; whole command (start-up, analysis, figures) {total / row.min_s:.1f}x; "
+    row.extra["rate_whole_command"] = profile_s / row.min_s
+    row.notes += (f"; whole command (start-up, analysis, figures) {profile_s / row.min_s:.1f}x; "
                   f"judged: inside the engine calls, {engine_wall:.2f} s")
-    return judge(row, total / engine_wall)
+    return judge(row, profile_s / engine_wall)
 
 
 #: `rotor` as its script runs it (``python -c PROBE ARGS``), plus, on stderr before it exits,

@@ -46,9 +46,9 @@ $(OV)/hinf.h5: $(OV)/identified.h5
 $(OV)/rundown_none.h5: $(OV)/identified.h5 $(OV_TRUTH)
 	set -o pipefail; $(ROTOR) rundown $< $(OV_RUNDOWN) -o $@ --json \
 	  | tail -n 1 > $(OV)/rundown_none.json
-$(OV)/rundown_%.h5: $(OV)/identified.h5 $(OV)/%.h5 $(OV_TRUTH)
+$(OV)/rundown_%.h5: $(OV)/identified.h5 $(OV)/%.h5 $(OV)/rundown_none.h5 $(OV_TRUTH)
 	set -o pipefail; $(ROTOR) rundown $< $(OV_RUNDOWN) --controller $(OV)/$*.h5 -o $@ \
-	  --json | tail -n 1 > $(OV)/rundown_$*.json
+	  --calibration $(OV)/rundown_none.h5 --json | tail -n 1 > $(OV)/rundown_$*.json
 
 $(OV)/metrics.json: $(filter %.h5,$(OV_OUT))
 	$(ROTOR) metrics $(OV)

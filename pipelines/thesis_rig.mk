@@ -111,13 +111,14 @@ $(TR)/hinf.h5: $(TR)/diagnosed.h5 $(TR_WEIGHTS)
 	  | tail -n 1 > $(TR)/hinf.json
 
 # run-downs (Section 7.3) on the "real" rig: spin up to 150 Hz or touchdown, then coast
-# down; the same unbalance (the truth's, scaled until the uncontrolled rotor touches down)
+# down; the same unbalance (the truth's, scaled until the uncontrolled rotor touches down:
+# calibrated once, in the uncontrolled run, and reused by the controlled ones)
 $(TR)/rundown_none.h5: $(TR)/diagnosed.h5 $(TRUTH)
 	set -o pipefail; $(ROTOR) rundown $< --truth $(TRUTH) -o $@ --json \
 	  | tail -n 1 > $(TR)/rundown_none.json
-$(TR)/rundown_%.h5: $(TR)/diagnosed.h5 $(TR)/%.h5 $(TRUTH)
+$(TR)/rundown_%.h5: $(TR)/diagnosed.h5 $(TR)/%.h5 $(TR)/rundown_none.h5 $(TRUTH)
 	set -o pipefail; $(ROTOR) rundown $< --truth $(TRUTH) --controller $(TR)/$*.h5 -o $@ \
-	  --json | tail -n 1 > $(TR)/rundown_$*.json
+	  --calibration $(TR)/rundown_none.h5 --json | tail -n 1 > $(TR)/rundown_$*.json
 
 $(TR)/metrics.json: $(filter %.h5,$(TR_OUT))
 	$(ROTOR) metrics $(TR)

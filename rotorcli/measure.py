@@ -241,14 +241,14 @@ def measure(rig: Rig, truth: Truth, o: MeasureOptions, controller=None) -> Recor
     else:  # balance
         cur = np.zeros((n, a))
 
-    plant = make_plant(model, K=vr.K, f_max_hz=o.f_max_hz)
+    plant = make_plant(model, K=vr.plant_K, f_max_hz=o.f_max_hz)
     bearings = Bearings(law="nonlinear", bias_a=bias, bearing_constant=vr.bearings.bearing_constant,
                         offset_m=vr.bearings.offset_m, loss_damping=vr.bearings.loss_damping)
     res = simulate(
         plant, total, control_rate_hz=ctrl, record_rate_hz=rate, record_start_s=settle,
         speed_hz=speed, current=cur, unbalance=unbalance, speed2_load=vr.speed2_load,
         bearings=bearings, amplifier=vr.amplifier, touchdown=vr.touchdown, sensors=vr.sensors,
-        controller=loop, seed=o.seed,
+        controller=loop, seed=o.seed, dead_band=vr.dead_band,
     )
     attrs.update(modes=plant.r, substeps=res.substeps, substeps_contact=res.substeps_contact,
                  basis_max_hz=float(o.f_max_hz))

@@ -29,10 +29,17 @@ the clearance; so the scale is then checked with the nonlinear uncontrolled spin
 twice the linear peak's speed) and raised by ``NONLINEAR_STEP`` (x 1.1) until that run
 touches down; that check run stops at its first contact, and without a controller the run-down
 itself is the check (its spin-up is that run). The same unbalance is used whatever the
-controller; ``--unbalance`` overrides.
+controller; ``--unbalance`` overrides. The linear spin-up runs on the modes up to 8 x the top
+speed at its record rate (:func:`calibration_plant`, :func:`linear_calibration`). A run-down
+can take the calibration of an earlier one of the same rig, model and calibration settings
+(``--calibration``, :func:`reused_calibration`; e.g. the controlled run-downs that of the
+uncontrolled one, whose spin-up was the check run): then no calibration run is made.
 
 ``RundownResult.info`` counts the engine's work: ``engine_calls`` and ``simulated_s`` (the
-simulated seconds of all its runs, calibration included), so a benchmark can give the rate.
+simulated seconds of all its runs, calibration included), and ``profile_s``, the seconds of
+the run-down itself (spin-up and coast-down); a benchmark's honest rate is ``profile_s`` over
+the wall time of all engine calls (the linear calibration runs on fewer modes at its record
+rate, :func:`linear_calibration`, so its simulated seconds cost less than the run-down's).
 
 Units: SI, speeds in Hz, times in s, currents in A, displacements in m.
 """
@@ -51,6 +58,7 @@ from .sim.engine import (
     Amplifier,
     Bearings,
     Controller,
+    DeadBand,
     Plant,
     Sensors,
     SimResult,
@@ -82,6 +90,8 @@ class RundownOptions:
     control_rate_hz: float = 10_000.0
     f_max_hz: float = 3000.0
     band_hz: float = 1.0
+    #: a calibration to reuse (:func:`reused_calibration`): (unbalance, facts, source path)
+    reuse: tuple[list[tuple[str, float, float]], dict, str] | None = None
 
 
 @dataclass
@@ -96,6 +106,7 @@ class Plan:
     pattern: list[tuple[str, float, float]]
     speed2_load: np.ndarray | None = None
     pattern_source: str = "declared"  # where ``pattern`` came from, in words
+    dead_band: DeadBand | None = None  # support clearances (truth), acting beyond their gaps
 
 
 @dataclass
@@ -294,7 +305,7 @@ def plan_model(model: Model, config_text: str, f_max_hz: float,
 
 def plan_truth(vr, f_max_hz: float) -> Plan:
     """The truth rig (:func:`rotorcli.sim.truth.virtual_rig`) as the plant, as `rotor measure`."""
-    plant = make_plant(vr.model, K=vr.K, f_max_hz=f_max_hz)
+    plant = make_plant(vr.model, K=vr.plant_K, f_max_hz=f_max_hz)
     b = vr.bearings
     bearings = Bearings(law="nonlinear", bearing_constant=b.bearing_constant,
                         offset_m=b.offset_m, loss_damping=b.loss_damping)
@@ -305,7 +316,7 @@ def plan_truth(vr, f_max_hz: float) -> Plan:
         pattern = [(rn[len(rn) // 2], 1e-4, 0.0)]
         source = "none declared: 1e-4 kg m at the middle rotor node"
     return Plan(plant, bearings, vr.amplifier, vr.touchdown, vr.sensors, pattern,
-                vr.speed2_load, source)
+                vr.speed2_load, source, vr.dead_band)
 
 
 def _radial_peak(d: np.ndarray, axes: list[str]) -> float:
@@ -326,23 +337,53 @@ class EngineWork:
         return res
 
 
+#: the linear calibration integrates the modes up to this many times the top speed (the
+#: unbalance drives the rotor at most at the top speed; the modes above respond
+#: quasi-statically and carry a small part of the bearing motion)
+CALIBRATION_MODES_X = 8.0
+
+
+def calibration_plant(plan: Plan, to_hz: float, f_max_hz: float) -> Plant:
+    """The plant of the linear calibration: ``plan``'s structure (K, C) on the modes up to
+    min(``f_max_hz``, CALIBRATION_MODES_X x ``to_hz``) Hz (at least the full basis's first
+    four). On the thesis rig's truth (top 150 Hz: 14 of 28 modes) the peak of the spin-up
+    response moves by 1e-4 relative (679.13 against 679.20 um)."""
+    base = plan.plant
+    cut = min(f_max_hz, CALIBRATION_MODES_X * to_hz)
+    freqs = np.sort(np.asarray(base.basis.freq_hz, dtype=float))
+    cut = max(cut, float(freqs[min(3, len(freqs) - 1)]) * (1.0 + 1e-9))
+    if cut >= float(freqs[-1]):
+        return base
+    return make_plant(base.model, K=base.K, C=base.C, f_max_hz=cut)
+
+
 def linear_calibration(plan: Plan, o: RundownOptions, up: P.SpinUp, drag: P.Drag,
                        to_hz: float, work: EngineWork | None = None) -> dict:
     """The linear part of the default unbalance: the uncontrolled response to the pattern
     over the spin-up (linear bearing law at the bias, no touchdown, no controller, ideal
     sensors), its peak radial displacement at the bearings ``pattern_peak_m`` m and speed
-    ``peak_speed_hz``, and ``scale`` = margin x clearance / peak."""
+    ``peak_speed_hz``, and ``scale`` = margin x clearance / peak.
+
+    A truth's support clearances (``plan.dead_band``) act as in the run-down. No controller,
+    no amplifier and ideal sensors: the run's control rate only sets the step, so it runs
+    at its record rate (1 kHz when the control rate is a multiple of it) with the engine's
+    RK4 sub-steps, on :func:`calibration_plant`'s modes. (The frequency-
+    domain unbalance response is not used: the spin-up is not quasi-steady through the
+    lightly damped first critical; on the thesis rig at 2 Hz/s its steady-state peak is
+    827 um at 43.8 Hz against the sweep's 679 um at 44.6 Hz.)"""
     t_up = P.spinup_time(up, drag, to_hz)
     model = plan.plant.model
     rate = 1000.0 if o.control_rate_hz % 1000.0 == 0 else o.control_rate_hz
     lin = Bearings(law="linear", bearing_constant=plan.bearings.bearing_constant,
                    loss_damping=plan.bearings.loss_damping)
-    res = simulate(plan.plant, t_up, control_rate_hz=o.control_rate_hz, record_rate_hz=rate,
+    plant = calibration_plant(plan, to_hz, o.f_max_hz)
+    res = simulate(plant, t_up, control_rate_hz=rate, record_rate_hz=rate,
                    speed_hz=lambda t: np.minimum(P.spinup_speed(t, up, drag), to_hz),
                    unbalance=plan.pattern, bearings=lin, amplifier=Amplifier(),
-                   touchdown=Touchdown(enabled=False), sensors=Sensors(), record_state=True)
+                   touchdown=Touchdown(enabled=False), sensors=Sensors(), record_state=True,
+                   dead_band=plan.dead_band)
     (work or EngineWork()).add(res)
-    gap = res.eta @ plan.plant.Pb.T
+    gap = res.eta @ plant.Pb.T
     peak = _radial_peak(gap, list(model.axes))
     pairs = contact_pairs(list(model.axes))
     radial = np.max([np.hypot(gap[:, x], gap[:, y]) for x, y, _ in pairs], axis=0)
@@ -381,7 +422,7 @@ def open_loop_touchdown(plan: Plan, o: RundownOptions, up: P.SpinUp, drag: P.Dra
                    speed_hz=lambda t: np.minimum(P.spinup_speed(t, up, drag), top_hz),
                    unbalance=unbalance, speed2_load=plan.speed2_load, bearings=plan.bearings,
                    amplifier=plan.amplifier, touchdown=plan.touchdown, sensors=plan.sensors,
-                   seed=o.seed, cut=stop)
+                   seed=o.seed, cut=stop, dead_band=plan.dead_band)
     (work or EngineWork()).add(det)
     return float(det.contacts["speed_hz"][0]) if det.touchdown else None
 
@@ -417,6 +458,31 @@ def _calibration(calib: dict, scale: float, steps: int, td_speed: float | None) 
     return {**calib, "scale": scale, "nonlinear_steps": steps,
             "nonlinear_step": NONLINEAR_STEP,
             "open_loop_touchdown_hz": td_speed if td_speed is not None else float("nan")}
+
+
+def reused_calibration(attrs: dict, calibration: dict, unbalance: list, want: dict,
+                       file: str) -> tuple[list[tuple[str, float, float]], dict, str]:
+    """The calibration of an earlier run-down (its root ``attrs``, /calibration attrs and
+    unbalance [(node, m e kg m, phase deg)]) for a run whose settings are ``want``, root
+    attribute -> value: those the calibration depends on (spin-up profile, drag, top speed,
+    margin, seed, control rate, basis cut-off, the plant's config_sha256 and model_sha256,
+    the model artifact's); InputError (``file``, field
+    --calibration) naming the first that differs, or if that run was not calibrated."""
+    def fail(msg: str):
+        raise InputError(msg, file=file, field="--calibration")
+
+    if str(attrs.get("unbalance_source", "")) != "calibrated" or "scale" not in calibration:
+        fail("that run-down's unbalance was not calibrated (given with --unbalance)")
+    for key, value in want.items():
+        got = attrs.get(key)
+        same = (got is not None and (float(got) == float(value) if isinstance(value, float)
+                                     else str(got) == str(value)))
+        if not same:
+            fail(f"calibrated with {key} = {got!r}, this run has {value!r}: calibrate again "
+                 "(omit --calibration)")
+    keep = {k: (v.item() if hasattr(v, "item") else v) for k, v in calibration.items()
+            if k != "reused_from"}
+    return [(str(n), float(me), float(ph)) for n, me, ph in unbalance], keep, file
 
 
 def rotor_angle(speed_hz: np.ndarray, dt: float) -> np.ndarray:
@@ -526,7 +592,7 @@ def spin_and_coast(plan: Plan, o: RundownOptions, up: P.SpinUp, drag: P.Drag, to
                    controller=ctrl, seed=o.seed, record_state=True, progress=_speed_progress(
                        progress or (lambda *a, **k: None), "spin-up and coast-down",
                        lambda k: now["speed"][min(int(k), len(now["speed"]) - 1)]),
-                   cut=on_cut, cut_before_s=t_up)
+                   cut=on_cut, cut_before_s=t_up, dead_band=plan.dead_band)
     (work or EngineWork()).add(res)
     if "cut_time_s" in res.info:
         cut = min(float(res.info["cut_time_s"]), t_up)
@@ -576,7 +642,10 @@ def run_rundown(plan: Plan, o: RundownOptions, speed_max_hz: float, controller=N
     work = EngineWork()
     ctrl = engine_controller(controller)
 
-    if o.unbalance is None:
+    if o.unbalance is None and o.reuse is not None:  # calibrated by an earlier run-down
+        unbalance, calib = list(o.reuse[0]), {**o.reuse[1], "reused_from": o.reuse[2]}
+        source = "calibrated"
+    elif o.unbalance is None:
         report("unbalance calibration", 0, 1)
         if ctrl is None:  # the run-down is itself the uncontrolled check run
             unbalance, calib, run = _calibrated_open_loop(plan, o, up, drag, to_hz, report,
@@ -587,7 +656,7 @@ def run_rundown(plan: Plan, o: RundownOptions, speed_max_hz: float, controller=N
         calib["declared_source"] = plan.pattern_source
     else:
         unbalance, calib, source = list(o.unbalance), {}, "given"
-    if o.unbalance is not None or ctrl is not None:
+    if o.unbalance is not None or ctrl is not None or o.reuse is not None:
         run = spin_and_coast(plan, o, up, drag, to_hz, unbalance, ctrl, report, work)
     res, sp, cut, cut_speed = run.res, run.speed, run.cut_s, run.cut_speed_hz
     td_speed = run.touchdown_speed_hz
@@ -627,6 +696,7 @@ def run_rundown(plan: Plan, o: RundownOptions, speed_max_hz: float, controller=N
               "substeps_contact": res.substeps_contact, "to_hz": to_hz,
               "spinup_profile": up.spec, "drag": drag.spec,
               "engine_calls": work.calls, "simulated_s": work.simulated_s,
+              "profile_s": float(res.info["simulated_s"]),
               "recorded_spinup_contacts": int(np.sum(phase == "spinup")),
               "current_limit_a": float(np.min(ilim))},
         declared_unbalance=list(plan.pattern),
@@ -682,6 +752,8 @@ def unbalance_note(res: RundownResult) -> str:
     if c.get("nonlinear_steps"):
         why += (f", then x {c['nonlinear_step']:g} {c['nonlinear_steps']} time(s) until the "
                 "nonlinear uncontrolled spin-up touched down")
+    if c.get("reused_from"):
+        why += f"; calibration reused from {c['reused_from']}"
     return (f"unbalance: declared {_me(res.declared_unbalance)} "
             f"({c.get('declared_source', 'declared')}); used x {c['scale']:.3g} = "
             f"{_me(res.unbalance)}, calibrated so that the uncontrolled rotor touches down "

@@ -30,8 +30,8 @@ from .control import hinf as H
 from .control.pd import PDGains, pd_state_space, table_consistency
 from .control.verify import (
     LoopCurves,
+    PlantData,
     Verification,
-    full_plant,
     loop_curves,
     reduced_plant,
     verify_controller,
@@ -114,26 +114,37 @@ def config_unbalance(config_text: str) -> list[tuple[str, float, float]]:
             for u in (rig.unbalance or [])]
 
 
+def _unbalance(unbalance_node: str | None, config_text: str) -> list[tuple[str, float, float]]:
+    """The stage's unbalance set: 1e-4 kg m at ``unbalance_node`` if given, else the rig
+    config's (empty: verify_controller's default)."""
+    return [(unbalance_node, 1e-4, 0.0)] if unbalance_node else config_unbalance(config_text)
+
+
 def _verify(ctrl: Controller, model: Model, speeds_hz: np.ndarray, max_zone: str,
-            unbalance_node: str | None, progress, config_text: str = "") -> Verification:
-    """:func:`verify_controller` of ``ctrl`` at ``speeds_hz`` with the stage's unbalance."""
-    unb = ([(unbalance_node, 1e-4, 0.0)] if unbalance_node else config_unbalance(config_text))
+            unbalance_node: str | None, progress, config_text: str = "",
+            data: PlantData | None = None) -> Verification:
+    """:func:`verify_controller` of ``ctrl`` at ``speeds_hz`` with the stage's unbalance
+    (``data``: the model's :class:`PlantData` to reuse)."""
     return verify_controller(model, (ctrl.Kc.A, ctrl.Kc.B, ctrl.Kc.C, ctrl.Kc.D),
                              (ctrl.Kd.A, ctrl.Kd.B, ctrl.Kd.C, ctrl.Kd.D), ctrl.dt, speeds_hz,
                              ctrl.design_speed_hz, max_zone=max_zone,
-                             unbalance=unb, progress=progress)
+                             unbalance=_unbalance(unbalance_node, config_text),
+                             progress=progress, data=data)
 
 
 def _finish(ctrl: Controller, model: Model, speeds_hz: np.ndarray, max_zone: str,
-            unbalance_node: str | None, progress, config_text: str = "") -> Controller:
+            unbalance_node: str | None, progress, config_text: str = "",
+            data: PlantData | None = None) -> Controller:
     """Verify ``ctrl`` at ``speeds_hz``, then its loop curves, notes and reasons."""
-    v = _verify(ctrl, model, speeds_hz, max_zone, unbalance_node, progress, config_text)
+    data = PlantData(model) if data is None else data
+    v = _verify(ctrl, model, speeds_hz, max_zone, unbalance_node, progress, config_text, data)
     ctrl.verification = v
     gap = np.asarray(getattr(model, "gap", np.nan), float)
     ctrl.gap_m = float(np.min(gap)) if gap.size else float("nan")
     sp = np.unique([float(ctrl.design_speed_hz), float(np.min(speeds_hz)),
                     float(np.max(speeds_hz))])
-    ctrl.loops = loop_curves(model, (ctrl.Kd.A, ctrl.Kd.B, ctrl.Kd.C, ctrl.Kd.D), ctrl.dt, sp)
+    ctrl.loops = loop_curves(model, (ctrl.Kd.A, ctrl.Kd.B, ctrl.Kd.C, ctrl.Kd.D), ctrl.dt, sp,
+                             data=data)
     imax = float(v.unb_current.max())
     lim = float(np.min(ctrl.current_limit))
     ctrl.notes.append(f"unbalance ({v.unbalance}): peak current demand {imax:.3g} A against "
@@ -201,23 +212,29 @@ def synth_pd(model: Model, config_text: str, gains: PDGains, speeds_hz: np.ndarr
             "Table 7.1 gives P = 10 N/mm (1e4 N/m) but the text of Section 7.2.1 chose P for "
             "'around 10 N in response to an error of 0.1 mm' = 100 N/mm (1e5 N/m): the two "
             "are inconsistent by a factor 10; the table's value is used")
+    data = PlantData(model)
     ctrl = _finish(ctrl, model, speeds_hz, max_zone, unbalance_node, progress,
-                   config_text)
-    ctrl.info["rotor_mode"] = rotor_mode_shift(model, Kc, ctrl.design_speed_hz)
+                   config_text, data)
+    ctrl.info["rotor_mode"] = rotor_mode_shift(model, Kc, ctrl.design_speed_hz, data)
     rm = ctrl.info["rotor_mode"]
     ctrl.notes.append(f"rotor mode {rm['open_hz']:.2f} Hz open loop -> {rm['closed_hz']:.2f} Hz "
                       f"(zeta {rm['open_zeta']:.4f} -> {rm['closed_zeta']:.4f}) with the PD")
     return ctrl
 
 
-def rotor_mode_shift(model: Model, Kc: H.SS, speed_hz: float = 0.0) -> dict:
+def rotor_mode_shift(model: Model, Kc: H.SS, speed_hz: float = 0.0,
+                     data: PlantData | None = None) -> dict:
     """The rotor's first mode open loop and with controller ``Kc`` (continuous): the
     closed-loop pole nearest the open-loop rotor mode, by continuation of the loop gain from
-    0 to 1 (so that the pole is followed, not merely the nearest one taken)."""
+    0 to 1 (so that the pole is followed, not merely the nearest one taken): at each of the
+    gains 0.05, 0.10, ..., 0.95 the eigenvalue nearest the previous one
+    (:func:`nearest_eigenvalue`), at gain 1 the nearest of the whole spectrum. ``data``:
+    the model's :class:`PlantData` to reuse."""
     from .control.verify import closed_loop_matrix
 
-    pl = full_plant(model, speed_hz)
-    lam, V = np.linalg.eig(pl.A)
+    data = PlantData(model) if data is None else data
+    pl = data.plant(speed_hz)
+    lam, V = data.eig(speed_hz)
     # the open-loop rotor mode: the lowest mode with most of its kinetic energy in the rotor
     n = model.n_dof
     rot = model.rotor.dofs
@@ -235,14 +252,51 @@ def rotor_mode_shift(model: Model, Kc: H.SS, speed_hz: float = 0.0) -> dict:
         k0 = int(np.argmin(np.where(lam.imag > 0, np.abs(lam), np.inf)))
     cur = lam[k0]
     open_pole = cur
-    for g in np.linspace(0.05, 1.0, 20):
+    gains = np.linspace(0.05, 1.0, 20)
+    for g in gains[:-1]:  # the path: the eigenvalue nearest the last, by shift-invert
         Acl = closed_loop_matrix(pl, Kc.A, g * Kc.B, Kc.C, g * Kc.D)
-        ev = np.linalg.eigvals(Acl)
-        cur = ev[np.argmin(np.abs(ev - cur))]
+        cur = nearest_eigenvalue(Acl, cur)
+    # the end point from the full spectrum (the eigenvalue nearest the path's last point)
+    ev = data.closed_poles(speed_hz, (Kc.A, gains[-1] * Kc.B, Kc.C, gains[-1] * Kc.D))
+    cur = ev[np.argmin(np.abs(ev - cur))]
     return {"open_hz": float(abs(open_pole) / TWO_PI),
             "open_zeta": float(-open_pole.real / abs(open_pole)),
             "closed_hz": float(abs(cur) / TWO_PI), "closed_zeta": float(-cur.real / abs(cur)),
             "closed_pole_rad_s": [float(cur.real), float(cur.imag)]}
+
+
+def nearest_eigenvalue(A: np.ndarray, sigma: complex, rtol: float = 1e-12,
+                       max_iter: int = 40) -> complex:
+    """The eigenvalue of ``A`` (n, n) nearest ``sigma``: inverse iteration with the fixed
+    shift ``sigma`` (one complex LU, O(n^2) per iteration) from a fixed pseudo-random start,
+    i.e. the dominant eigenvalue of (A - sigma I)^-1, which is the nearest one by definition;
+    converged when the estimate sigma + y^H x / y^H y changes by less than ``rtol`` of itself.
+    Falls back on the full spectrum (``eigvals``, nearest) when it does not converge in
+    ``max_iter`` iterations (two eigenvalues nearly as near), or sigma is one."""
+    import scipy.linalg as sla
+
+    n = A.shape[0]
+    try:
+        lu = sla.lu_factor(A - sigma * np.eye(n), check_finite=False)
+    except (ValueError, np.linalg.LinAlgError):
+        lu = None
+    if lu is not None and np.all(np.abs(np.diag(lu[0])) > 0):
+        rng = np.random.default_rng(0)
+        x = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+        x /= np.linalg.norm(x)
+        mu = None
+        for _ in range(max_iter):
+            y = sla.lu_solve(lu, x, check_finite=False)
+            ny = np.linalg.norm(y)
+            if not np.isfinite(ny) or ny == 0:
+                break
+            new = sigma + np.vdot(y, x) / ny**2
+            x = y / ny
+            if mu is not None and abs(new - mu) <= rtol * abs(new):
+                return complex(new)
+            mu = new
+    ev = np.linalg.eigvals(A)
+    return complex(ev[np.argmin(np.abs(ev - sigma))])
 
 
 #: derived weights (no --weights): the rotor target is relaxed by this factor per retry,
@@ -276,12 +330,17 @@ def synth_hinf(model: Model, config_text: str, weights: Weights, speeds_hz: np.n
     meet: the rotor's own supports set the static compliance it is scaled on) is relaxed
     by :data:`RELAX_FACTOR` and the design repeated, screened at the design speed and the
     speed range's ends, up to :data:`RELAX_MAX` times; the first relaxed design that passes
-    is verified at every speed and returned. A given weights file is used as it is."""
+    is verified at every speed and returned. Each retry's synthesis is started (in its
+    child process) while the previous retry is screened, and one started but not needed is
+    stopped; the retries share one :class:`PlantData`. A given weights file is used as it
+    is."""
     args = (design_speed_hz, cutoff_hz, sample_rate_hz, discretisation, gamma_backoff,
             gamma_rtol, timeout_s, max_zone, model_path, unbalance_node)
     design = (design_speed_hz, cutoff_hz, sample_rate_hz, discretisation, gamma_backoff,
               gamma_rtol, timeout_s, model_path)
-    ctrl = _synth_hinf_once(model, config_text, weights, speeds_hz, *args, progress=progress)
+    data = PlantData(model)  # shared by the first design and every retry
+    ctrl = _synth_hinf_once(model, config_text, weights, speeds_hz, *args, progress=progress,
+                            data=data)
     from .control.weights import DERIVED_SOURCE, plant_weights
 
     derived = weights.extra.get("derived_from_plant")
@@ -296,49 +355,75 @@ def synth_hinf(model: Model, config_text: str, weights: Weights, speeds_hz: np.n
                         float(np.max(speeds_hz))])
     unb = config_unbalance(config_text)
     expected = retry_errors()
-    for k in range(1, RELAX_MAX + 1):
-        rules[key] = first * RELAX_FACTOR**k
-        try:
-            w = plant_weights(model, unb, sample_rate_hz, rules)
-            c, aug = _design_hinf(model, config_text, w, *design)
-            # screened out at the first unstable loop (a reason verification would give),
-            # else verified at the screen speeds; a failed one needs no curves or sigma
-            if _unstable_at(c, model, screen):
+
+    def relaxed(k: int) -> dict:
+        return dict(rules, **{key: first * RELAX_FACTOR**k})
+
+    def start(k: int) -> _PendingDesign | None:
+        """Retry ``k`` started (its synthesis runs while retry k - 1 is screened)."""
+        if k > RELAX_MAX:
+            return None
+        return _start_design(model, config_text,
+                             lambda: plant_weights(model, unb, sample_rate_hz, relaxed(k)),
+                             design)
+
+    pending = start(1)
+    try:
+        for k in range(1, RELAX_MAX + 1):
+            cur, pending = pending, None
+            try:
+                w, c, aug = cur.result()
+            except expected:  # a failed retry leaves the first design's result
+                pending = start(k + 1)
                 continue
-            if _verify(c, model, screen, max_zone, unbalance_node, None, config_text).reasons:
+            pending = start(k + 1)
+            try:
+                # screened out at the first unstable loop (a reason verification would
+                # give), else verified at the screen speeds; a failed one needs no curves
+                # or sigma
+                if _unstable_at(c, model, screen, data):
+                    continue
+                if _verify(c, model, screen, max_zone, unbalance_node, None, config_text,
+                           data).reasons:
+                    continue
+                # the same (deterministic) design verified at every speed: not synthesised
+                # again
+                c = _complete_hinf(c, aug, w, model, config_text, speeds_hz, sample_rate_hz,
+                                   max_zone, unbalance_node, progress, data)
+            except expected:
                 continue
-            # the same (deterministic) design verified at every speed: not synthesised again
-            c = _complete_hinf(c, aug, w, model, config_text, speeds_hz, sample_rate_hz,
-                               max_zone, unbalance_node, progress)
-        except expected:  # a failed retry leaves the first design's result
-            continue
-        if c.verified:
-            c.notes.insert(0, (
-                f"weights derived from the plant: the first design (rotor target "
-                f"{first:g} x the static compliance) failed verification "
-                f"({ctrl.reasons[0] if ctrl.reasons else '?'}); the rotor target was "
-                f"relaxed {RELAX_FACTOR**k:g}x to {rules[key]:g} x the static compliance "
-                "(rotorcli.synth.synth_hinf)"))
-            c.info["weights_relaxed"] = {"rule": key, "first": first, "used": rules[key],
-                                         "factor": RELAX_FACTOR**k}
-            return c
+            if c.verified:
+                rules[key] = relaxed(k)[key]
+                c.notes.insert(0, (
+                    f"weights derived from the plant: the first design (rotor target "
+                    f"{first:g} x the static compliance) failed verification "
+                    f"({ctrl.reasons[0] if ctrl.reasons else '?'}); the rotor target was "
+                    f"relaxed {RELAX_FACTOR**k:g}x to {rules[key]:g} x the static "
+                    "compliance (rotorcli.synth.synth_hinf)"))
+                c.info["weights_relaxed"] = {"rule": key, "first": first, "used": rules[key],
+                                             "factor": RELAX_FACTOR**k}
+                return c
+    finally:
+        if pending is not None:  # a retry started ahead and not needed
+            pending.cancel()
     ctrl.notes.append(f"weights derived from the plant: relaxing the rotor target up to "
                       f"{RELAX_FACTOR**RELAX_MAX:g}x did not give a design that passes "
                       "verification; give --weights FILE")
     return ctrl
 
 
-def _unstable_at(ctrl: Controller, model: Model, speeds_hz: np.ndarray) -> bool:
+def _unstable_at(ctrl: Controller, model: Model, speeds_hz: np.ndarray,
+                 data: PlantData | None = None) -> bool:
     """Whether the loop is unstable at one of ``speeds_hz``, continuous or sampled: the
     stability test of :func:`verify_controller` (the same matrices and eigenvalues, so
     True exactly when its verification would give an instability reason), without its
-    frequency responses, margins and unbalance sweep."""
-    from .control.verify import loop_poles
-
+    frequency responses, margins and unbalance sweep. ``data``: the model's
+    :class:`PlantData` to reuse."""
+    data = PlantData(model) if data is None else data
     Kc, Kd = ctrl.Kc, ctrl.Kd
     for sp in speeds_hz:
-        lam, zd = loop_poles(full_plant(model, float(sp)), ctrl.dt, (Kc.A, Kc.B, Kc.C, Kc.D),
-                             (Kd.A, Kd.B, Kd.C, Kd.D))
+        lam, zd = data.loop_poles(sp, ctrl.dt, (Kc.A, Kc.B, Kc.C, Kc.D),
+                                  (Kd.A, Kd.B, Kd.C, Kd.D))
         if lam.real.max() >= 0 or np.abs(zd).max() >= 1:
             return True
     return False
@@ -350,15 +435,23 @@ def _synth_hinf_once(model: Model, config_text: str, weights: Weights, speeds_hz
                      gamma_backoff: float = 0.1, gamma_rtol: float = 1e-2,
                      timeout_s: float = 120.0, max_zone: str = "B",
                      model_path: str | Path | None = None, unbalance_node: str | None = None,
-                     progress=None) -> Controller:
+                     progress=None, data: PlantData | None = None) -> Controller:
     """H-inf controller 2 designed on the second-order reduced model at ``design_speed_hz``,
     post-processed (freqsep, eq. 7.13 high-pass), discretised (:func:`_design_hinf`),
-    verified on the full model (:func:`_complete_hinf`)."""
+    verified on the full model (:func:`_complete_hinf`). While the synthesis runs in its
+    child process, the controller-independent parts of the verification are computed here
+    (:meth:`PlantData.warm`; ``data``: the model's PlantData, made if None)."""
+    data = PlantData(model) if data is None else data
+
+    def warm() -> None:
+        data.warm(speeds_hz, _check_rate(sample_rate_hz), design_speed_hz,
+                  _unbalance(unbalance_node, config_text))
+
     ctrl, aug = _design_hinf(model, config_text, weights, design_speed_hz, cutoff_hz,
                              sample_rate_hz, discretisation, gamma_backoff, gamma_rtol,
-                             timeout_s, model_path, progress)
+                             timeout_s, model_path, progress, while_waiting=warm)
     return _complete_hinf(ctrl, aug, weights, model, config_text, speeds_hz, sample_rate_hz,
-                          max_zone, unbalance_node, progress)
+                          max_zone, unbalance_node, progress, data)
 
 
 def _design_hinf(model: Model, config_text: str, weights: Weights,
@@ -366,18 +459,43 @@ def _design_hinf(model: Model, config_text: str, weights: Weights,
                  sample_rate_hz: float = 1e4, discretisation: str = "tustin",
                  gamma_backoff: float = 0.1, gamma_rtol: float = 1e-2,
                  timeout_s: float = 120.0, model_path: str | Path | None = None,
-                 progress=None) -> tuple[Controller, H.Augmented]:
+                 progress=None, while_waiting=None) -> tuple[Controller, H.Augmented]:
     """The H-inf design of :func:`_synth_hinf_once`, not yet verified: (controller, the
-    augmented design plant, SI).
+    augmented design plant, SI): :func:`_prepare_hinf`, the synthesis in its child process
+    (:func:`rotorcli.control.hinf.synthesise_design`), :func:`_post_hinf`.
 
     ``gamma_backoff``: the controller is computed at gamma = (1 + backoff) x the best gamma
     the bisection achieved (a near-optimal H-inf controller is fragile: on this model the one
     within 1 % of the optimum has no downward gain margin at the 111 Hz shaft modes, so eq.
-    7.13's gain of 0.7 destabilises it).
+    7.13's gain of 0.7 destabilises it). ``while_waiting``: run while the synthesis child
+    works.
     """
+    prep = _prepare_hinf(model, weights, design_speed_hz, cutoff_hz, sample_rate_hz,
+                         gamma_backoff, gamma_rtol, progress)
+    des = H.synthesise_design(prep.scaled, prep.aug, gamma_backoff, rtol=gamma_rtol,
+                              timeout_s=timeout_s, while_waiting=while_waiting)
+    return _post_hinf(model, config_text, weights, prep, des, design_speed_hz, cutoff_hz,
+                      sample_rate_hz, discretisation, gamma_backoff, model_path, progress)
+
+
+@dataclass
+class _Prepared:
+    """The design plant of one H-inf design (:func:`_prepare_hinf`)."""
+
+    red_states: int
+    aug: H.Augmented
+    scaled: H.Augmented
+    well_posedness: dict
+
+
+def _prepare_hinf(model: Model, weights: Weights, design_speed_hz: float, cutoff_hz: float,
+                  sample_rate_hz: float, gamma_backoff: float, gamma_rtol: float,
+                  progress=None) -> _Prepared:
+    """The options checked, the second-order reduced model at ``design_speed_hz``, the
+    augmented plant (Figure 7.6), its well-posedness and its scaled form for sb10fd."""
     from .reduce import reduce
 
-    dt = _check_rate(sample_rate_hz)
+    _check_rate(sample_rate_hz)
     if not (math.isfinite(gamma_backoff) and gamma_backoff >= 0):
         raise InputError(f"{gamma_backoff!r} must be >= 0", field="--gamma-backoff")
     if not (math.isfinite(gamma_rtol) and 0 < gamma_rtol < 1):
@@ -395,27 +513,31 @@ def _design_hinf(model: Model, config_text: str, weights: Weights,
     scaled, _ = H.scale_plant(aug)
     if progress:
         progress("synthesis", 0, 1)
-    bis = H.synthesise(scaled, rtol=gamma_rtol, timeout_s=timeout_s)
-    K = H.unscale_controller(bis.K)
-    gamma = H.hinf_norm(H.lft(aug, K))
-    gamma_opt = gamma
-    notes = [f"design model: second-order reduction to {red.states} states (cut-off "
+    return _Prepared(red.states, aug, scaled, wp)
+
+
+def _post_hinf(model: Model, config_text: str, weights: Weights, prep: _Prepared,
+               des: H.Design, design_speed_hz: float, cutoff_hz: float,
+               sample_rate_hz: float, discretisation: str, gamma_backoff: float,
+               model_path: str | Path | None, progress=None) -> tuple[Controller, H.Augmented]:
+    """The synthesised design ``des`` post-processed as the thesis (freqsep, eq. 7.13
+    high-pass), its norm on the design plant, discretised: (controller, augmented plant)."""
+    dt = _check_rate(sample_rate_hz)
+    aug = prep.aug
+    bis, K, gamma, gamma_opt = des.bisection, des.K, des.gamma, des.gamma_opt
+    notes = [f"design model: second-order reduction to {prep.red_states} states (cut-off "
              f"{cutoff_hz:g} Hz) at {design_speed_hz:g} Hz; augmented plant {aug.P.n} states",
-             f"gamma bisection over sb10fd: best achieved closed-loop H-inf norm {gamma:.5g} "
-             f"(sb10fd asked {bis.gamma_requested:.5g}; largest gamma failing {bis.lower:.5g}; "
-             f"{len(bis.history)} sb10fd calls, {bis.seconds:.2f} s)"]
+             f"gamma bisection over sb10fd: best achieved closed-loop H-inf norm "
+             f"{gamma_opt:.5g} (sb10fd asked {bis.gamma_requested:.5g}; largest gamma failing "
+             f"{bis.lower:.5g}; {len(bis.history)} sb10fd calls, {bis.seconds:.2f} s)"]
     if gamma_backoff > 0:
-        target = gamma_opt * (1 + gamma_backoff)
-        Kb = H._sb10fd(scaled, target)
-        nb = H.hinf_norm(H.lft(scaled, Kb)) if Kb is not None else float("inf")
-        if Kb is not None and nb <= target * (1 + 1e-3):
-            K = H.unscale_controller(Kb)
-            gamma = H.hinf_norm(H.lft(aug, K))
-            notes.append(f"controller computed at gamma = {target:.5g} ({100 * gamma_backoff:g}"
-                         f"% above the best); achieved norm {gamma:.5g}")
+        if des.backed_off:
+            notes.append(f"controller computed at gamma = {des.target:.5g} "
+                         f"({100 * gamma_backoff:g}% above the best); achieved norm "
+                         f"{gamma:.5g}")
         else:
-            notes.append(f"back-off to gamma {target:.5g} failed (achieved {nb:.5g}); the "
-                         "near-optimal controller is kept")
+            notes.append(f"back-off to gamma {des.target:.5g} failed (achieved "
+                         f"{des.backoff_norm:.5g}); the near-optimal controller is kept")
     if progress:
         progress("synthesis", 1, 1)
     order_before = K.n
@@ -441,21 +563,71 @@ def _design_hinf(model: Model, config_text: str, weights: Weights,
                       design_speed_hz=float(design_speed_hz), gamma=gamma,
                       gamma_optimal=gamma_opt, gamma_post=gamma_post, order_before=order_before,
                       weights_text=weights.text, notes=notes)
-    ctrl.info["well_posedness"] = wp
+    ctrl.info["well_posedness"] = prep.well_posedness
     ctrl.info["bisection"] = [[float(g), float(n)] for g, n in bis.history]
     return ctrl, aug
 
 
+class _PendingDesign:
+    """One H-inf design started ahead (:func:`_start_design`): its plant prepared and its
+    synthesis running in a child process while this process does other work. Any error of
+    the preparation is kept and raised by :meth:`result`, so a design started ahead and
+    never needed changes nothing."""
+
+    def __init__(self, model: Model, config_text: str, weights_fn, design: tuple) -> None:
+        self.model, self.config_text, self.design = model, config_text, design
+        self.weights = self.prep = self.job = self.error = None
+        (design_speed_hz, cutoff_hz, sample_rate_hz, _, gamma_backoff, gamma_rtol,
+         timeout_s, _) = design
+        try:
+            self.weights = weights_fn()
+            self.prep = _prepare_hinf(model, self.weights, design_speed_hz, cutoff_hz,
+                                      sample_rate_hz, gamma_backoff, gamma_rtol)
+            self.job = H.start_design(self.prep.scaled, self.prep.aug, gamma_backoff,
+                                      rtol=gamma_rtol, timeout_s=timeout_s)
+        except Exception as exc:  # noqa: BLE001 - raised when (if) the design is used
+            self.error = exc  # (an interrupt, a BaseException, is not deferred)
+
+    def result(self) -> tuple[Weights, Controller, H.Augmented]:
+        """(weights, controller, augmented plant) as :func:`_design_hinf` gives them, or
+        its error."""
+        if self.error is not None:
+            raise self.error
+        des = self.job.wait()
+        (design_speed_hz, cutoff_hz, sample_rate_hz, discretisation, gamma_backoff, _, _,
+         model_path) = self.design
+        c, aug = _post_hinf(self.model, self.config_text, self.weights, self.prep, des,
+                            design_speed_hz, cutoff_hz, sample_rate_hz, discretisation,
+                            gamma_backoff, model_path)
+        return self.weights, c, aug
+
+    def cancel(self) -> None:
+        if self.job is not None:
+            self.job.cancel()
+
+
+def _start_design(model: Model, config_text: str, weights_fn, design: tuple
+                  ) -> _PendingDesign:
+    """:class:`_PendingDesign` of the weights ``weights_fn()`` with the options ``design``
+    (design speed, cut-off, sample rate, discretisation, back-off, rtol, timeout, model
+    path)."""
+    return _PendingDesign(model, config_text, weights_fn, design)
+
+
 def _complete_hinf(ctrl: Controller, aug: H.Augmented, weights: Weights, model: Model,
                    config_text: str, speeds_hz: np.ndarray, sample_rate_hz: float,
-                   max_zone: str, unbalance_node: str | None, progress) -> Controller:
+                   max_zone: str, unbalance_node: str | None, progress,
+                   data: PlantData | None = None) -> Controller:
     """A designed H-inf controller's weighted-channel singular values (design plant),
-    verification at ``speeds_hz`` (:func:`_finish`) and rotor-mode shift."""
+    verification at ``speeds_hz`` (:func:`_finish`) and rotor-mode shift (``data``: the
+    model's :class:`PlantData` to reuse)."""
+    data = PlantData(model) if data is None else data
     f_sig = np.logspace(-1, np.log10(0.5 * sample_rate_hz), 500)
     ctrl.sigma = H.channel_sigma(aug, ctrl.Kc, weights, ctrl.gamma_post, f_sig)
     ctrl.sigma_freqs_hz = f_sig
-    ctrl = _finish(ctrl, model, speeds_hz, max_zone, unbalance_node, progress, config_text)
-    ctrl.info["rotor_mode"] = rotor_mode_shift(model, ctrl.Kc, ctrl.design_speed_hz)
+    ctrl = _finish(ctrl, model, speeds_hz, max_zone, unbalance_node, progress, config_text,
+                   data)
+    ctrl.info["rotor_mode"] = rotor_mode_shift(model, ctrl.Kc, ctrl.design_speed_hz, data)
     return ctrl
 
 
@@ -488,7 +660,9 @@ def synth_mixsyn(model: Model, config_text: str, weights_spec: dict | None,
     wp = H.check_well_posed(aug)
     if progress:
         progress("synthesis", 0, 1)
-    bis = H.synthesise(aug, timeout_s=timeout_s)
+    data = PlantData(model)
+    bis = H.synthesise(aug, timeout_s=timeout_s, while_waiting=lambda: data.warm(
+        speeds_hz, dt, design_speed_hz, _unbalance(unbalance_node, config_text)))
     if progress:
         progress("synthesis", 1, 1)
     K = bis.K
@@ -514,8 +688,9 @@ def synth_mixsyn(model: Model, config_text: str, weights_spec: dict | None,
                       order_before=Kc.n, weights_text=text, notes=notes)
     ctrl.info["well_posedness"] = wp
     ctrl.info["observer"] = {"alpha": alpha, "max_real": obs_re}
-    ctrl = _finish(ctrl, model, speeds_hz, max_zone, unbalance_node, progress, config_text)
-    ctrl.info["rotor_mode"] = rotor_mode_shift(model, Kc, design_speed_hz)
+    ctrl = _finish(ctrl, model, speeds_hz, max_zone, unbalance_node, progress, config_text,
+                   data)
+    ctrl.info["rotor_mode"] = rotor_mode_shift(model, Kc, design_speed_hz, data)
     return ctrl
 
 

@@ -54,18 +54,58 @@ class _Ctrl:
 
 
 def test_adapter_is_python_control(model):
+    """The package's SS (numpy only: python-control is not imported on the synthesis path,
+    issue 21) converts to python-control, and its operations (c2d tustin/zoh, lft, the
+    feedback state matrix, poles, the frequency response and DC gain) equal
+    python-control's on the same data to rounding."""
     from rotorcli.control import hinf as H
+    from rotorcli.control import ss as SSmod
     from rotorcli.control.interop import controller_ss, input_names, output_names
 
     Kc = _mimo_controller(len(model.axes))
-    assert isinstance(Kc, control.StateSpace) and Kc.n == Kc.nstates == 6
+    assert Kc.n == Kc.nstates == 6 and Kc.isctime() and not Kc.isdtime()
+    ref = Kc.to_control()
+    assert isinstance(ref, control.StateSpace)
+    for x in "ABCD":
+        np.testing.assert_array_equal(getattr(ref, x), getattr(Kc, x))
     Kd = H.discretise(Kc, 1e-4, "tustin")
-    assert isinstance(Kd, control.StateSpace) and Kd.dt == 1e-4 and Kd.isdtime()
-    # c2d through python-control equals the bilinear map written out
+    assert Kd.dt == 1e-4 and Kd.isdtime()
+    # c2d equals the bilinear map written out, and python-control's c2d, both methods
     M = np.linalg.inv(np.eye(6) - 0.5e-4 * Kc.A)
     np.testing.assert_allclose(Kd.A, M @ (np.eye(6) + 0.5e-4 * Kc.A), rtol=1e-12, atol=1e-14)
+    for method in ("tustin", "zoh"):
+        ours, theirs = H.discretise(Kc, 1e-4, method), control.c2d(ref, 1e-4, method)
+        for x in "ABCD":
+            a, b = getattr(ours, x), getattr(theirs, x)
+            assert np.abs(a - b).max() <= 1e-14 * np.abs(b).max(), (method, x)
+    assert not np.allclose(H.discretise(Kc, 1e-4, "zoh").A, Kd.A, rtol=1e-9, atol=0)
+    # poles, transfer matrix at a point, DC gain (continuous and discrete)
+    np.testing.assert_allclose(np.sort_complex(Kc.poles()), np.sort_complex(ref.poles()),
+                               rtol=1e-12)
+    s0 = 2j * np.pi * 70.0
+    np.testing.assert_allclose(Kc(s0), ref(s0), rtol=1e-11)
+    np.testing.assert_allclose(Kc.dcgain(), ref.dcgain(), rtol=1e-11)
+    np.testing.assert_allclose(Kd.dcgain(), control.c2d(ref, 1e-4, "tustin").dcgain(),
+                               rtol=1e-9)
+    # lft and the feedback state matrix: python-control's results on the same systems
+    rng = np.random.default_rng(5)
+    a = len(model.axes)
+    P = H.SS(-np.diag(rng.uniform(1, 9, 5)) + rng.standard_normal((5, 5)),
+             rng.standard_normal((5, 3 + a)), rng.standard_normal((2 + a, 5)),
+             np.hstack([rng.standard_normal((2 + a, 3)),
+                        np.vstack([rng.standard_normal((2, a)), np.zeros((a, a))])]))
+    mine = SSmod.lft(P, Kc, nu=a, ny=a)
+    theirs = P.to_control().lft(ref, nu=a, ny=a)
+    for x in "ABCD":
+        np.testing.assert_allclose(getattr(mine, x), getattr(theirs, x), rtol=1e-13,
+                                   atol=1e-13 * np.abs(getattr(theirs, x)).max())
+    G = H.SS(P.A, P.B[:, :a], P.C[:a], np.zeros((a, a)))
+    Acl = SSmod.feedback_matrix(G.A, G.B, G.C, G.D, Kc.A, Kc.B, Kc.C, Kc.D, sign=+1)
+    Aref = control.feedback(G.to_control(), ref, sign=+1).A
+    np.testing.assert_allclose(Acl, Aref, rtol=1e-13, atol=1e-13 * np.abs(Aref).max())
     c = _Ctrl(Kc, Kd, list(model.axes))
     k = controller_ss(c)
+    assert isinstance(k, control.StateSpace)
     assert k.dt == 1e-4 and k.input_labels == input_names(model.axes) == [
         "y_x1", "y_y1", "y_x2", "y_y2"]
     assert k.output_labels == output_names(model.axes)
@@ -75,6 +115,23 @@ def test_adapter_is_python_control(model):
     back = pickle.loads(pickle.dumps(Kd))
     np.testing.assert_array_equal(back.A, Kd.A)
     assert back.dt == Kd.dt
+
+
+def test_synthesis_path_does_not_import_python_control():
+    """`import rotorcli.synth` and a design-plant closed loop leave python-control (and
+    scipy.signal, which it imports) unloaded: its import cost a second per command
+    (issue 21)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np; import rotorcli.synth; "
+            "from rotorcli.control import hinf as H; "
+            "K = H.SS(-np.eye(2), np.ones((2, 1)), np.ones((1, 2)), np.zeros((1, 1))); "
+            "H.discretise(K, 1e-3, 'zoh'); H.discretise(K, 1e-3, 'tustin'); "
+            "print(sorted(m for m in ('control', 'scipy.signal') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "[]"
 
 
 def test_sign_convention_closed_loop_equals_verification(model):

@@ -199,23 +199,112 @@ def test_bartlett_long_run_by_fft_is_the_lag_sum():
         np.testing.assert_allclose(bartlett_long_run(g, L), B, atol=1e-10 * np.abs(B).max())
 
 
+def test_polish_reaches_the_least_squares_minimum():
+    """The final Gauss-Newton steps: a linear residual reaches lstsq's solution in one step
+    (then stops: the predicted decrease is below the tolerance); a nonlinear one (decaying
+    exponential with noise) started 3 standard errors off reaches scipy's tightly converged
+    minimum within 0.05 standard errors with the starting point's Jacobian (the chord
+    method's fixed point, J0^T r = 0, is off the minimum by (J - J0)^T r: measured 0.02
+    standard errors); a bound holds
+    (the clipped step still lowers the cost); a fixed factor does not move."""
+    from scipy.optimize import least_squares
+
+    from rotorcli.identify.stats import _jacobian, polish
+
+    rng = np.random.default_rng(3)
+    X = rng.standard_normal((400, 3))
+    y = X @ np.array([1.0, -2.0, 0.5]) + 0.1 * rng.standard_normal(400)
+    best = np.linalg.lstsq(X, y, rcond=None)[0]
+    free, lo, hi = np.ones(3, bool), np.full(3, -10.0), np.full(3, 10.0)
+    th0 = best + np.array([0.05, -0.03, 0.02])
+    th, r, n = polish(lambda t: X @ t - y, th0, X, X @ th0 - y, free, lo, hi)
+    np.testing.assert_allclose(th, best, atol=1e-12)
+    np.testing.assert_allclose(r, X @ best - y, atol=1e-12)
+    assert n == 1
+    th, _, _ = polish(lambda t: X @ t - y, th0, X, X @ th0 - y, free, lo,
+                      np.array([10.0, 10.0, best[2] - 0.01]))
+    assert th[2] == pytest.approx(best[2] - 0.01, abs=1e-15)
+    assert np.sum((X @ th - y) ** 2) < np.sum((X @ th0 - y) ** 2)
+    th, _, _ = polish(lambda t: X @ t - y, th0, X, X @ th0 - y,
+                      np.array([True, False, True]), lo, hi)
+    assert th[1] == th0[1]
+
+    t = np.linspace(0, 3, 300)
+    y = 2.0 * np.exp(-1.3 * t) + 0.02 * rng.standard_normal(len(t))
+
+    def fun(p):
+        return p[0] * np.exp(-p[1] * t) - y
+
+    ref = least_squares(fun, [2.0, 1.3], xtol=1e-15, ftol=1e-15, gtol=1e-15).x
+    Jr = _jacobian(fun, ref, np.arange(2), fun(ref), central=True)
+    se = np.sqrt(np.diag(np.linalg.inv(Jr.T @ Jr)) * np.sum(fun(ref) ** 2) / (len(t) - 2))
+    th0 = ref + 3 * se
+    J0 = _jacobian(fun, th0, np.arange(2), fun(th0), central=True)
+    th, _, n = polish(fun, th0, J0, fun(th0), np.ones(2, bool), np.zeros(2), np.full(2, 9.0))
+    assert n >= 1 and np.all(np.abs(th - ref) <= 0.05 * se), ((th - ref) / se, n)
+
+
+def test_bound_shift_is_what_the_held_factor_holds_back():
+    """Linear least squares with factor 2 held at a wrong value (a stage bound) and the
+    others fitted given it: bound_shift is exactly the free factors' move to the minimum
+    with all three free (and 0 for the held one); nothing held, nothing moves."""
+    from rotorcli.identify.stats import bound_shift
+
+    rng = np.random.default_rng(4)
+    X = rng.standard_normal((300, 3))
+    X[:, 2] += 0.8 * X[:, 0]  # correlated with factor 0: holding it biases factor 0
+    y = X @ np.array([1.0, 2.0, 3.0]) + 0.05 * rng.standard_normal(300)
+    best = np.linalg.lstsq(X, y, rcond=None)[0]
+    th = np.array([0.0, 0.0, 2.9])  # factor 2 held 0.1 below its minimum
+    th[:2] = np.linalg.lstsq(X[:, :2], y - X[:, 2] * th[2], rcond=None)[0]
+    free, held = np.array([True, True, False]), np.array([False, False, True])
+    d = bound_shift(X, X @ th - y, free, held)
+    np.testing.assert_allclose(d[:2], best[:2] - th[:2], atol=1e-12)
+    assert d[2] == 0.0 and abs(d[0]) > 0.05
+    np.testing.assert_allclose(bound_shift(X, X @ th - y, free, ~free & False), 0.0,
+                               atol=1e-12)
+
+
+def test_a_factor_tied_to_a_fixed_one_is_not_determined():
+    """set_by_fixed: a free factor with |r| = 0.995 against a fixed one (frozen, or held on a
+    bound) is named, with that factor and its value; one at 0.9 is not; nor is the kept
+    partner of a pair frozen for that correlation (it stands for the pair)."""
+    from rotorcli.identify.stats import set_by_fixed
+
+    names = ["kn_x1", "ki_x1", "rb_x", "clamp_kr", "clamp_k"]
+    corr = np.eye(5)
+    corr[0, 2] = corr[2, 0] = 0.995  # kn_x1 - rb_x (fixed)
+    corr[1, 2] = corr[2, 1] = -0.9  # ki_x1 - rb_x: below 0.99
+    corr[3, 4] = corr[4, 3] = 0.999  # clamp_kr kept for clamp_k, which was frozen for it
+    free = np.array([True, True, False, True, False])
+    theta = np.array([0.98, 1.0, 1.2, 1.5, 0.8])
+    out = set_by_fixed(names, corr, free, ~free, theta, 0.99, frozenset({(3, 4)}))
+    assert list(out) == ["kn_x1"] and "rb_x" in out["kn_x1"] and "x 1.2" in out["kn_x1"]
+    assert "clamp_kr" in set_by_fixed(names, corr, free, ~free, theta, 0.99)
+
+
 @pytest.mark.slow
 def test_coverage_of_two_sigma_intervals():
-    """Over 20 random truths (factors uniform in 1 +- 15 %) and noise seeds on TINY, the
-    2-sigma intervals of the factors reported identifiable contain the truth in >= 85 % of
-    the cases (pooled over the 7 factors: kn, ki per axis, shaft damping, clamp x / y), and
-    no factor's coverage is below 50 %.
+    """Over 24 random truths (factors uniform in 1 +- 15 %) and noise seeds on TINY, the
+    2-sigma interval of EACH factor reported identifiable (kn, ki per axis, shaft damping,
+    clamp x / y) contains the truth in >= 85 % of the truths where it was so reported, for
+    every factor reported in >= 20 of them (issue 16; all 7 must be); pooled >= 85 %
+    (measured: every factor >= 0.957, pooled 0.988; the shaft damping at a bound once).
 
-    Measured (these seeds): pooled 0.97, every factor >= 0.85; benchmarks/bench_identify.py
-    (other seeds): pooled 0.885, clamp_x 0.60 (its standard error, ~1e-4, is below the
-    virtual rig's own deterministic differences from the test system), the rest 0.8-1.0.
+    Two causes of the under-coverage measured before (benchmarks/bench_identify.py: clamp_x
+    0.60, ki_x1 0.80): the staged solver stopping 2-4 standard errors short of the minimum
+    (now :func:`rotorcli.identify.stats.polish`), and factors fitted conditional on one held
+    on a stage bound short of its truth (now :func:`rotorcli.identify.stats.bound_shift` in
+    their uncertainty). What is left is the test system's own deterministic difference from
+    the virtual rig: noise-free, ki and the clamps come out 2-3e-4 low and the shaft damping
+    3e-3 high, 0.2-0.45 of their standard errors (measured).
     ``small_signal: false``: on this rig the first-order nonlinearity correction moves kn
     1-2 sigma away from the truth (measured: kn coverage 0.70 with it on, the fitted,
     uncorrected kn within 0.3 sigma on average)."""
     rig, model = tiny()
     params = parse_params(PARAMS_7)
     hits: dict[str, list[bool]] = {}
-    for k in range(20):
+    for k in range(24):
         trig, truth = truth_rig(np.random.default_rng(300 + k))
         ident = identify(model, rig, params, [("r", prbs(trig, k))])
         assert ident.fit_after["overall"] < ident.fit_before["overall"] / 3
@@ -224,10 +313,11 @@ def test_coverage_of_two_sigma_intervals():
                 hits.setdefault(n, []).append(abs(ident.theta[i] - truth[n])
                                               <= 2 * ident.stderr[i])
     cover = {n: float(np.mean(h)) for n, h in hits.items()}
-    assert len(cover) == 7 and all(len(h) >= 15 for h in hits.values()), hits
+    assert len(cover) == 7 and all(len(h) >= 20 for h in hits.values()), hits
     pooled = float(np.mean([x for h in hits.values() for x in h]))
     assert pooled >= 0.85, (pooled, cover)
-    assert min(cover.values()) >= 0.5, cover
+    low = {n: c for n, c in cover.items() if c < 0.85}
+    assert not low, (low, cover)
 
 
 # -- item 3: records at several bias currents ---------------------------------------------

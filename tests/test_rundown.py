@@ -268,3 +268,67 @@ def test_measure_sweep_closed_loop_runs(built):
     assert rec.attrs["controller"] == "hinf" and rec.kind == "sweep"
     # closed loop both bearings stay biased and controlled: bounded, small internal motion
     assert np.all(np.isfinite(rec.internal)) and np.max(np.abs(rec.internal)) < 4e-4
+
+
+def test_linear_calibration_on_fewer_modes_matches_the_full_basis():
+    """Issue 21: the linear calibration spin-up runs on the modes up to 8 x the top speed at
+    its record rate (:func:`rotorcli.rundown.calibration_plant`); its peak radial bearing
+    displacement and that peak's speed must be those of the full basis at the control rate
+    (the previous scheme) within 1e-3 relative and 0.1 Hz."""
+    from rotorcli.config import load_rig
+    from rotorcli.rundown import (
+        RundownOptions,
+        calibration_plant,
+        contact_pairs,
+        linear_calibration,
+        plan_truth,
+    )
+    from rotorcli.sim import profile as P
+    from rotorcli.sim.engine import Amplifier, Bearings, Sensors, Touchdown, simulate
+    from rotorcli.sim.truth import parse_truth, virtual_rig
+
+    truth = CONFIGS / "thesis_rig_truth.yaml"
+    rig, _ = load_rig(truth)
+    plan = plan_truth(virtual_rig(rig, parse_truth(rig, str(truth))), 3000.0)
+    o = RundownOptions(profile="ramp:5")
+    up, drag, top = P.parse_spinup(o.profile), P.parse_drag(o.drag), 100.0
+    assert calibration_plant(plan, top, o.f_max_hz).r < plan.plant.r  # fewer modes
+    got = linear_calibration(plan, o, up, drag, top)
+
+    lin = Bearings(law="linear", bearing_constant=plan.bearings.bearing_constant,
+                   loss_damping=plan.bearings.loss_damping)
+    res = simulate(plan.plant, P.spinup_time(up, drag, top), control_rate_hz=1e4,
+                   record_rate_hz=1000.0,
+                   speed_hz=lambda t: np.minimum(P.spinup_speed(t, up, drag), top),
+                   unbalance=plan.pattern, bearings=lin, amplifier=Amplifier(),
+                   touchdown=Touchdown(enabled=False), sensors=Sensors(), record_state=True)
+    gap = res.eta @ plan.plant.Pb.T
+    radial = np.max([np.hypot(gap[:, x], gap[:, y])
+                     for x, y, _ in contact_pairs(list(plan.plant.model.axes))], axis=0)
+    k = int(np.argmax(radial))
+    assert got["pattern_peak_m"] == pytest.approx(radial[k], rel=1e-3)
+    assert abs(got["peak_speed_hz"] - res.speed_hz[k]) < 0.1
+
+
+def test_calibration_reused_from_an_earlier_run_down(built, uncontrolled):
+    """Issue 21: `--calibration` takes the calibrated unbalance of an earlier run-down of the
+    same rig, model and calibration settings (the uncontrolled one): no calibration runs,
+    one engine call; another margin (a calibration setting) is refused, another end speed is
+    not one."""
+    d, model, pd, _ = built
+    out0, s0 = uncontrolled
+    out = d / "pd_reused.h5"
+    r = _run(["rundown", model, "--controller", pd, "--top-speed", 100, "--end-speed", 90,
+              *FAST, "--no-figures", "--calibration", out0, "-o", out, "--json"])
+    assert r.exit_code == 0, r.output
+    s = _json(r)
+    assert s["engine_calls"] == 1 and s["unbalance_source"] == "calibrated"
+    assert s["unbalance"] == s0["unbalance"] and s["unbalance_scale"] == s0["unbalance_scale"]
+    assert "reused from" in s["unbalance_note"]
+    with h5py.File(out) as f:
+        assert f["calibration"].attrs["reused_from"] == str(out0)
+        assert f.attrs["simulated_s"] == pytest.approx(_recorded_s(out))  # the run-down only
+    bad = d / "pd_margin.h5"
+    r = _run(["rundown", model, "--controller", pd, "--top-speed", 100, "--end-speed", 90,
+              *FAST, "--no-figures", "--margin", 1.5, "--calibration", out0, "-o", bad])
+    assert r.exit_code == 2 and "margin" in r.output and not bad.exists(), r.output

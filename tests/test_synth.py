@@ -408,12 +408,12 @@ def _relax_setup(monkeypatch, retry_error: BaseException):
         calls["n"] += 1
         return first
 
-    def design(*args, **kw):  # every relaxed retry
+    def design(*args, **kw):  # every relaxed retry (its plant, before the synthesis)
         calls["n"] += 1
         raise retry_error
 
     monkeypatch.setattr(S, "_synth_hinf_once", once)
-    monkeypatch.setattr(S, "_design_hinf", design)
+    monkeypatch.setattr(S, "_prepare_hinf", design)
     monkeypatch.setattr(W, "plant_weights", lambda *a, **k: object())
     w = W.Weights("", W.DERIVED_SOURCE, {}, None, None,
                   {"derived_from_plant": {"rules": {"rotor_target_dc_per_static": 1.2}}})
@@ -441,3 +441,107 @@ def test_relaxation_propagates_unexpected_errors(monkeypatch, exc):
     with pytest.raises(type(exc)):
         S.synth_hinf(None, "", w, np.array([0.0, 100.0]))
     assert calls["n"] == 2  # the first design, then the first retry raised
+
+
+# ------------------------------------------------------------------------------------------
+# the synthesis child process (issue 21): time limit, work beside it, errors
+
+
+def _fake_bisection():
+    from rotorcli.control import hinf as H
+
+    K = H.SS(-np.eye(1), np.ones((1, 1)), np.ones((1, 1)), np.zeros((1, 1)))
+    return H.Bisection(K, 2.0, 2.0, 1.0, [(2.0, 2.0)], 0.0)
+
+
+def test_synthesise_time_limit_stops_a_hung_child(monkeypatch):
+    """A child that never finishes (a hung SLICOT call, here a sleep) is stopped at the
+    time limit with CheckFailed, and work done beside it counts towards the limit."""
+    import multiprocessing as mp
+
+    from rotorcli.control import hinf as H
+    from rotorcli.errors import CheckFailed
+
+    monkeypatch.setattr(H, "bisect_gamma", lambda *a, **k: time.sleep(60))
+    t = time.monotonic()
+    with pytest.raises(CheckFailed, match="did not finish within 0.5 s"):
+        H.synthesise(None, timeout_s=0.5)
+    assert time.monotonic() - t < 10
+    t = time.monotonic()
+    with pytest.raises(CheckFailed, match="did not finish within 0.3 s"):
+        H.synthesise(None, timeout_s=0.3, while_waiting=lambda: time.sleep(0.6))
+    assert 0.6 <= time.monotonic() - t < 10  # the limit had passed: no further wait
+    # a result reached after the limit, while this process was busy, is past the limit too
+    monkeypatch.setattr(H, "bisect_gamma", lambda *a, **k: (time.sleep(0.5),
+                                                            _fake_bisection())[1])
+    with pytest.raises(CheckFailed, match="did not finish within 0.2 s"):
+        H.synthesise(None, timeout_s=0.2, while_waiting=lambda: time.sleep(1.0))
+    assert H.synthesise(None, timeout_s=5, while_waiting=lambda: time.sleep(1.0)).gamma == 2
+    assert not mp.active_children()  # the hung children were ended
+
+
+def test_synthesise_result_work_beside_and_errors(monkeypatch):
+    """The child's result comes back (pickled), the work beside it ran in this process,
+    its error propagates (the child ended), the child's own error is re-raised here."""
+    import multiprocessing as mp
+
+    from rotorcli.control import hinf as H
+    from rotorcli.errors import CheckFailed
+
+    monkeypatch.setattr(H, "bisect_gamma", lambda *a, **k: _fake_bisection())
+    ran = []
+    out = H.synthesise(None, timeout_s=30, while_waiting=lambda: ran.append(1))
+    assert ran == [1] and out.gamma == 2.0 and out.K.n == 1
+    np.testing.assert_array_equal(out.K.A, [[-1.0]])
+
+    def boom():
+        raise ValueError("beside")
+
+    monkeypatch.setattr(H, "bisect_gamma", lambda *a, **k: time.sleep(60))
+    with pytest.raises(ValueError, match="beside"):
+        H.synthesise(None, timeout_s=30, while_waiting=boom)
+
+    def child_fails(*a, **k):
+        raise CheckFailed("no admissible controller")
+
+    monkeypatch.setattr(H, "bisect_gamma", child_fails)
+    with pytest.raises(CheckFailed, match="no admissible"):
+        H.synthesise(None, timeout_s=30)
+    time.sleep(0.1)
+    assert not mp.active_children()
+
+
+@pytest.mark.parametrize("second", ["raises", "runs"])
+def test_relaxation_retry_started_ahead_changes_nothing(monkeypatch, second):
+    """Retry k + 1 is started (its synthesis in a child) while retry k is screened; when
+    retry k passes, k + 1's error is never raised and its running synthesis is stopped."""
+    import rotorcli.synth as S
+
+    S_, w, calls, first = _relax_setup(monkeypatch, ZeroDivisionError("not reached"))
+    passed = S.Controller("hinf", ["x1"], None, None, "tustin", np.ones(1), np.ones(1), 2,
+                          "", "", verified=True)
+    prepared, cancelled = [], []
+
+    class Job:
+        def wait(self, while_waiting=None):
+            return "design"
+
+        def cancel(self):
+            cancelled.append(len(prepared))
+
+    def prepare(*a, **k):
+        prepared.append(1)
+        if len(prepared) == 2 and second == "raises":
+            raise ZeroDivisionError("retry 2: a bug, but retry 1 passed first")
+        return type("Prep", (), {"scaled": None, "aug": None})()
+
+    monkeypatch.setattr(S, "_prepare_hinf", prepare)
+    monkeypatch.setattr(S.H, "start_design", lambda *a, **k: Job())
+    monkeypatch.setattr(S, "_post_hinf", lambda *a, **k: (passed, "aug"))
+    monkeypatch.setattr(S, "_unstable_at", lambda *a, **k: False)
+    monkeypatch.setattr(S, "_verify", lambda *a, **k: type("V", (), {"reasons": []})())
+    monkeypatch.setattr(S, "_complete_hinf", lambda c, *a, **k: c)
+    out = S.synth_hinf(None, "", w, np.array([0.0, 100.0]))
+    assert out is passed and out.info["weights_relaxed"]["factor"] == S.RELAX_FACTOR
+    assert len(prepared) == 2  # retry 1 and retry 2 (started ahead), nothing more
+    assert cancelled == ([] if second == "raises" else [2])

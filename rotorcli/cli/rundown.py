@@ -50,6 +50,10 @@ def rundown(
                                        parser=quantity("frequency"), help="control rate, Hz"),
     cutoff_hz: float = typer.Option(3000.0, "--cutoff-hz", parser=quantity("frequency"),
                                     help="modal basis cut-off, Hz"),
+    calibration: Path = typer.Option(None, "--calibration", help="reuse the calibrated "
+                                     "unbalance of an earlier run-down artifact of the same "
+                                     "rig, model and options (e.g. the uncontrolled one): no "
+                                     "calibration runs"),
     force: bool = typer.Option(False, "--force", help="use a controller that failed "
                                "verification"),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="write the PNGs beside "
@@ -74,7 +78,9 @@ def rundown(
     )
 
     stem = output.with_suffix("")
-    check_output(output, [model, truth, controller],
+    if calibration is not None and unbalance:
+        raise InputError("give --unbalance or --calibration, not both", field="--calibration")
+    check_output(output, [model, truth, controller, calibration],
                  siblings=[Path(f"{stem}_waterfall.png"), Path(f"{stem}_phase.png")]
                  if figures else [])
     augmentation = None
@@ -129,6 +135,10 @@ def rundown(
         inputs.append(truth)
     else:
         plan = plan_model(m, text, cutoff_hz, augmentation)
+    if calibration is not None:
+        opts.reuse = read_calibration(calibration, opts, smax, sha256_bytes(prov_text.encode()),
+                                      model)
+        inputs.append(calibration)
     with progress_bar("rundown") as prog:
         res = run_rundown(plan, opts, smax, ctrl, kind, progress=prog)
     extra = {"model": str(model), "controller_path": "" if ctrl is None else str(controller),
@@ -148,6 +158,32 @@ def rundown(
     if json_out:
         s["figures"] = [str(p) for p in pngs]
         emit_json(s)
+
+
+def read_calibration(path: Path, opts, speed_max_hz: float, config_sha256: str, model: Path):
+    """(unbalance, calibration facts, path) of the run-down artifact ``path`` for a run with
+    ``opts`` on the plant of ``config_sha256`` and the model artifact ``model``
+    (:func:`rotorcli.rundown.reused_calibration` checks that they match)."""
+    from ..artifacts import Artifact, provenance_inputs, sha256_file
+    from ..rundown import FORMAT, reused_calibration
+    from ..sim import profile as P
+
+    with Artifact(path, FORMAT) as art:
+        attrs = dict(art.f.attrs)
+        calib = dict(art.f["calibration"].attrs) if "calibration" in art.f else {}
+        g = art.f["unbalance"] if "unbalance" in art.f else None
+        unb = ([] if g is None else list(zip(
+            [x.decode() if isinstance(x, bytes) else str(x) for x in g["node"][()]],
+            g["me"][()], g["phase"][()], strict=True)))
+    ins = provenance_inputs(attrs.get("inputs")) or [{}]
+    attrs["model_sha256"] = ins[0].get("sha256", "")
+    want = {"spinup_profile": P.parse_spinup(opts.profile).spec,
+            "drag": P.parse_drag(opts.drag).spec,
+            "to_hz": float(opts.to_hz if opts.to_hz is not None else speed_max_hz),
+            "margin": float(opts.margin), "seed": int(opts.seed),
+            "control_rate_hz": float(opts.control_rate_hz), "f_max_hz": float(opts.f_max_hz),
+            "config_sha256": config_sha256, "model_sha256": sha256_file(model)}
+    return reused_calibration(attrs, calib, unb, want, str(path))
 
 
 def write_figures(res, output: Path) -> list[Path]:

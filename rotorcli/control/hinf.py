@@ -18,7 +18,9 @@ detectability), so an ill-posed weight set fails in milliseconds instead of hang
 SLICOT. Then a gamma bisection over SLICOT ``sb10fd`` (:func:`bisect_gamma`) in which a
 gamma counts as achieved only if the *computed* closed-loop H-inf norm (SLICOT ``ab13dd``,
 cross-checked by a frequency sweep) is within ``accept`` of it: the gamma a solver reports is
-not trusted. Run in a child process with a time limit (:func:`synthesise`). Signals are
+not trusted. Run in a child process with a time limit (:func:`synthesise`; with the
+back-off of :func:`design_at_backoff`, :func:`synthesise_design`), while the parent does
+the work that does not need the controller. Signals are
 scaled (y in mm, state balancing ``tb01id``) for conditioning; the controller is scaled back.
 
 Post-processing as the thesis: removal of the dynamics faster than 1e4 rad/s by a
@@ -33,50 +35,17 @@ import multiprocessing as mp
 import time
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
 import scipy.linalg as sla
 
 from ..errors import CheckFailed, InputError
+from . import ss as _ss
+from .ss import SS
 from .verify import Plant
 from .weights import TF, Weights, diag_ss
 
 Y_SCALE = 1e3  # the design works with y in mm
 
-
-class SS(control.StateSpace):
-    """``control.StateSpace`` with the constructor and the ``n`` this package uses.
-
-    Not a second state-space class: a thin adapter so that every controller and plant is a
-    python-control object (continuous when ``dt`` is None or 0, discrete with ``dt`` s).
-    ``SS(A, B, C, D, dt=None, **names)``; ``n`` = ``nstates``; picklable (the synthesis
-    runs in a child process). Everything else (``dcgain``, ``poles``, ``feedback``,
-    ``lft``, ``c2d``, ``balred``, named signals) is python-control's.
-    """
-
-    def __init__(self, A, B, C, D, dt: float | None = None, **kw) -> None:
-        A, B, C, D = (np.asarray(x, dtype=float) for x in (A, B, C, D))
-        n = A.shape[0] if A.ndim == 2 else 0
-        super().__init__(A.reshape(n, n), B.reshape(n, D.shape[1]),
-                         C.reshape(D.shape[0], n), D, 0 if dt is None else dt, **kw)
-
-    @classmethod
-    def of(cls, sys: control.StateSpace) -> SS:
-        """The adapter of a python-control state space (its A, B, C, D, dt and names)."""
-        return cls(sys.A, sys.B, sys.C, sys.D, sys.dt, inputs=sys.input_labels,
-                   outputs=sys.output_labels)
-
-    @property
-    def n(self) -> int:
-        return self.nstates
-
-    def __reduce__(self):
-        return (_rebuild, (self.A, self.B, self.C, self.D, self.dt, self.input_labels,
-                           self.output_labels))
-
-
-def _rebuild(A, B, C, D, dt, inputs, outputs) -> SS:
-    return SS(A, B, C, D, dt, inputs=inputs, outputs=outputs)
 
 
 @dataclass
@@ -290,11 +259,12 @@ def check_well_posed(aug: Augmented, axis_tol: float = 1e-7) -> dict:
 
 
 def lft(aug: Augmented, K: SS) -> SS:
-    """Lower LFT F_l(P, K) with u = K y (python-control's ``StateSpace.lft``, whose
-    convention F_l = P11 + P12 K (I - P22 K)^-1 P21 is this package's positive feedback)."""
+    """Lower LFT F_l(P, K) with u = K y (:func:`rotorcli.control.ss.lft`, python-control's
+    ``StateSpace.lft``, whose convention F_l = P11 + P12 K (I - P22 K)^-1 P21 is this
+    package's positive feedback)."""
     if np.any(aug.P.D[aug.nz:, aug.nw:] != 0):
         raise ValueError("lft needs D22 = 0")
-    return SS.of(aug.P.lft(K, nu=aug.nu, ny=aug.ny))
+    return _ss.lft(aug.P, K, nu=aug.nu, ny=aug.ny)
 
 
 def hinf_norm(sys: SS, sweep: int = 400) -> float:
@@ -408,43 +378,157 @@ def bisect_gamma(aug: Augmented, rtol: float = 1e-2, accept: float = 1e-3,
     return Bisection(best[0], best[1], best[2], lo, hist, time.perf_counter() - t0)
 
 
-def _child(conn, aug: Augmented, rtol: float, accept: float) -> None:
+@dataclass
+class Design:
+    """The bisection's result and the controller chosen from it (:func:`design_at_backoff`).
+
+    ``K``: the controller of the unscaled plant (the backed-off one if that worked, else
+    the bisection's best); ``gamma_opt``: the achieved closed-loop H-inf norm of the best,
+    unscaled plant; ``gamma``: that of ``K``; ``target``: the backed-off gamma asked of
+    sb10fd (nan without back-off); ``backoff_norm``: the achieved norm of its controller on
+    the scaled plant (inf if sb10fd failed, nan without back-off); ``backed_off``: whether
+    ``K`` is the backed-off controller."""
+
+    bisection: Bisection
+    K: SS
+    gamma_opt: float
+    gamma: float
+    target: float = float("nan")
+    backoff_norm: float = float("nan")
+    backed_off: bool = False
+
+
+def design_at_backoff(bis: Bisection, scaled: Augmented, aug: Augmented, backoff: float,
+                      y_scale: float = Y_SCALE) -> Design:
+    """From the bisection ``bis`` on the ``scaled`` plant (:func:`scale_plant` of ``aug``):
+    the best controller unscaled and its norm on ``aug``, then, if ``backoff`` > 0, sb10fd
+    at gamma = (1 + backoff) x that norm, kept when its achieved norm on the scaled plant is
+    within 1e-3 of the target (a near-optimal H-inf controller is fragile)."""
+    K = unscale_controller(bis.K, y_scale)
+    gamma = hinf_norm(lft(aug, K))
+    out = Design(bis, K, gamma, gamma)
+    if backoff > 0:
+        out.target = gamma * (1 + backoff)
+        Kb = _sb10fd(scaled, out.target)
+        out.backoff_norm = hinf_norm(lft(scaled, Kb)) if Kb is not None else float("inf")
+        if Kb is not None and out.backoff_norm <= out.target * (1 + 1e-3):
+            out.K = unscale_controller(Kb, y_scale)
+            out.gamma = hinf_norm(lft(aug, out.K))
+            out.backed_off = True
+    return out
+
+
+def _bisect_and_back_off(scaled: Augmented, aug: Augmented, rtol: float, accept: float,
+                         backoff: float) -> Design:
+    return design_at_backoff(bisect_gamma(scaled, rtol, accept), scaled, aug, backoff)
+
+
+def _child(conn, fn, args: tuple) -> None:
+    import signal
+
+    # the parent's handler (rotorcli.artifacts: raise Interrupted) is not for the child: the
+    # parent ends it with SIGTERM at the time limit, and it has nothing to clean up
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    t0 = time.monotonic()
     try:
-        conn.send(("ok", bisect_gamma(aug, rtol, accept)))
+        value = fn(*args)
+        conn.send(("ok", value, time.monotonic() - t0))
     except BaseException as exc:  # noqa: BLE001 - reported to the parent
-        conn.send(("error", exc))
+        conn.send(("error", exc, time.monotonic() - t0))
     finally:
         conn.close()
 
 
 def synthesise(aug: Augmented, rtol: float = 1e-2, accept: float = 1e-3,
-               timeout_s: float = 120.0) -> Bisection:
-    """:func:`bisect_gamma` in a child process; CheckFailed if it takes over ``timeout_s``."""
-    try:
-        ctx = mp.get_context("fork")
-    except ValueError:
-        ctx = mp.get_context("spawn")
-    parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(child, aug, rtol, accept), daemon=True)
-    proc.start()
-    child.close()
-    try:
-        if not parent.poll(timeout_s):
-            raise CheckFailed(f"H-inf synthesis did not finish within {timeout_s:g} s; the "
-                              "problem may be badly scaled or nearly singular (check the "
-                              "weights)")
-        status, value = parent.recv()
-    except EOFError:
-        raise CheckFailed("the H-inf synthesis process died (exit code "
-                          f"{proc.exitcode})") from None
-    finally:
-        if proc.is_alive():
-            proc.terminate()
-        proc.join(5)
-        parent.close()
-    if status == "error":
-        raise value
-    return value
+               timeout_s: float = 120.0, while_waiting=None) -> Bisection:
+    """:func:`bisect_gamma` in a child process (:func:`run_limited`); CheckFailed if it
+    takes over ``timeout_s``."""
+    return run_limited(bisect_gamma, (aug, rtol, accept), timeout_s, while_waiting)
+
+
+def synthesise_design(scaled: Augmented, aug: Augmented, backoff: float,
+                      rtol: float = 1e-2, accept: float = 1e-3, timeout_s: float = 120.0,
+                      while_waiting=None) -> Design:
+    """:func:`bisect_gamma` on ``scaled`` and :func:`design_at_backoff` in a child process
+    (:func:`run_limited`: the time limit covers the back-off's sb10fd call too)."""
+    return start_design(scaled, aug, backoff, rtol, accept, timeout_s).wait(while_waiting)
+
+
+def run_limited(fn, args: tuple, timeout_s: float = 120.0, while_waiting=None):
+    """``fn(*args)`` in a child process (:class:`LimitedJob`); its result (pickled back),
+    its error re-raised here, CheckFailed if it takes over ``timeout_s`` s or dies.
+    ``while_waiting``: run in this process while the child works (:meth:`LimitedJob.wait`)."""
+    return LimitedJob(fn, args, timeout_s).wait(while_waiting)
+
+
+class LimitedJob:
+    """``fn(*args)`` started in a child process with a time limit of ``timeout_s`` s from
+    now; :meth:`wait` for its result, :meth:`cancel` to stop it.
+
+    The child is forked where the platform can (Linux: no re-import, about a millisecond)
+    and spawned elsewhere (then ``fn`` and ``args`` must pickle). A process, not a thread:
+    SLICOT's routines can hang inside one Fortran call, which only the end of a process
+    stops (a thread cannot be stopped, and slycot's wrappers never release the GIL, so a
+    thread would not even run beside the parent)."""
+
+    def __init__(self, fn, args: tuple, timeout_s: float = 120.0) -> None:
+        try:
+            ctx = mp.get_context("fork")
+        except ValueError:
+            ctx = mp.get_context("spawn")
+        self.timeout_s = timeout_s
+        self._parent, child = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=_child, args=(child, fn, args), daemon=True)
+        self._t0 = time.monotonic()
+        self._proc.start()
+        child.close()
+
+    def wait(self, while_waiting=None):
+        """The child's result (its error re-raised here); CheckFailed past the time limit
+        (counted from the start) or if the child died. ``while_waiting``: a callable run
+        in this process first (work that does not need the result, on the other core);
+        if it raises, the child is stopped and the error propagates; a hung child is
+        noticed when it returns. A result the child took longer than the limit to reach
+        (it finished while ``while_waiting`` ran) counts as past the limit. Ends the
+        child."""
+        proc, parent = self._proc, self._parent
+        done = False
+        late = CheckFailed(f"H-inf synthesis did not finish within {self.timeout_s:g} s; the "
+                           "problem may be badly scaled or nearly singular (check the "
+                           "weights)")
+        try:
+            if while_waiting is not None:
+                while_waiting()
+            left = self.timeout_s - (time.monotonic() - self._t0)
+            if not parent.poll(max(0.0, left)):
+                raise late
+            status, value, took = parent.recv()
+            done = True
+            if took > self.timeout_s:
+                raise late
+        except EOFError:
+            raise CheckFailed("the H-inf synthesis process died (exit code "
+                              f"{proc.exitcode})") from None
+        finally:
+            if done:  # it has sent its result and is exiting: let it
+                proc.join(5)
+            self.cancel()
+        if status == "error":
+            raise value
+        return value
+
+    def cancel(self) -> None:
+        """Stop the child (if it still runs) and release the pipe."""
+        if self._proc.is_alive():
+            self._proc.terminate()
+        self._proc.join(5)
+        self._parent.close()
+
+
+def start_design(scaled: Augmented, aug: Augmented, backoff: float, rtol: float = 1e-2,
+                 accept: float = 1e-3, timeout_s: float = 120.0) -> LimitedJob:
+    """:func:`synthesise_design` started, not waited for: its :class:`LimitedJob`."""
+    return LimitedJob(_bisect_and_back_off, (scaled, aug, rtol, accept, backoff), timeout_s)
 
 
 def scale_plant(aug: Augmented, y_scale: float = Y_SCALE) -> tuple[Augmented, np.ndarray]:
@@ -521,12 +605,12 @@ def series_siso(K: SS, tf: TF) -> SS:
 
 def discretise(K: SS, dt: float, method: str = "tustin") -> SS:
     """Discrete controller at sample time ``dt`` s (``tustin`` or ``zoh``), by
-    python-control's ``c2d``."""
+    :func:`rotorcli.control.ss.c2d` (python-control's ``c2d``)."""
     if method not in ("tustin", "zoh"):
         raise InputError(f"{method!r}: expected tustin or zoh", field="--discretisation")
     if K.n == 0:
         return SS(K.A, K.B, K.C, K.D, dt, inputs=K.input_labels, outputs=K.output_labels)
-    return SS.of(control.c2d(K, dt, method=method))
+    return _ss.c2d(K, dt, method=method)
 
 
 # --------------------------------------------------------------------------------------------

@@ -25,7 +25,8 @@ from pathlib import Path
 import control
 import numpy as np
 
-FEEDBACK_SIGN = +1  # u = +K y; python-control's feedback() default is -1
+from .ss import FEEDBACK_SIGN  # u = +K y; python-control's feedback() default is -1
+
 CONVENTION = ("u [A] = +K y [m] (positive feedback; the sign is inside K); y = internal "
               "relative rotor-minus-shaft displacements, u = bearing current demands; "
               "python-control: feedback(G, K, sign=+1)")

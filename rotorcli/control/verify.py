@@ -304,11 +304,13 @@ def ss_frf(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, s: np.nda
     return _ss_frf_schur(A, B, C, D, s)
 
 
-def _ss_frf_schur(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, s: np.ndarray
-                  ) -> np.ndarray:
+def _ss_frf_schur(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, s: np.ndarray,
+                  block: int = 16) -> np.ndarray:
     """:func:`ss_frf` when the eigenvectors are ill-conditioned: complex Schur form
     A = Z T Z^H once, then one back-substitution of (s I - T) Y = Z^H B for all the points
-    at once (backward stable like a solve per point; O(n^2) per point instead of O(n^3))."""
+    at once (backward stable like a solve per point; O(n^2) per point instead of O(n^3)),
+    by blocks of ``block`` rows: the coupling to the rows already solved is one matrix
+    product per block (BLAS 3), the rows within a block are substituted one by one."""
     import scipy.linalg as sla
 
     # balanced first (an exact diagonal similarity, powers of 2): the unitary Schur
@@ -323,9 +325,14 @@ def _ss_frf_schur(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, s:
     f = len(s)
     d = s[None, :] - np.diag(T)[:, None]  # (n, f)
     Y = np.zeros((n, f * m), complex)  # row i: y_i at every point, (f, m) flattened
-    for i in range(n - 1, -1, -1):
-        acc = T[i, i + 1:] @ Y[i + 1:] + np.tile(Bt[i], f)
-        Y[i] = (acc.reshape(f, m) / d[i][:, None]).ravel()
+    for i1 in range(n, 0, -block):
+        i0 = max(i1 - block, 0)
+        R = np.tile(Bt[i0:i1], f)  # rows i0..i1-1 of the right-hand side, every point
+        if i1 < n:
+            R += T[i0:i1, i1:] @ Y[i1:]
+        for i in range(i1 - 1, i0 - 1, -1):
+            acc = R[i - i0] + T[i, i + 1:i1] @ Y[i + 1:i1] if i + 1 < i1 else R[i - i0]
+            Y[i] = (acc.reshape(f, m) / d[i][:, None]).ravel()
     H = (C @ Z) @ Y  # (p, f m)
     return H.reshape(-1, f, m).transpose(1, 0, 2) + D
 
@@ -348,25 +355,23 @@ def iso_zone(peak: float) -> str:
 def closed_loop_matrix(pl: Plant, Ak: np.ndarray, Bk: np.ndarray, Ck: np.ndarray,
                        Dk: np.ndarray) -> np.ndarray:
     """State matrix of plant + continuous controller ``u = K y``, states [x; xk]:
-    python-control's ``feedback(G, K, sign=+1)`` (the sign convention:
+    python-control's ``feedback(G, K, sign=+1)`` (:func:`rotorcli.control.ss.feedback_matrix`,
+    the same arithmetic without importing python-control; the sign convention:
     :mod:`rotorcli.control.interop`), i.e. [[A + Bu Dk Crel, Bu Ck], [Bk Crel, Ak]]."""
-    import control
-
-    from .interop import FEEDBACK_SIGN
+    from .ss import FEEDBACK_SIGN, feedback_matrix
 
     a = pl.Bu.shape[1]
-    G = control.ss(pl.A, pl.Bu, pl.Crel, np.zeros((a, a)))
     nk = np.asarray(Ak).shape[0] if np.ndim(Ak) == 2 else 0
-    K = control.ss(np.reshape(Ak, (nk, nk)), np.reshape(Bk, (nk, a)), np.reshape(Ck, (a, nk)),
-                   Dk)
-    return control.feedback(G, K, sign=FEEDBACK_SIGN).A
+    f = np.asarray
+    return feedback_matrix(f(pl.A, float), f(pl.Bu, float), f(pl.Crel, float), np.zeros((a, a)),
+                           np.reshape(f(Ak, float), (nk, nk)), np.reshape(f(Bk, float), (nk, a)),
+                           np.reshape(f(Ck, float), (a, nk)), np.reshape(f(Dk, float), (a, a)),
+                           sign=FEEDBACK_SIGN)
 
 
-def digital_loop_matrix(pl: Plant, dt: float, Ad: np.ndarray, Bd: np.ndarray, Cd: np.ndarray,
-                        Dd: np.ndarray) -> np.ndarray:
-    """Sampled loop: plant discretised exactly with a zero-order hold at ``dt``; controller
-    ``v_k = Kd(y_k)``; one sample of computation delay ``u_{k+1} = v_k``.
-    States [x; xk; u] (N + nk + a)."""
+def plant_zoh(pl: Plant, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Ap (N, N), Bp (N, a)): the plant's exact zero-order-hold discretisation at ``dt`` s,
+    expm([[A, Bu], [0, 0]] dt)."""
     import scipy.linalg as sla
 
     N, a = pl.n, pl.Bu.shape[1]
@@ -374,7 +379,18 @@ def digital_loop_matrix(pl: Plant, dt: float, Ad: np.ndarray, Bd: np.ndarray, Cd
     Mx[:N, :N] = pl.A * dt
     Mx[:N, N:] = pl.Bu * dt
     E = sla.expm(Mx)
-    Ap, Bp = E[:N, :N], E[:N, N:]
+    return E[:N, :N], E[:N, N:]
+
+
+def digital_loop_matrix(pl: Plant, dt: float, Ad: np.ndarray, Bd: np.ndarray, Cd: np.ndarray,
+                        Dd: np.ndarray, zoh: tuple[np.ndarray, np.ndarray] | None = None
+                        ) -> np.ndarray:
+    """Sampled loop: plant discretised exactly with a zero-order hold at ``dt``; controller
+    ``v_k = Kd(y_k)``; one sample of computation delay ``u_{k+1} = v_k``.
+    States [x; xk; u] (N + nk + a). ``zoh``: :func:`plant_zoh` of ``pl`` at ``dt`` if
+    already computed."""
+    N, a = pl.n, pl.Bu.shape[1]
+    Ap, Bp = plant_zoh(pl, dt) if zoh is None else zoh
     nk = Ad.shape[0]
     return np.block([
         [Ap, np.zeros((N, nk)), Bp],
@@ -382,13 +398,134 @@ def digital_loop_matrix(pl: Plant, dt: float, Ad: np.ndarray, Bd: np.ndarray, Cd
         [Dd @ pl.Crel, Cd, np.zeros((a, a))]])
 
 
-def loop_poles(pl: Plant, dt: float, Kc: tuple, Kd: tuple) -> tuple[np.ndarray, np.ndarray]:
+def loop_poles(pl: Plant, dt: float, Kc: tuple, Kd: tuple,
+               zoh: tuple[np.ndarray, np.ndarray] | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
     """The loop's poles at one speed: the continuous closed loop with ``Kc`` = (A, B, C, D)
     (1/s, (n,)) and the sampled loop with ``Kd`` = (A, B, C, D) at period ``dt`` s (z,
-    (n,)). The loop is stable when every Re lambda < 0 and every |z| < 1."""
+    (n,)). The loop is stable when every Re lambda < 0 and every |z| < 1. ``zoh``:
+    :func:`plant_zoh` of ``pl`` at ``dt`` if already computed."""
     lam = np.linalg.eigvals(closed_loop_matrix(pl, *Kc))
-    zd = np.linalg.eigvals(digital_loop_matrix(pl, dt, *Kd))
+    zd = np.linalg.eigvals(digital_loop_matrix(pl, dt, *Kd, zoh=zoh))
     return lam, zd
+
+
+class PlantData:
+    """The controller-independent parts of the verification of controllers on ``model``,
+    each computed once (on first use, or ahead by :meth:`warm`, e.g. while the H-inf
+    synthesis runs in its child process) and reused by every controller verified on the
+    same model (the relaxation retries of `rotor synth hinf`, the loop curves, the rotor
+    mode shift). Each entry is exactly what the function named returns for the same
+    arguments, so the results are the same bit for bit (one difference: a modal FRF shared
+    this way is checked against direct solves by :func:`full_frf` once, on the first
+    frequency grid it serves, not again on each later one). ``model`` must not change while
+    this is in use.
+
+    Entries: :meth:`plant` (:func:`full_plant`), :meth:`zoh` (:func:`plant_zoh`),
+    :meth:`basis` (:func:`energy_basis`), :meth:`modal` (:func:`full_modal`),
+    :meth:`poles` (``eigvals`` of the plant's A), :meth:`eig` (``eig``, with vectors),
+    :meth:`synchronous` (:func:`synchronous_frf`); and, per controller, :meth:`closed_poles`
+    (the continuous loop's eigenvalues, asked for by the stability test, the closed-loop
+    modes and the rotor-mode shift at the design speed) and :meth:`loop_poles`."""
+
+    def __init__(self, model: Model) -> None:
+        self.model = model
+        self._cache: dict = {}
+
+    def _get(self, key: tuple, fn):
+        if key not in self._cache:
+            self._cache[key] = fn()
+        return self._cache[key]
+
+    def plant(self, speed_hz: float) -> Plant:
+        sp = float(speed_hz)
+        return self._get(("plant", sp), lambda: full_plant(self.model, sp))
+
+    def zoh(self, speed_hz: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        sp = float(speed_hz)
+        return self._get(("zoh", sp, float(dt)), lambda: plant_zoh(self.plant(sp), dt))
+
+    def basis(self) -> tuple[np.ndarray, np.ndarray] | None:
+        return self._get(("basis",), lambda: energy_basis(self.model))
+
+    def modal(self, speed_hz: float) -> ModalFRF | None:
+        sp = float(speed_hz)
+        return self._get(("modal", sp), lambda: full_modal(self.model, sp, self.basis()))
+
+    def poles(self, speed_hz: float) -> np.ndarray:
+        sp = float(speed_hz)
+        return self._get(("poles", sp), lambda: np.linalg.eigvals(self.plant(sp).A))
+
+    def eig(self, speed_hz: float) -> tuple[np.ndarray, np.ndarray]:
+        sp = float(speed_hz)
+        return self._get(("eig", sp), lambda: np.linalg.eig(self.plant(sp).A))
+
+    def closed_poles(self, speed_hz: float, Kc: tuple) -> np.ndarray:
+        """``eigvals`` of :func:`closed_loop_matrix` with ``Kc`` = (A, B, C, D) at
+        ``speed_hz`` (remembered per controller, by the bytes of its matrices)."""
+        sp = float(speed_hz)
+        Kc = tuple(np.asarray(x, float) for x in Kc)
+        key = ("closed", sp) + tuple((x.shape, x.tobytes()) for x in Kc)
+        return self._get(key, lambda: np.linalg.eigvals(closed_loop_matrix(self.plant(sp),
+                                                                            *Kc)))
+
+    def loop_poles(self, speed_hz: float, dt: float, Kc: tuple, Kd: tuple
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`loop_poles` at ``speed_hz`` from this data (the same matrices)."""
+        zd = np.linalg.eigvals(digital_loop_matrix(self.plant(speed_hz), dt, *Kd,
+                                                   zoh=self.zoh(speed_hz, dt)))
+        return self.closed_poles(speed_hz, Kc), zd
+
+    def synchronous(self, speeds_hz: np.ndarray, extra_forces: np.ndarray) -> FRF:
+        sp = np.asarray(speeds_hz, float)
+        Fu = np.asarray(extra_forces)
+        key = ("sync", sp.tobytes(), Fu.tobytes(), Fu.shape, Fu.dtype.str)
+        return self._get(key, lambda: synchronous_frf(self.model, sp, Fu))
+
+    def warm(self, speeds_hz: np.ndarray, dt: float, design_speed_hz: float = 0.0,
+             unbalance: list[tuple[str, float, float]] | None = None,
+             unb_points: int = 151) -> None:
+        """Compute ahead what :func:`verify_controller` (at ``speeds_hz``, sample time
+        ``dt``), :func:`loop_curves` (at the design speed and the range's ends) and the
+        rotor-mode shift will ask for, and import the modules the margins need."""
+        import scipy.interpolate  # noqa: F401 - frd_margins: splprep/splev
+        import scipy.optimize  # noqa: F401 - frd_margins: brentq/minimize_scalar
+
+        speeds_hz = np.asarray(speeds_hz, float)
+        for sp in speeds_hz:
+            self.zoh(sp, dt)
+            self.modal(sp)
+        self.modal(design_speed_hz)
+        self.eig(design_speed_hz)
+        for sp in np.unique([float(design_speed_hz), float(np.min(speeds_hz)),
+                             float(np.max(speeds_hz))]):
+            self.poles(sp)
+        Fu, _ = unbalance_pattern(self.model, unbalance)
+        self.synchronous(unbalance_speeds(speeds_hz, unb_points), Fu)
+
+
+def unbalance_pattern(model: Model, unbalance: list[tuple[str, float, float]] | None
+                      ) -> tuple[np.ndarray, str]:
+    """(Fu (n, 1) complex force pattern, description) of the rotating unbalance
+    [(rotor node, m e kg m, phase deg), ...]; default 1e-4 kg m at the rotor's middle node.
+    InputError for a node that is not on the rotor."""
+    if not unbalance:
+        unbalance = [(model.rotor.nodes[len(model.rotor.nodes) // 2], 1e-4, 0.0)]
+    Fu = np.zeros((model.n_dof, 1), complex)
+    for node, me, ph in unbalance:
+        if node not in model.rotor.nodes:
+            raise InputError(f"{node!r} is not a rotor node ({', '.join(model.rotor.nodes)})",
+                             field="unbalance")
+        c = me * np.exp(1j * np.radians(ph))
+        Fu[model.dof(node, "x"), 0] += c
+        Fu[model.dof(node, "y"), 0] += -1j * c
+    return Fu, ", ".join(f"{me:g} kg m at {node} ({ph:g} deg)" for node, me, ph in unbalance)
+
+
+def unbalance_speeds(speeds_hz: np.ndarray, unb_points: int = 151) -> np.ndarray:
+    """The unbalance sweep's base speeds (Hz) over the verification range (from >= 1 Hz)."""
+    smin, smax = float(np.min(speeds_hz)), float(np.max(speeds_hz))
+    return np.linspace(max(smin, 1.0), max(smax, 1.0), unb_points)
 
 
 def digital_frf(Ad: np.ndarray, Bd: np.ndarray, Cd: np.ndarray, Dd: np.ndarray, dt: float,
@@ -643,7 +780,8 @@ def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: 
                       design_speed_hz: float = 0.0, max_zone: str = "C",
                       unbalance: list[tuple[str, float, float]] | None = None,
                       n_freq: int = 700, unb_points: int = 151,
-                      progress=None, min_authority: float = 0.05) -> Verification:
+                      progress=None, min_authority: float = 0.05,
+                      data: PlantData | None = None) -> Verification:
     """Check controller ``Kc`` = (A, B, C, D) (continuous, u [A] = K y_rel [m]) and its
     discrete form ``Kd`` (sample time ``dt`` s) on the full model at every speed in
     ``speeds_hz``: closed-loop stability (continuous; sampled with a zero-order hold and one
@@ -656,7 +794,9 @@ def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: 
     ``min_authority``: the verification fails when the controller has no authority, i.e.
     |S - 1| < min_authority at every frequency, speed and axis (the loop changes nothing)
     and the closed-loop unbalance peak is above (1 - min_authority) x the open-loop one;
-    0 disables the check."""
+    0 disables the check. ``data``: a :class:`PlantData` of ``model`` to reuse (one is made
+    if None)."""
+    data = PlantData(model) if data is None else data
     Ak, Bk, Ck, Dk = (np.asarray(x, float) for x in Kc)
     Ad, Bd, Cd, Dd = (np.asarray(x, float) for x in Kd)
     speeds_hz = np.asarray(speeds_hz, float)
@@ -670,16 +810,16 @@ def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: 
     base = np.logspace(0, np.log10(0.98 * fnyq), n_freq)
     s_dev = 0.0  # max |S_ii - 1| over speeds, axes, frequencies
     z_all: list[complex] = []  # the sampled loop's largest pole per speed
-    basis = energy_basis(model)  # speed-independent: one decomposition for every speed
+    basis = data.basis()  # speed-independent: one decomposition for every speed
     for i, sp in enumerate(speeds_hz):
         if progress:
             progress("verify", i, s_n)
-        pl = full_plant(model, sp)
-        lam, zd = loop_poles(pl, dt, (Ak, Bk, Ck, Dk), (Ad, Bd, Cd, Dd))
+        pl = data.plant(sp)
+        lam, zd = data.loop_poles(sp, dt, (Ak, Bk, Ck, Dk), (Ad, Bd, Cd, Dd))
         maxre[i] = lam.real.max()
         rho[i] = np.abs(zd).max()
         z_worst = complex(zd[np.argmax(np.abs(zd))])
-        mod = full_modal(model, float(sp), basis)  # its poles are the open-loop ones
+        mod = data.modal(sp)  # its poles are the open-loop ones
         lam_ol = mod.lam if mod is not None else np.linalg.eigvals(pl.A)
         extra = np.abs(np.concatenate([lam.imag, lam_ol.imag])) / TWO_PI
         f = np.unique(np.concatenate([base, extra[(extra > 1) & (extra < 0.98 * fnyq)]]))
@@ -729,29 +869,18 @@ def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: 
                            f"({20 * np.log10(peak[:, j].max()):.1f} dB) is ISO 14839-3 zone "
                            f"{z}, worse than the accepted zone {max_zone}")
     # design speed: modes and response curves
-    pl = full_plant(model, design_speed_hz)
-    mod = full_modal(model, float(design_speed_hz), basis)
+    pl = data.plant(design_speed_hz)
+    mod = data.modal(design_speed_hz)
     fo, zo = _modes(mod.lam if mod is not None else np.linalg.eigvals(pl.A))
-    fc, zc = _modes(np.linalg.eigvals(closed_loop_matrix(pl, Ak, Bk, Ck, Dk)))
+    fc, zc = _modes(data.closed_poles(design_speed_hz, (Ak, Bk, Ck, Dk)))
     f = np.unique(np.concatenate([np.linspace(1.0, 200.0, 800), fo[fo < 200], fc[fc < 200]]))
     fr = full_frf(model, f, float(design_speed_hz), basis=basis, modal=mod)
     cl = closed_loop_responses(fr, digital_frf(Ad, Bd, Cd, Dd, dt, f))
     diag = np.arange(min(a, e))
     # unbalance over speed
-    if not unbalance:
-        unbalance = [(model.rotor.nodes[len(model.rotor.nodes) // 2], 1e-4, 0.0)]
-    Fu = np.zeros((model.n_dof, 1), complex)
-    for node, me, ph in unbalance:
-        if node not in model.rotor.nodes:
-            raise InputError(f"{node!r} is not a rotor node ({', '.join(model.rotor.nodes)})",
-                             field="unbalance")
-        c = me * np.exp(1j * np.radians(ph))
-        Fu[model.dof(node, "x"), 0] += c
-        Fu[model.dof(node, "y"), 0] += -1j * c
-    unb_desc = ", ".join(f"{me:g} kg m at {node} ({ph:g} deg)" for node, me, ph in unbalance)
-    smin, smax = float(speeds_hz.min()), float(speeds_hz.max())
+    Fu, unb_desc = unbalance_pattern(model, unbalance)
     us, uo, uc, ucur = unbalance_sweep(model, Fu, 1.0, Ad, Bd, Cd, Dd, dt,
-                                 np.linspace(max(smin, 1.0), max(smax, 1.0), unb_points))
+                                       unbalance_speeds(speeds_hz, unb_points), data=data)
     if progress:
         progress("verify", s_n, s_n)
     uo_pk, uc_pk = float(uo.max()), float(uc.max())
@@ -778,20 +907,22 @@ def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: 
 
 def unbalance_sweep(model: Model, Fu: np.ndarray, me: float, Ad: np.ndarray, Bd: np.ndarray,
                     Cd: np.ndarray, Dd: np.ndarray, dt: float, speeds_hz: np.ndarray,
-                    refine: int = 24
+                    refine: int = 24, data: PlantData | None = None
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Synchronous response amplitude (m) at the external sensors to the unbalance force
     pattern ``Fu`` (n, 1) (per kg m per (rad/s)^2) x ``me`` Omega^2, open and closed loop
     (digital controller), on ``speeds_hz`` refined around every local maximum (the peaks
     are sharp: ~1 % damping). Returns (speeds (k,), open (k, e), closed (k, e), current
-    demand amplitude (k, a) A)."""
+    demand amplitude (k, a) A). ``data``: a :class:`PlantData` of ``model`` whose
+    synchronous responses at ``speeds_hz`` are reused (the refinement's are not cached)."""
 
-    def at(sp: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(open (k, e), closed (k, e), current (k, a)) at the speeds ``sp`` (k,)."""
+    def at(sp: np.ndarray, cached: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(open (k, e), closed (k, e), current (k, a)) at the speeds ``sp`` (k,);
+        ``cached``: the synchronous responses from ``data``."""
         if not len(sp):
             return (np.zeros((0, len(model.external_axes))),) * 2 + (
                 np.zeros((0, len(model.axes))),)
-        fr1 = synchronous_frf(model, sp, Fu)
+        fr1 = data.synchronous(sp, Fu) if cached else synchronous_frf(model, sp, Fu)
         K1 = digital_frf(Ad, Bd, Cd, Dd, dt, sp)
         c1 = closed_loop_responses(fr1, K1)
         amp = (me * (TWO_PI * sp) ** 2)[:, None]
@@ -799,7 +930,7 @@ def unbalance_sweep(model: Model, Fu: np.ndarray, me: float, Ad: np.ndarray, Bd:
         return (amp * np.abs(fr1.abs_w[:, :, 0]), amp * np.abs(c1["abs_w"][:, :, 0]), cur)
 
     sp = np.asarray(speeds_hz, float)
-    res = at(sp)
+    res = at(sp, cached=data is not None)
     extra = []
     for curve in (0, 1):
         y = res[curve].max(axis=1)
@@ -832,27 +963,27 @@ class LoopCurves:
 
 
 def loop_curves(model: Model, Kd: tuple, dt: float, speeds_hz, n_freq: int = 600,
-                refine: int = 4) -> LoopCurves:
+                refine: int = 4, data: PlantData | None = None) -> LoopCurves:
     """:class:`LoopCurves` at each speed of ``speeds_hz`` on one frequency grid (log-spaced
     from 1 Hz to 0.98 x Nyquist plus the open-loop mode frequencies of every speed, refined
     to +-4 % (densest at the mode) around those below 0.06 x Nyquist), then ``refine``
     times bisected where the return ratio jumps by more than 5 % (of 1 + |L|) between
-    samples, so that the Nyquist and Bode curves resolve the lightly damped modes."""
+    samples, so that the Nyquist and Bode curves resolve the lightly damped modes.
+    ``data``: a :class:`PlantData` of ``model`` to reuse."""
+    data = PlantData(model) if data is None else data
     Ad, Bd, Cd, Dd = (np.asarray(x, float) for x in Kd)
     speeds_hz = np.asarray(speeds_hz, float)
     fny = 0.5 / dt
     extra = []
     for sp in speeds_hz:
-        lam = np.linalg.eigvals(full_plant(model, sp).A)
-        extra.append(np.abs(lam.imag) / TWO_PI)
+        extra.append(np.abs(data.poles(sp).imag) / TWO_PI)
     ex = np.concatenate(extra) if extra else np.zeros(0)
     ex = np.unique(np.round(ex[(ex > 1) & (ex < 0.98 * fny)], 3))
     low = ex[ex < 0.06 * fny]  # the lightly damped modes: refined for Bode/Nyquist curves
     dense = (low[:, None] * (1 + 0.04 * np.linspace(-1, 1, 25)[None] ** 3)).ravel()
     f = np.unique(np.concatenate([np.logspace(0, np.log10(0.98 * fny), n_freq), ex,
                                   dense[(dense > 1) & (dense < 0.98 * fny)]]))
-    basis = energy_basis(model)
-    modal = [full_modal(model, float(sp), basis) for sp in speeds_hz]  # one per speed
+    modal = [data.modal(sp) for sp in speeds_hz]  # one per speed
 
     def curves(fq: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         K = digital_frf(Ad, Bd, Cd, Dd, dt, fq)

@@ -8,7 +8,9 @@ constants within +-20 %) and by structure (modal damping instead of Rayleigh; fo
 generated rigs a mesh twice as fine), and what the diagnosis records carry: nothing, one or
 two library effects with random magnitudes in a detectable range, or one effect outside
 the library (rub contact in a reduced clearance, a saturating amplifier, a slowly varying
-sensor gain, a narrowband disturbance).
+sensor gain, a narrowband disturbance, an unmodelled structural mode: a small absorber on a
+bearing's shaft node, :func:`add_absorber`; a dead band in a support: its spring acts only
+beyond a gap, :func:`support_peak`).
 
 :func:`make_case` draws a case from a seed; :func:`run_case` identifies the nominal model
 on a clean PRBS record of the truth, diagnoses the case's records and scores the result.
@@ -30,7 +32,10 @@ import yaml
 LIBRARY_EFFECTS = ("external_sensor_scale", "internal_sensor_scale", "amplifier_lag",
                    "loop_delay", "bearing_eccentricity", "sensor_offset", "base_plate",
                    "cross_coupling", "support_anisotropy")
-OUTSIDE = ("rub", "saturation", "slow_gain", "tone")
+OUTSIDE_DRAWN = ("rub", "saturation", "slow_gain", "tone")
+OUTSIDE_NEW = ("structural_mode", "dead_band")
+OUTSIDE = OUTSIDE_DRAWN + OUTSIDE_NEW
+OUTSIDE_SEED = 20_000  # the new kinds' own generator: seed + OUTSIDE_SEED
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 RATE = 2000.0
 NOISE = 0.1e-6
@@ -269,6 +274,49 @@ def local_stiffness(rig: dict[str, Any], node: str) -> float:
     return float(1.0 / np.linalg.solve(K, F)[j])
 
 
+def outside_kind(seed: int, drawn: str) -> str:
+    """The out-of-library effect of outside case ``seed``: ``drawn`` (one of
+    ``OUTSIDE_DRAWN``, from the case's own stream, as before the new kinds existed), or, with
+    probability len(OUTSIDE_NEW) / len(OUTSIDE) from a generator of its own, one of
+    ``OUTSIDE_NEW`` (each from a generator of its own): every other case, and the outside
+    cases that keep their drawn kind, the same as before."""
+    # one generator per new kind, each kind replacing the drawn one with probability
+    # 1 / (its place in OUTSIDE): a kind added later leaves the earlier ones' cases as they
+    # were (structural mode 1/5; then a support dead band 1/6 of what is left, ...)
+    for j, kind in enumerate(OUTSIDE_NEW):
+        orng = np.random.default_rng(seed + OUTSIDE_SEED + 10 * j)
+        if orng.random() < 1.0 / (len(OUTSIDE_DRAWN) + j + 1):
+            return kind
+    return drawn
+
+
+def add_absorber(rig: dict[str, Any], rng: np.random.Generator) -> dict[str, float]:
+    """Add an unmodelled structural mode to rig mapping ``rig`` (in place): a small lightly
+    damped mass-spring absorber (a bracket, a cable loom) on the shaft node of a random
+    magnetic bearing: a short non-rotating member ``absorber`` (nodes ABS1, ABS2, a mass of
+    half the absorber's at each) coupled to that node by a spring-damper at each end, so
+    that its bounce and rocking modes both sit at ``frequency_hz`` (40-150 Hz, inside the
+    records' band; 0.15-0.4 kg, damping ratio 1 % before the truth's modal damping). No
+    library effect is such a mode: a base plate stands under the supports and carries the
+    external sensors. Returns {node, frequency_hz, mass_kg, damping_ratio}."""
+    node = str(rng.choice([b["shaft_node"] for b in rig["magnetic_bearings"]]))
+    f = float(rng.uniform(40.0, 150.0))
+    m = float(rng.uniform(0.15, 0.4))
+    zeta = 0.01
+    w = 2.0 * math.pi * f
+    mat = next(iter(rig["materials"]))
+    rig["members"].append({"name": "absorber", "material": mat, "node_prefix": "ABS",
+                           "elements": [{"length": 0.04, "od": 0.01, "repeat": 1}]})
+    rig["discs"] = list(rig["discs"]) + [{"name": f"absorber_mass_{j}", "node": f"ABS{j}",
+                                          "mass": m / 2.0} for j in (1, 2)]
+    # two springs of k = (m / 2) w^2 each: bounce sqrt(2k / m) = w, and rocking, with the
+    # masses at the ends, k L^2 / 2 over m L^2 / 4: the same w
+    rig["couplings"] = list(rig.get("couplings", [])) + [
+        {"name": f"absorber_{j}", "nodes": [node, f"ABS{j}"], "k": 0.5 * m * w**2,
+         "c": zeta * m * w} for j in (1, 2)]
+    return {"node": node, "frequency_hz": f, "mass_kg": m, "damping_ratio": zeta}
+
+
 def _draw_geometry(rng: np.random.Generator) -> str:
     return str(rng.choice(["thesis", "case_study", "random", "random"],
                           p=[0.15, 0.35, 0.25, 0.25]))
@@ -315,7 +363,7 @@ def make_case(seed: int, geometry: str | None = None, kind: str | None = None) -
                  and not ({a, b} <= {"bearing_eccentricity", "sensor_offset"})]
         case.effects = list(pairs[int(rng.integers(len(pairs)))])
     elif kind == "outside":
-        case.effects = [str(rng.choice(OUTSIDE))]
+        case.effects = [outside_kind(seed, str(rng.choice(OUTSIDE_DRAWN)))]
     for name in case.effects:
         if name in LIBRARY_EFFECTS:
             case.expect[name] = inject(name, truth, truth_rig, rng)
@@ -329,6 +377,14 @@ def make_case(seed: int, geometry: str | None = None, kind: str | None = None) -
         elif name == "tone":
             case.post["tone"] = (float(rng.uniform(2e-6, 4e-6)), float(rng.uniform(150, 350)),
                                  int(rng.integers(8)))
+        elif name == "structural_mode":
+            orng = np.random.default_rng(seed + OUTSIDE_SEED + 1)
+            case.post["structural_mode"] = add_absorber(truth_rig, orng)
+        elif name == "dead_band":
+            orng = np.random.default_rng(seed + OUTSIDE_SEED + 11)
+            named = [sp["name"] for sp in truth_rig["supports"] if sp.get("name")]
+            case.post["dead_band"] = (str(orng.choice(named)),
+                                      float(orng.uniform(0.3, 0.6)))
     truth_rig["truth"] = truth
     return case
 
@@ -363,6 +419,12 @@ def case_records(case: Case, duration: float = 1.0) -> list:
             peak = float(np.abs(clean.internal).max())
             for b in rig_map["magnetic_bearings"]:
                 b["clearance"] = max(case.post["rub_fraction"] * peak, 1e-5)
+        if "dead_band" in case.post:
+            name, frac = case.post["dead_band"]
+            clean = _measure(rig_map, bias, case.seed * 7 + k, duration)
+            peak = support_peak(rig_map, clean, name)
+            rig_map["truth"] = {**rig_map["truth"], "support_clearance": [
+                {"support": name, "gap": max(frac * peak, 1e-8), "planes": ["x", "y"]}]}
         if "saturation_fraction" in case.post and k == 0:
             for b in rig_map["magnetic_bearings"]:
                 b["current_limit"] = bias + case.post["saturation_fraction"] * AMPLITUDE
@@ -379,6 +441,39 @@ def case_records(case: Case, duration: float = 1.0) -> list:
             y[:, ch % 4] += amp * np.sin(2 * np.pi * f * rec.time + 0.3 * k)
         out.append(rec)
     return out
+
+
+def support_peak(rig_map: dict[str, Any], rec, support: str) -> float:
+    """m: the peak lateral displacement (either plane) of support ``support``'s node in
+    record ``rec`` of the truth ``rig_map``, from the linear truth's frequency response to
+    the record's coil currents, H(w) = (K - Bf diag(kn) Bf^T - w^2 M + i w C)^-1 Bf
+    diag(ki) at the record's bias (the supports closed, the bearings linearised): the
+    scale of a dead band's gap. Records carry only the sensors, not the support's motion."""
+    from ..config import parse_rig
+    from ..reduce import bearing_gains
+    from ..sim.truth import parse_truth, virtual_rig
+
+    rig = parse_rig(yaml.safe_dump(rig_map, sort_keys=False), "<case truth>")
+    vr = virtual_rig(rig, parse_truth(rig))
+    m = vr.model
+    kn, ki = bearing_gains(m.kn, m.ki, m.bias_current, m.bearing_constant, m.gap,
+                           rec.bias_current_a)
+    K = vr.K + m.K_active - m.Bf @ np.diag(kn) @ m.Bf.T
+    C = m.C + m.C_active
+    node = next(sp.node for sp in rig.supports if sp.name == support)
+    j = m.node_index[node]
+    cur = np.asarray(rec.current, float)
+    cur = cur - cur.mean(axis=0)
+    n, fs = len(cur), rec.sample_rate_hz
+    Ic = np.fft.rfft(cur, axis=0)
+    w = 2 * np.pi * np.fft.rfftfreq(n, 1.0 / fs)
+    F = m.Bf @ np.diag(ki)
+    U = np.zeros((len(w), 2), complex)
+    for k in range(1, len(w)):
+        X = np.linalg.solve(K - w[k] ** 2 * m.M + 1j * w[k] * C, F @ Ic[k])
+        U[k] = X[j], X[j + 1]
+    u = np.fft.irfft(U, n=n, axis=0)
+    return float(np.abs(u).max())
 
 
 def identified(case: Case, duration: float = 1.0):
@@ -447,6 +542,7 @@ def run_case(case: Case, duration: float = 1.0, ident_duration: float = 1.0
             "unexplained": len(s["unexplained"]),
             "findings": [u.get("signature", "") for u in s["unexplained"]],
             "mode_findings": [u.get("signature", "") for u in s["mode_findings"]],
+            "next_tests": s["next_tests"],
             "error_before": s["error_before"], "error_after": s["error_after"],
             "param_error": param_errors(case, d.chosen),
             "rejected": {c["name"]: c.get("rejected_because", [])
@@ -455,6 +551,8 @@ def run_case(case: Case, duration: float = 1.0, ident_duration: float = 1.0
                         "top": [{"name": c["name"], "delta_bic": c["delta_bic"],
                                  "explained": c["explained"],
                                  "held_out_z": (c["held_out"] or {}).get("z"),
+                                 "ambiguous_with": c.get("ambiguous_with"),
+                                 "whittle_over_accepted": c.get("whittle_over_accepted"),
                                  "rejected": c["rejected_because"]}
                                 for c in rd.candidates[:5] + [c for c in rd.candidates[5:]
                                                               if c.get("pair")]]}

@@ -95,6 +95,14 @@ class Effect:
         phase), or None if the effect has no such point inside its range."""
         return None
 
+    def limits(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) boolean masks, one entry per parameter: the bounds that are a physical
+        limit of what records resolve rather than the edge of a plausible range (a plate's
+        damping ratio at its floor: lighter than the records resolve). A fit ending on such
+        a bound absorbs no model error, so :func:`~.rank.at_bound` does not refuse it."""
+        n = len(self.param_names(ctx))
+        return np.zeros(n, bool), np.zeros(n, bool)
+
     def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
         raise NotImplementedError
 
@@ -503,6 +511,14 @@ class BasePlatePlate(Effect):
 
     def bounds(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         return np.log([3.0, 0.002, 5.0]), np.log([500.0, 0.3, 1000.0])
+
+    def limits(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
+        # the damping floor, 0.002, is below what a record of T ~ 1 s resolves at the
+        # plate's frequencies (half-power width 2 zeta f < 1 / T), and the structure's own
+        # damping (the members', modal) acts on the plate mode beside it: a plate that ends
+        # there is "lightly damped", not an error absorbed (seen: 52 Hz plate, 0.002 +/- a
+        # factor e^7, refused, and an external sensor scale accepted in its place)
+        return np.array([False, True, False]), np.zeros(3, bool)
 
     def to_phys(self, x: np.ndarray) -> np.ndarray:
         return np.exp(np.asarray(x, float))

@@ -30,7 +30,13 @@ explaining it; the best significant candidate within its range wins.
 
 Greedy: the winner is added, its parameters kept as the start of a joint re-fit, and the
 ranking rerun with it included, up to ``MAX_EFFECTS`` effects. A round in which no single
-effect passes tries pairs of the strongest candidates fitted jointly (:func:`pair_step`).
+effect passes tries pairs of the strongest candidates fitted jointly (:func:`pair_step`),
+their partners ranked by the linearised gain of the pair (:func:`pair_candidates`). A
+winner whose Delta BIC a rival matches within ``DELTA_BIC`` is settled in the whitened
+(frequency-domain) likelihood, where every band counts by its own noise
+(:func:`settle_rivals`: an amplifier lag against a loop delay), or reported ambiguous. A
+sensor set's scale is not fitted beside the other set's (:func:`gain_gauge`: together
+they hold a gain common to every sensor, which no record tells from the model's own).
 """
 
 from __future__ import annotations
@@ -373,6 +379,8 @@ def rank_round(ctx: Context, current: Fit, library: list[Effect],
     for eff in library:
         if eff.name in [e.name for e in current.effects] or not eff.available(ctx):
             continue
+        if gain_gauge(eff, current.effects):
+            continue
         t0 = time.process_time()
         starts = [prev_starts + [s] for s in eff.initial(ctx, sig)]
         if len(starts) > SINGLE_STARTS:
@@ -447,12 +455,91 @@ def rank_round(ctx: Context, current: Fit, library: list[Effect],
     if acc is None:
         acc = pair_step(ctx, current, cands, fits, by, sig, n_eff, N, b0,
                         reference_rss if reference_rss is not None else current.rss)
+    if acc is not None:
+        acc = settle_rivals(ctx, current, cands, fits, by, acc, n_eff)
     ctx.extra.pop("current", None)
     if cands and acc is not None and cands[0]["name"] != acc:
         cands.insert(0, cands.pop([c["name"] for c in cands].index(acc)))
     return Round(current.rss, n_eff, cands, fits, acc)
 
 
+
+
+def whittle_delta(ctx: Context, fa: Fit, fb: Fit) -> float:
+    """Delta BIC of fit ``fa`` over fit ``fb`` (positive: ``fa`` better, same number of
+    parameters) in the Whittle (frequency-domain) likelihood of their weighted residuals,
+    each frequency weighted by the inverse of the residual's own smooth PSD (the mean of
+    the two fits' Welch PSDs, per record and channel):
+    sum_k 2 (|Rb(f_k)|^2 - |Ra(f_k)|^2) / (N fs S(f_k) / 2) over the FFT bins between DC and
+    Nyquist, summed over channels and records (as the time-domain BIC counts them).
+
+    The time-domain RSS is ruled by the band where the residual is largest (a coloured
+    model error at the low modes, which both fits share); whitened, every band counts by
+    its own noise, so that two effects that differ only where the residual is small (a
+    first-order amplifier lag's gain roll-off vs a pure delay) are told apart there."""
+    from .residual import spectrum
+
+    w = weights(ctx)
+    total = 0.0
+    for i, (ra, rb) in enumerate(zip(fa.residuals, fb.residuals, strict=True)):
+        fs = ctx.records[i].sample_rate_hz
+        a, b = ra * w[i][None, :], rb * w[i][None, :]
+        a, b = a - a.mean(axis=0), b - b.mean(axis=0)
+        f, Pa = spectrum(a, fs)
+        _, Pb = spectrum(b, fs)
+        S = 0.5 * (Pa + Pb)
+        n = a.shape[0]
+        fk = np.fft.rfftfreq(n, 1.0 / fs)[1:-1]
+        Xa = np.abs(np.fft.rfft(a, axis=0)[1:-1]) ** 2
+        Xb = np.abs(np.fft.rfft(b, axis=0)[1:-1]) ** 2
+        for c in range(a.shape[1]):
+            v = n * fs * np.interp(fk, f, S[:, c]) / 2.0
+            ok = v > 0
+            total += float(np.sum(2.0 * (Xb[ok, c] - Xa[ok, c]) / v[ok]))
+    return total
+
+
+def settle_rivals(ctx: Context, current: Fit, cands: list[dict[str, Any]],
+                  fits: dict[str, Fit], by: dict[str, Effect], acc: str, n_eff: float
+                  ) -> str:
+    """The accepted candidate ``acc`` against its rivals: candidates that pass the same
+    in-sample tests with as many parameters and a Delta BIC within ``DELTA_BIC`` of it (the
+    time-domain evidence does not separate them: an amplifier lag and a loop delay share
+    their phase at low frequency). The whitened likelihood (:func:`whittle_delta`) decides:
+    a rival better by more than ``DELTA_BIC`` there that also passes the held-out check
+    (:func:`held_out`, for a single effect) is accepted instead; within ``DELTA_BIC`` both
+    ways the records cannot separate them and the accepted one carries
+    ``ambiguous_with`` (the stage reports it, with the record that would settle it).
+    Returns the name accepted."""
+    c0 = next(c for c in cands if c["name"] == acc)
+    rivals = [c for c in cands if c["name"] != acc and c.get("in_sample")
+              and not c["at_bound"] and not any("held-out" in r or "bound" in r or "sigma"
+                                                  in r for r in c["rejected_because"])
+              and c["added_params"] == c0["added_params"]
+              and bool(c.get("pair")) == bool(c0.get("pair"))
+              and abs(c0["delta_bic"] - c["delta_bic"]) <= DELTA_BIC]
+    amb = []
+    for c in sorted(rivals, key=lambda c: -c["delta_bic"]):
+        d = whittle_delta(ctx, fits[c["name"]], fits[acc])
+        c["whittle_over_accepted"] = d
+        if d > DELTA_BIC:
+            ok = True
+            if not c.get("pair"):
+                ho = held_out(ctx, current, by[c["name"]], fits[c["name"]], n_eff)
+                c["held_out"] = ho
+                ok = ho["passed"]
+            if ok:
+                c0["significant"] = False
+                c0.setdefault("rejected_because", []).append(
+                    f"whitened likelihood prefers {c['name']} by {d:.3g} (> {DELTA_BIC:g})")
+                c["significant"] = True
+                c["rejected_because"] = []
+                return c["name"]
+        elif d >= -DELTA_BIC:
+            amb.append(c["name"])
+    if amb:
+        c0["ambiguous_with"] = amb
+    return acc
 
 
 def with_fixed(ctx: Context, current: Fit, effects: list[Effect], params: list[np.ndarray]
@@ -474,8 +561,9 @@ def pair_step(ctx: Context, current: Fit, cands: list[dict[str, Any]], fits: dic
     (a base plate fitted without the sensor scale error slides to a 7 Hz plate that mimics
     the scale, and is then refused at its bounds; the scale alone explains little beside the
     plate's peak). Each of the two best candidates by Delta BIC that are strong in-sample
-    (Delta BIC > ``DELTA_BIC``) is paired with the next best ones (``PAIR_TOP`` pairs at
-    most) and the pair fitted jointly (from their own starts and their single fits). A pair
+    (Delta BIC > ``DELTA_BIC``) is paired with every other candidate, the ``PAIR_TOP`` pairs
+    of least linearised joint RSS (:func:`pair_candidates`) fitted jointly (from the best
+    of their own starts and their single fits). A pair
     is accepted when the joint fit passes the in-sample tests against ``current`` and each
     member passes them against the model with the other one (Delta BIC > ``DELTA_BIC`` for
     its own parameters, off its bounds and off "no effect") and the held-out check
@@ -485,19 +573,11 @@ def pair_step(ctx: Context, current: Fit, cands: list[dict[str, Any]], fits: dic
     finite = [c["name"] for c in cands if math.isfinite(c["delta_bic"])]
     strong = [c["name"] for c in cands if math.isfinite(c["delta_bic"])
               and c["delta_bic"] > DELTA_BIC][:2]
-    pairs: list[tuple[str, str]] = []
-    for a in strong:
-        for b in finite[:PAIR_TOP + 1]:
-            if b != a and (b, a) not in pairs and len(pairs) < PAIR_TOP:
-                pairs.append((a, b))
     best: tuple[float, dict[str, Any], Fit] | None = None
     prev = [_internal(ctx, e, p) for e, p in zip(current.effects, current.params, strict=True)]
-    for na, nb in pairs:
+    pairs = pair_candidates(ctx, current, strong, finite, fits, by, sig, prev)
+    for (na, nb), starts in pairs:
         ea, eb = by[na], by[nb]
-        sa = eff_starts(ctx, ea, sig, fits.get(ea.name))
-        sb = eff_starts(ctx, eb, sig, fits.get(eb.name))
-        starts = best_starts(ctx, current.effects + [ea, eb],
-                             [prev + [a, b] for a in sa for b in sb], PAIR_STARTS)
         f = fit(ctx, current.effects + [ea, eb], starts, n_eff)
         if not math.isfinite(f.rss):
             continue
@@ -551,6 +631,96 @@ def pair_step(ctx: Context, current: Fit, cands: list[dict[str, Any]], fits: dic
         return None
     best[1]["significant"] = True
     return best[1]["name"]
+
+
+def gain_gauge(eff: Effect, others: list[Effect]) -> bool:
+    """True if ``eff`` is a sensor set's scale and the other set's scale is among ``others``.
+
+    Both sets scaled, s_int and s_ext per axis, is one set's scale (their ratio) times a
+    gain common to every sensor of the axis, and a common gain is what the actuator's gain
+    (the model's ki, identify's parameter) or a slowly varying gain also produce: no record
+    separates the two, so the second scale would only re-distribute that model error onto
+    a sensor set (seen: a correct internal scale 10 % high, and an external scale of 1.10
+    "explaining" the rest; both scales on a slowly varying gain; both beside an
+    eccentricity). The second set is not fitted; what is left of a common gain stays in
+    the residual for the re-identification."""
+    from .effects import SensorScale
+
+    return isinstance(eff, SensorScale) and any(
+        isinstance(o, SensorScale) and o.which != eff.which for o in others)
+
+
+def pair_candidates(ctx: Context, current: Fit, strong: list[str], finite: list[str],
+                    fits: dict[str, Fit], by: dict[str, Effect], sig: dict[str, Any],
+                    prev: list[np.ndarray]) -> list[tuple[tuple[str, str], list]]:
+    """The ``PAIR_TOP`` pairs (strong candidate, partner) the pair step fits, with their
+    start: every finite candidate is a partner of each strong one, ranked by the
+    Gauss-Newton estimate of the pair's least RSS from its best joint start
+    (:func:`gn_rss`), not by the partner's own Delta BIC: beside a dominant effect that a
+    partner distorts, the partner alone explains almost nothing (seen: a loop delay, Delta
+    BIC -2 alone and sixth, with a 43 Hz base plate that slid to 7 Hz without it).
+    Returns [((a, b), starts)], best estimate first."""
+    scored = []
+    seen: set[frozenset] = set()
+    for na in strong:
+        ea = by[na]
+        sa = eff_starts(ctx, ea, sig, fits.get(na))
+        for nb in finite:
+            if nb == na or frozenset((na, nb)) in seen:
+                continue
+            seen.add(frozenset((na, nb)))
+            eb = by[nb]
+            if gain_gauge(eb, [ea]):
+                continue
+            sb = eff_starts(ctx, eb, sig, fits.get(nb))
+            effs = current.effects + [ea, eb]
+            starts = best_starts(ctx, effs, [prev + [a, b] for a in sa for b in sb],
+                                 PAIR_STARTS)
+            est = gn_rss(ctx, current, [ea, eb], starts[0][len(prev):])
+            scored.append((est, (na, nb), starts))
+    scored.sort(key=lambda t: t[0])
+    return [(names, st) for _, names, st in scored[:PAIR_TOP]]
+
+
+def gn_rss(ctx: Context, current: Fit, effects: list[Effect], x0: list[np.ndarray],
+           h: float = 1e-3) -> float:
+    """Gauss-Newton estimate of the least weighted RSS of ``current`` (held at its values)
+    with ``effects`` added, from internal starts ``x0`` (one vector per effect): the
+    residual and its forward-difference Jacobian there (k + 1 predictions), bounds
+    ignored; inf where the model refuses the structure."""
+    w = weights(ctx)
+    bnds = [e.bounds(ctx) for e in effects]
+    x0 = [np.clip(np.asarray(x, float), lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
+          for x, (lo, hi) in zip(x0, bnds, strict=True)]
+    sizes = [len(x) for x in x0]
+    split = np.cumsum(sizes)[:-1]
+    hi = np.concatenate([b[1] for b in bnds])
+
+    def stack(x: np.ndarray) -> np.ndarray | None:
+        ps = [e.to_phys(xi) for e, xi in zip(effects, np.split(x, split), strict=True)]
+        try:
+            res, _ = evaluate(ctx, current.effects + effects, current.params + ps)
+        except (InputError, np.linalg.LinAlgError, ValueError):
+            return None
+        out = _stack(res, w)
+        return out if np.all(np.isfinite(out)) else None
+
+    x = np.concatenate(x0)
+    r0 = stack(x)
+    if r0 is None:
+        return math.inf
+    cols = []
+    for j in range(len(x)):
+        step = h if x[j] + h <= hi[j] else -h
+        xj = x.copy()
+        xj[j] += step
+        rj = stack(xj)
+        if rj is None:
+            return math.inf
+        cols.append((rj - r0) / step)
+    J = np.column_stack(cols)
+    dx, *_ = np.linalg.lstsq(J, -r0, rcond=None)
+    return float(np.sum((r0 + J @ dx) ** 2))
 
 
 def screen(ctx: Context, current: Fit, eff: Effect, x0: np.ndarray, N: int, n_eff: float,
@@ -652,17 +822,24 @@ def at_bound(ctx: Context, eff: Effect, p: np.ndarray, tol: float = 1e-3,
     (:meth:`~.effects.Effect.null`): a value the data cannot tell from such a bound (a
     sensor scale of 5) absorbs model error. A value at its "no effect" bound (an amplifier
     bandwidth of 5e4 +/- 8e4 Hz: no lag) is refused by :func:`off_null` instead. Parameters
-    whose range is periodic (angles, +-720 deg) are not checked."""
+    whose range is periodic (angles, +-720 deg) are not checked, nor a bound that is a
+    physical limit of what the records resolve (:meth:`~.effects.Effect.limits`)."""
     lo, hi = eff.bounds(ctx)
     x = _internal(ctx, eff, np.asarray(p, float))
     w = np.maximum(hi - lo, 1e-300)
     margin = tol * w
+    lim_lo, lim_hi = eff.limits(ctx)
     if sd_x is not None:
-        margin = np.maximum(margin, BOUND_SIGMA * np.where(np.isfinite(sd_x), sd_x, w))
+        # within BOUND_SIGMA standard errors of a bound; a parameter that may rest on a
+        # physical limit (:meth:`~.effects.Effect.limits`) and whose standard error spans its
+        # whole range is undetermined, near neither bound more than the other: only its
+        # value (``tol``) can put it at one
+        band = BOUND_SIGMA * np.where(np.isfinite(sd_x), sd_x, w)
+        margin = np.where((band < w) | ~(lim_lo | lim_hi), np.maximum(margin, band), margin)
     null = eff.null(ctx)
     null = np.full(len(x), np.nan) if null is None else np.asarray(null, float)
-    at_lo = (x - lo < margin) & ~np.isclose(null, lo)
-    at_hi = (hi - x < margin) & ~np.isclose(null, hi)
+    at_lo = (x - lo < margin) & ~np.isclose(null, lo) & ~lim_lo
+    at_hi = (hi - x < margin) & ~np.isclose(null, hi) & ~lim_hi
     if sd_x is not None:
         # a part the data do not determine (infinite sd), left at its "no effect" value, is
         # no absorbed error: it is simply not part of the fitted effect

@@ -278,10 +278,16 @@ def mode_findings(ctx: Context, sig: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def next_tests(ctx: Context, chosen: list[str], unexplained: list[dict[str, Any]],
-               modes: list[dict[str, Any]]) -> list[str]:
+               modes: list[dict[str, Any]],
+               ambiguous: list[tuple[str, list[str]]] | None = None) -> list[str]:
     """What record would settle what these records cannot: the separations the library
-    relies on, where the records given lack them."""
+    relies on, where the records given lack them, and the choices the records left
+    ambiguous ((chosen, [rivals]) from :func:`~.rank.settle_rivals`)."""
     out = []
+    for name, rivals in ambiguous or []:
+        out.append(f"{name} was chosen over {' or '.join(rivals)} without decisive evidence: "
+                   "a record with more input power where their predictions differ (a sweep "
+                   "to higher frequency for a lag vs a delay) would settle it")
     biases = {round(r.bias_current_a, 3) for r in ctx.records}
     speeds = {round(mean_speed(r), 1) for r in ctx.records if mean_speed(r) > 0.5}
     static = {"sensor_offset", "bearing_eccentricity"}
@@ -320,6 +326,7 @@ def run(model: Model, records: list[Record], rig_text: str = "",
     current, sig = before, sig0
     rounds: list[rank.Round] = []
     reasons: dict[str, str] = {}
+    ambiguous: list[tuple[str, list[str]]] = []
     for k in range(rank.MAX_EFFECTS):
         if len(current.effects) >= rank.MAX_EFFECTS:
             break
@@ -344,6 +351,12 @@ def run(model: Model, records: list[Record], rig_text: str = "",
             if c.get("pair"):
                 reasons[eff.name] += (f"; fitted jointly with {' and '.join(c['pair'])} "
                                       "(neither fits alone)")
+            if c.get("ambiguous_with"):
+                reasons[eff.name] += (f"; ambiguous: the records do not separate it from "
+                                      f"{' or '.join(c['ambiguous_with'])} (Delta BIC within "
+                                      f"{rank.DELTA_BIC:g} in the time and the whitened "
+                                      "frequency domain)")
+                ambiguous.append((c["name"], list(c["ambiguous_with"])))
             if len(rd.candidates) > 1:
                 reasons[eff.name] += (f"; runner-up {rd.candidates[1]['name']} Delta BIC "
                                       f"{rd.candidates[1]['delta_bic']:.4g}")
@@ -376,7 +389,7 @@ def run(model: Model, records: list[Record], rig_text: str = "",
                      reasons=reasons, sig_before=sig0, sig_after=sig_after,
                      unexplained=unexplained, mode_findings=modes,
                      next_tests=next_tests(ctx, [c["name"] for c in chosen], unexplained,
-                                           modes),
+                                           modes, ambiguous),
                      consistent_with_noise=not chosen and not unexplained and not modes,
                      model_augmented=augmented_model(ctx, current),
                      truth_augmented=augmentation_truth(ctx, current),

@@ -3,6 +3,7 @@ and the H1 FRF estimate."""
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -194,7 +195,34 @@ def simulate(rs: ReducedSystem, theta: np.ndarray, d: RecordData,
     compiled pass in real arithmetic (:func:`_modal_scan`: 1.7 ms for 26 modes x 8000
     samples, a third of the per-mode ``lfilter`` loop with its complex products).
     """
-    lam, Cv, W = rs.eigen(theta, actuator, d.bias_scale, d.bias_a)
+    return modal_run(rs, theta, d, actuator).y
+
+
+@dataclass(frozen=True)
+class ModalRun:
+    """One record simulated on the modal form (:func:`modal_run`): y (N, ny) m the outputs;
+    lam (m,) rad/s, V (m, m), W (m, a), Cv (ny, m) the eigen-decomposition
+    (:meth:`ReducedSystem.eigen_vectors`); sel (m',) the modes run (upper complex and real),
+    fac (m',) 2 or 1, mu (m',) e^{lambda h}, z (N, 2 m') their states [Re, Im]; d the record
+    as simulated (its current delayed by the actuator's delay), h s the sample interval."""
+
+    y: np.ndarray
+    lam: np.ndarray
+    V: np.ndarray
+    W: np.ndarray
+    Cv: np.ndarray
+    sel: np.ndarray
+    fac: np.ndarray
+    mu: np.ndarray
+    z: np.ndarray
+    d: RecordData
+    h: float
+
+
+def modal_run(rs: ReducedSystem, theta: np.ndarray, d: RecordData,
+              actuator: bool = True) -> ModalRun:
+    """:func:`simulate` with what it computed on the way (:class:`ModalRun`)."""
+    lam, V, W, Cv = rs.eigen_vectors(theta, actuator, d.bias_scale, d.bias_a)
     h = 1.0 / d.fs
     if actuator and rs.ps.delay_s > 0:
         u2, e2 = delayed_input(d.u, d.edge, h, rs.ps.delay_s)
@@ -202,10 +230,7 @@ def simulate(rs: ReducedSystem, theta: np.ndarray, d: RecordData,
     e1 = np.exp(lam * h)
     small = np.abs(lam) < 1e-9
     g = np.where(small, h, (e1 - 1.0) / np.where(small, 1.0, lam))
-    up = lam.imag > 1e-9 * np.maximum(np.abs(lam), 1.0)
-    real = np.abs(lam.imag) <= 1e-9 * np.maximum(np.abs(lam), 1.0)
-    sel = np.nonzero(up | real)[0]
-    fac = np.where(up[sel], 2.0, 1.0)
+    sel, fac = modal_selection(lam)
     G = g[sel, None] * W[sel]  # (m', a) per-sample modal input gain
     extra = np.zeros((0, 2 * len(sel)))
     if d.edge is not None:  # the exact increment of the switches inside an interval
@@ -222,7 +247,18 @@ def simulate(rs: ReducedSystem, theta: np.ndarray, d: RecordData,
                     np.ascontiguousarray(G.imag.T), np.ascontiguousarray(d.u, dtype=float),
                     extra)  # (N, 2 m') [Re, Im] of z
     Cs = Cv[:, sel] * fac  # (ny, m')
-    return z @ np.vstack([Cs.real.T, -Cs.imag.T])
+    y = z @ np.vstack([Cs.real.T, -Cs.imag.T])
+    return ModalRun(y, lam, V, W, Cv, sel, fac, mu, z, d, h)
+
+
+def modal_selection(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The modes :func:`simulate` runs, of the eigenvalues ``lam`` (m,) of a real system:
+    (sel (m',) the upper complex and the real ones, fac (m',) 2 for a complex mode, whose
+    conjugate it stands for, 1 for a real one)."""
+    up = lam.imag > 1e-9 * np.maximum(np.abs(lam), 1.0)
+    real = np.abs(lam.imag) <= 1e-9 * np.maximum(np.abs(lam), 1.0)
+    sel = np.nonzero(up | real)[0]
+    return sel, np.where(up[sel], 2.0, 1.0)
 
 
 @njit(cache=True, nogil=True)
@@ -286,6 +322,7 @@ class _InputSpectra:
 #: same recorded currents
 _SPECTRA_CACHE: dict[tuple, tuple[np.ndarray, _InputSpectra]] = {}
 _SPECTRA_CACHE_SIZE = 8
+_SPECTRA_LOCK = threading.Lock()  # the fit's finite differences run on threads
 
 
 def _input_spectra(u: np.ndarray, fs: float, segment_s: float, f_lo: float, f_hi: float
@@ -293,7 +330,8 @@ def _input_spectra(u: np.ndarray, fs: float, segment_s: float, f_lo: float, f_hi
     """:class:`_InputSpectra` of the currents ``u`` (N, a), cached per array (never
     modified in place here: the records' currents are read-only inputs)."""
     key = (id(u), u.shape, float(fs), float(segment_s), float(f_lo), float(f_hi))
-    hit = _SPECTRA_CACHE.get(key)
+    with _SPECTRA_LOCK:
+        hit = _SPECTRA_CACHE.get(key)
     if hit is not None and hit[0] is u:
         return hit[1]
     n = len(u)
@@ -308,9 +346,10 @@ def _input_spectra(u: np.ndarray, fs: float, segment_s: float, f_lo: float, f_hi
     Uf, f = Uf[:, sel], f[sel]
     Suu = np.einsum("sfa,sfb->fab", Uf, Uf.conj()) / len(starts)
     out = _InputSpectra(idx, w, sel, f, Uf, Suu, np.linalg.inv(Suu))
-    if len(_SPECTRA_CACHE) >= _SPECTRA_CACHE_SIZE:
-        _SPECTRA_CACHE.pop(next(iter(_SPECTRA_CACHE)))
-    _SPECTRA_CACHE[key] = (u, out)
+    with _SPECTRA_LOCK:
+        if len(_SPECTRA_CACHE) >= _SPECTRA_CACHE_SIZE:
+            _SPECTRA_CACHE.pop(next(iter(_SPECTRA_CACHE)))
+        _SPECTRA_CACHE[key] = (u, out)
     return out
 
 
@@ -325,15 +364,29 @@ def welch_frf(u: np.ndarray, y: np.ndarray, fs: float, segment_s: float, f_lo: f
     (segments, U, S_uu^-1) is computed once per current record (:func:`_input_spectra`)."""
     sp = _input_spectra(u, fs, segment_s, f_lo, f_hi)
     S = len(sp.idx)
-    yi = y[sp.idx]
-    Yf = np.fft.rfft((yi - yi.mean(axis=1, keepdims=True)) * sp.w[None, :, None],
-                     axis=1)[:, sp.sel]
-    Syu = np.einsum("sfo,sfb->fob", Yf, sp.Uf.conj()) / S
+    H, Yf = _welch_h(sp, y)
     Syy = np.einsum("sfo,sfo->fo", Yf, Yf.conj()).real / S
-    H = Syu @ sp.Suu_inv
     Spred = np.einsum("foa,fab,fob->fo", H, sp.Suu, H.conj()).real
     Snn = np.maximum(Syy - Spred, 1e-12 * Syy.max())
     dof = max(S - u.shape[1], 1)
     var = Snn[:, :, None] * np.real(np.einsum("faa->fa", sp.Suu_inv))[:, None, :] / dof
     sigma = np.sqrt(var)
     return FRF(sp.freq_hz, H, np.abs(H) / sigma, sigma)
+
+
+def welch_h(u: np.ndarray, y: np.ndarray, fs: float, segment_s: float, f_lo: float,
+            f_hi: float) -> np.ndarray:
+    """The H1 estimate H (F, ny, a) m/A of :func:`welch_frf` alone (the same numbers),
+    without its noise statistics: what a frequency stage's residual uses of each
+    simulated record's FRF."""
+    return _welch_h(_input_spectra(u, fs, segment_s, f_lo, f_hi), y)[0]
+
+
+def _welch_h(sp: _InputSpectra, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(H = S_yu S_uu^-1 (F, ny, a), the outputs' segment transforms Yf (S, F, ny)) of the
+    outputs ``y`` (N, ny) against the input spectra ``sp``."""
+    yi = y[sp.idx]
+    Yf = np.fft.rfft((yi - yi.mean(axis=1, keepdims=True)) * sp.w[None, :, None],
+                     axis=1)[:, sp.sel]
+    Syu = np.einsum("sfo,sfb->fob", Yf, sp.Uf.conj()) / len(sp.idx)
+    return Syu @ sp.Suu_inv, Yf

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import inspect
+import os
+import threading
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
@@ -20,7 +24,15 @@ from ..config import Rig
 from ..errors import CheckFailed, InputError
 from ..fe.assembly import Model
 from ..records import Record
-from .data import RecordData, check_frf_records, check_sample_rates, prepare, simulate, welch_frf
+from .data import (
+    RecordData,
+    check_frf_records,
+    check_sample_rates,
+    prepare,
+    simulate,
+    welch_frf,
+    welch_h,
+)
 from .error import fit_table, offset_free
 from .model import (
     ParamSystem,
@@ -34,9 +46,12 @@ from .params import ParamsFile
 from .stats import (
     DETERMINING_RECORD,
     _jacobian,
+    bound_shift,
     covariance,
     final_at_bound,
     nonlinearity_shift,
+    polish,
+    set_by_fixed,
     unidentifiable,
 )
 
@@ -133,7 +148,7 @@ class Identification:
 CHOLQR_MAX_COND = 1e6
 
 
-def thin_svd(a: np.ndarray, full_matrices: bool = False, **kw: object
+def thin_svd(a: np.ndarray, full_matrices: bool = False, lazy: bool = False, **kw: object
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(U (m, n), s (n,), Vt (n, n)) of a tall ``a`` (m, n), m >= 4 n, the same as
     ``scipy.linalg.svd(a, full_matrices=False)`` to rounding, by Cholesky-QR2: R1 from
@@ -141,7 +156,8 @@ def thin_svd(a: np.ndarray, full_matrices: bool = False, **kw: object
     small SVD R = Ur s Vt and U = a (R^-1 Ur) (one m x n x n product each step, not
     LAPACK's bidiagonalisation of the whole of a: 128000 x 23 in about a quarter of
     gesdd's time). Falls back to gesdd for a wide, rank-deficient or ill-conditioned a
-    (Cholesky fails or cond(R) > :data:`CHOLQR_MAX_COND`) and for ``full_matrices``."""
+    (Cholesky fails or cond(R) > :data:`CHOLQR_MAX_COND`) and for ``full_matrices``.
+    ``lazy``: U as a :class:`_LazyU` (U.T.dot(f) only, one m x n x n product fewer)."""
     m, n = a.shape
     if full_matrices or m < 4 * n or n == 0:
         return sla.svd(a, full_matrices=full_matrices, **kw)
@@ -155,7 +171,42 @@ def thin_svd(a: np.ndarray, full_matrices: bool = False, **kw: object
     Ur, s, Vt = np.linalg.svd(R)
     if not (np.all(np.isfinite(s)) and s[-1] > 0 and s[0] / s[-1] < CHOLQR_MAX_COND):
         return sla.svd(a, full_matrices=False, **kw)
-    return a @ sla.solve_triangular(R, Ur), s, Vt
+    M = sla.solve_triangular(R, Ur)  # U = a M
+    return (_LazyU(a, M) if lazy else a @ M), s, Vt
+
+
+class _LazyU:
+    """U = a M (m, n) of :func:`thin_svd` not formed: what the trust-region solver does
+    with it, ``U.T.dot(f)`` = M^T (a^T f), costs two matrix-vector products instead of the
+    m x n x n product."""
+
+    def __init__(self, a: np.ndarray, M: np.ndarray) -> None:
+        self.a, self.M = a, M
+        self.shape = a.shape
+
+    @property
+    def T(self) -> _LazyUT:  # noqa: N802 - numpy's name
+        return _LazyUT(self)
+
+    def __array__(self, dtype=None, copy=None) -> np.ndarray:
+        out = self.a @ self.M
+        return out if dtype is None else out.astype(dtype)
+
+
+class _LazyUT:
+    """The transpose of a :class:`_LazyU`: ``dot(f)`` (n,) or (n, k) = M^T (a^T f)."""
+
+    def __init__(self, u: _LazyU) -> None:
+        self.u = u
+
+    def dot(self, f: np.ndarray) -> np.ndarray:
+        return self.u.M.T @ (self.u.a.T @ f)
+
+
+def _trf_svd(a: np.ndarray, full_matrices: bool = False, **kw: object
+             ) -> tuple[object, np.ndarray, np.ndarray]:
+    """:func:`thin_svd` with a lazy U: the trust-region solver uses U only as U.T.dot(f)."""
+    return thin_svd(a, full_matrices=full_matrices, lazy=True, **kw)
 
 
 @contextmanager
@@ -168,11 +219,46 @@ def _fast_trf_svd() -> Iterator[None]:
         yield  # a scipy whose solver is laid out differently: its own SVD, same results
         return
     old = _trf.svd
-    _trf.svd = thin_svd
+    _trf.svd = _trf_svd
     try:
         yield
     finally:
         _trf.svd = old
+
+
+#: relative change of a stage's cost 0.5 |r|^2 per iteration below which it stops (scipy's
+#: ftol). A time stage's cost sets the estimate: 1e-8 of it is about 1e-3 x the rise s^2 / 2
+#: that one standard error of a factor makes over its 1.3e5 residuals (thesis rig). A
+#: frequency stage is a start for the time stages only (kept if it lowers the time-domain
+#: error): 1e-5 of its cost, the last iterations' steps (of 1e-3 to 1e-2 of a factor)
+#: are far inside the next stage's +-stage_width box and the time stage refits them.
+STAGE_FTOL = {"time": 1e-8, "frequency": 1e-5}
+#: most threads that evaluate a stage's finite-difference Jacobian columns (:func:`_fd_map`)
+MAX_FD_WORKERS = 4
+
+
+def fd_workers() -> int:
+    """Threads for the finite-difference columns: the CPUs this process may use, at most
+    :data:`MAX_FD_WORKERS`."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - a platform without affinity masks
+        n = os.cpu_count() or 1
+    return max(1, min(n, MAX_FD_WORKERS))
+
+
+@contextmanager
+def _fd_map() -> Iterator[dict[str, object]]:
+    """``least_squares`` keyword arguments that evaluate the finite-difference columns of its
+    Jacobian on :func:`fd_workers` threads (``workers``, scipy >= 1.16; the records' modal
+    scans and LAPACK release the GIL): the same columns as in series, in the same order,
+    so the same fit. {} with one CPU or an older scipy."""
+    n = fd_workers()
+    if n < 2 or "workers" not in inspect.signature(least_squares).parameters:
+        yield {}
+        return
+    with ThreadPoolExecutor(n, thread_name_prefix="identify-fd") as pool:
+        yield {"workers": pool.map}
 
 
 def _residual_time(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData]) -> np.ndarray:
@@ -189,7 +275,7 @@ def _residual_freq(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData],
     for d in data:
         assert d.frf is not None
         ys = simulate(rs, theta, d)
-        Hs = welch_frf(d.u, ys, d.fs, opts.segment_s, opts.f_min_hz, opts.f_max_hz).H
+        Hs = welch_h(d.u, ys, d.fs, opts.segment_s, opts.f_min_hz, opts.f_max_hz)
         ratio = Hs / np.where(d.frf.H == 0, 1e-300, d.frf.H)
         snr = d.frf.model_weight if d.frf.model_weight is not None else d.frf.weight
         w = np.where(snr >= MIN_SNR, np.minimum(snr, MAX_SNR), 0.0)
@@ -210,12 +296,13 @@ def _reporting(fun: Callable[[np.ndarray], np.ndarray], progress: Progress, stag
     ``budget`` and the cost 0.5 sum(r^2) of the latest one."""
     count = [0]
     last = [time.perf_counter()]
+    main = threading.main_thread()  # the progress callback is called from it only
 
     def wrapped(x: np.ndarray) -> np.ndarray:
         r = fun(x)
-        count[0] += 1
+        count[0] += 1  # (a race of the worker threads only miscounts the progress)
         now = time.perf_counter()
-        if now - last[0] >= REPORT_EVERY_S:
+        if now - last[0] >= REPORT_EVERY_S and threading.current_thread() is main:
             last[0] = now
             progress(stage, min(count[0], budget), budget, nfev=count[0],
                      cost=float(0.5 * np.sum(r * r)))
@@ -313,11 +400,12 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
         budget = params.max_nfev * (1 + len(fi) // 10) * (len(fi) + 1)
         fun = _reporting(fun, progress, f"stage {k + 1} ({st.domain})", budget)
         try:
-            with _fast_trf_svd():
+            with _fast_trf_svd(), _fd_map() as workers:
                 res = least_squares(fun, x0, bounds=(lower[fi], upper[fi]), x_scale="jac",
                                     diff_step=1e-4,
                                     max_nfev=params.max_nfev * (1 + len(fi) // 10),
-                                    xtol=1e-6, ftol=1e-8, gtol=1e-8)
+                                    xtol=1e-6, ftol=STAGE_FTOL[st.domain], gtol=1e-8,
+                                    **workers)
         except (np.linalg.LinAlgError, ValueError) as exc:
             raise CheckFailed(f"stage {k + 1} ({st.domain}) failed: {exc}") from None
         theta_start = theta.copy()
@@ -379,15 +467,27 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
     # frozen ones) in the covariance of the others
     bound = final_at_bound(results, theta, ps.names)
     fr = np.array([i not in frozen and ps.names[i] not in bound for i in range(P)])
+    if results[-1].domain == "time":  # the staged solver stops short of the minimum
+        last = results[-1]
+        theta, r0, n_gn = polish(ffun, theta, J, r0, fr, np.maximum(last.lower, lo_abs),
+                                 np.minimum(last.upper, hi_abs))
+        if n_gn:
+            last.message += f"; then {n_gn} Gauss-Newton step(s) on the final Jacobian"
+    # what the factors held on a stage bound (not an absolute one) hold back of the others
+    held = np.array([ps.names[i] in bound and i not in frozen
+                     and lo_abs[i] * (1 + 1e-6) < theta[i] < hi_abs[i] * (1 - 1e-6)
+                     for i in range(P)])
+    held_shift = bound_shift(J, r0, fr, held)
     layout = [(len(d.y), d.y.shape[1]) for d in data]
     cov, cov_all = covariance(J, r0, fr, layout)
     shift = nonlinearity_shift(rs_fin, theta, data, model, J, fr)
     se_stat = np.sqrt(np.maximum(np.diag(cov), 0.0))
     if params.small_signal:
         theta = np.clip(theta - shift, lo_abs, hi_abs)
-        se = np.sqrt(se_stat**2 + (NONLINEARITY_SHIFT_UNCERTAINTY * shift) ** 2)
+        se = np.sqrt(se_stat**2 + held_shift**2
+                     + (NONLINEARITY_SHIFT_UNCERTAINTY * shift) ** 2)
     else:
-        se = np.sqrt(se_stat**2 + shift**2)
+        se = np.sqrt(se_stat**2 + held_shift**2 + shift**2)
     se_all = np.sqrt(np.maximum(np.diag(cov_all), 0.0))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov_all / np.outer(se_all, se_all)
@@ -399,6 +499,15 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
         ps.names, ps.kinds, se, corr, cov_rep, fr, lo_abs, hi_abs,
         params.unidentifiable_correlation, cost=lambda th: float(np.sum(ffun(th) ** 2)),
         theta=theta, J=J)
+    tied = set_by_fixed(ps.names, corr, fr & np.array([n not in undetermined
+                                                       for n in ps.names]),
+                        ~fr, theta, params.unidentifiable_correlation,
+                        frozenset((i, j) for j, why in frozen.items() for i in range(P)
+                                  if f"with {ps.names[i]}, which is kept" in why))
+    for n, why in tied.items():  # names the record that would determine it, as the rest
+        undetermined[n] = why + "; would be determined by " + DETERMINING_RECORD.get(
+            ps.kinds[ps.names.index(n)], "another record")
+    undetermined = {n: undetermined[n] for n in ps.names if n in undetermined}
     after, sims_after = fit_table(rs_fin, theta, data)
     return Identification(
         names=ps.names, kinds=ps.kinds, theta=theta, stderr=se, correlation=corr,

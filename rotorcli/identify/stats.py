@@ -14,6 +14,12 @@ from .data import RecordData, simulate
 from .error import offset_free
 from .model import ReducedSystem
 
+# final Gauss-Newton steps of :func:`polish`: at most this many, until the predicted
+# decrease of |r|^2 is below POLISH_TOL x the residual variance (0.01 standard errors)
+POLISH_STEPS = 5
+POLISH_TOL = 1e-4
+POLISH_HALVINGS = 3
+
 
 def _jacobian(fun: Callable[[np.ndarray], np.ndarray], theta: np.ndarray, idx: np.ndarray,
               r0: np.ndarray, central: bool = False, rel: float = 1e-5) -> np.ndarray:
@@ -30,6 +36,120 @@ def _jacobian(fun: Callable[[np.ndarray], np.ndarray], theta: np.ndarray, idx: n
         else:
             J[:, c] = (fun(tp) - r0) / step
     return J
+
+
+def normal_pinv(J: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
+    """(J^T J)^+ (q, q) of ``J`` (m, q), from the normal matrix with its columns scaled to
+    unit norm (Jacobi): the Gauss-Newton step -(J^T J)^+ J^T r of a least-squares problem
+    at one m x q x q product, where an SVD or QR of the tall J costs 10-60 x more (thesis
+    rig, 128000 x 27: measured 3 s and 1.9 s for the SVD and lstsq under load). Singular
+    values of the scaled normal matrix below ``rcond`` x the largest (those of J below
+    1e-6 x) are cut, as lstsq's rcond would."""
+    A = J.T @ J
+    d = np.sqrt(np.diag(A))
+    d = np.where(d > 0, d, 1.0)
+    return np.linalg.pinv(A / np.outer(d, d), rcond=rcond, hermitian=True) / np.outer(d, d)
+
+
+def polish(fun: Callable[[np.ndarray], np.ndarray], theta: np.ndarray, J: np.ndarray,
+           r0: np.ndarray, free: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+           max_steps: int = POLISH_STEPS, tol: float = POLISH_TOL
+           ) -> tuple[np.ndarray, np.ndarray, int]:
+    """Gauss-Newton steps (chord: the Jacobian ``J`` (m, P) at ``theta`` (P,) kept) on the
+    ``free`` (P,) factors of the residual ``fun`` (m,), from ``r0`` = fun(theta), each
+    clipped to [``lower``, ``upper``] (P,) and taken only if it lowers |r|^2 (else halved,
+    at most :data:`POLISH_HALVINGS` times); until the predicted decrease
+    g^T (J^T J)^+ g, g = J^T r (free columns; :func:`normal_pinv`), is below ``tol`` x s^2,
+    s^2 = |r|^2 / (m - p) the residual variance (the minimum is then reached to a small
+    fraction of a standard error), or ``max_steps``.
+
+    The staged fit's trust-region solver stops on its tolerances (``gtol`` on an absolute
+    gradient, the forward-difference Jacobian) a few standard errors short of the minimum
+    (measured on TINY: the cost at the truth below the fitted one, the refit moving factors
+    2-4 standard errors); the covariance describes the minimum, so the estimate is taken
+    there (identify clips to the last stage's bounds: what a bound holds back is
+    :func:`bound_shift`'s). Returns (theta, fun(theta), steps taken)."""
+    f = np.nonzero(free)[0]
+    theta = np.asarray(theta, float).copy()
+    r = np.asarray(r0, float)
+    if len(f) == 0 or max_steps <= 0:
+        return theta, r, 0
+    Jf = J[:, f]
+    Ai = normal_pinv(Jf)
+    cost = float(r @ r)
+    dof = max(len(r) - len(f), 1)
+    steps = 0
+    for _ in range(max_steps):
+        g = Jf.T @ r
+        step = -Ai @ g
+        if float(-g @ step) <= tol * cost / dof:  # |U^T r|^2 = g^T (J^T J)^+ g
+            break
+        for _ in range(POLISH_HALVINGS + 1):  # the full step, else halved
+            cand = theta.copy()
+            cand[f] = np.clip(theta[f] + step, lower[f], upper[f])
+            rc = np.asarray(fun(cand), float)
+            cc = float(rc @ rc)
+            if np.isfinite(cc) and cc < cost:
+                break
+            step = 0.5 * step
+        else:
+            break
+        theta, r, cost = cand, rc, cc
+        steps += 1
+    return theta, r, steps
+
+
+def bound_shift(J: np.ndarray, r: np.ndarray, free: np.ndarray, held: np.ndarray
+                ) -> np.ndarray:
+    """How far (P,) the ``free`` (P,) factors' least-squares minimum moves if the factors
+    ``held`` (P,) on a stage's bound were free as well: the Gauss-Newton step of both
+    together from the residual ``r`` (m,) with the Jacobian ``J`` (m, P), on the free
+    factors (0 elsewhere; 0 if none is held and the free ones are at their minimum).
+
+    A factor the staged fit left on a stage's bound is that bound, not an estimate, and the
+    free ones are fitted conditional on it: where the truth lies beyond the bound they are
+    biased by about this much (measured on TINY: the shaft damping held on its +6 % stage
+    bound against a truth 2 % further, ki 5 standard errors off). Identify adds it to their
+    uncertainty as it does the nonlinearity's shift."""
+    free = np.asarray(free, bool)
+    both = np.nonzero(free | np.asarray(held, bool))[0]
+    out = np.zeros(J.shape[1])
+    if not np.any(free) or len(both) == 0:
+        return out
+    Jb = J[:, both]
+    out[both] = -normal_pinv(Jb) @ (Jb.T @ r)
+    out[~free] = 0.0
+    return out
+
+
+def set_by_fixed(names: list[str], corr: np.ndarray, free: np.ndarray, fixed: np.ndarray,
+                 theta: np.ndarray, r_max: float,
+                 kept: frozenset[tuple[int, int]] = frozenset()) -> dict[str, str]:
+    """Free factors whose value the records tie to a fixed one: |r| > ``r_max`` in the
+    correlation ``corr`` (P, P) of all the factors fitted together with a factor in
+    ``fixed`` (P,) (frozen as not identifiable, or held on a bound), most correlated
+    partner named. {name: why}. Pairs (free, fixed) in ``kept`` are left out: the fixed
+    one was frozen for its correlation with that free one, which was kept to stand for
+    the pair (:func:`unidentifiable`; e.g. a clamp's torsional stiffness for its lateral).
+
+    Its standard error is conditional on the fixed factor's value, which these records
+    cannot determine: the estimate moves with that value (on the thesis rig from one bias
+    record, kn_x1 with r = +0.995 against the end-1 rolling bearing's stiffness, frozen on a
+    stage bound at x 1.2: kn_x1 0.981 +- 0.003 against a truth of 1, measured), so it is not
+    determined by these records either."""
+    out: dict[str, str] = {}
+    fx = np.nonzero(np.asarray(fixed, bool))[0]
+    if len(fx) == 0:
+        return out
+    for i in np.nonzero(np.asarray(free, bool))[0]:
+        r = np.where(np.isfinite(corr[i, fx]), np.abs(corr[i, fx]), 0.0)
+        r[[(int(i), int(j)) in kept for j in fx]] = 0.0
+        k = int(np.argmax(r))
+        if r[k] > r_max:
+            j = fx[k]
+            out[names[i]] = (f"|r| = {r[k]:.3f} with {names[j]}, fixed at x {theta[j]:.3g} "
+                             "(not determined by these records): its value follows that one")
+    return out
 
 
 def unidentifiable(J: np.ndarray, r0: np.ndarray, names: list[str], se_max: float,

@@ -6,7 +6,8 @@ Equation (assembly conventions, :mod:`rotorcli.fe.assembly`):
 
 integrated on the modal basis of the structure (:mod:`.basis`), with F (a,) the bearing-axis
 forces on the rotor (the shaft gets -F through ``Bf``): the magnetic-bearing law of eq. 5.9 on
-the coil currents ib +/- i and the touchdown contact. See :mod:`.kernel` for the step.
+the coil currents ib +/- i and the touchdown contact; optional springs acting only beyond a gap
+(:class:`DeadBand`, a support clearance) add their forces. See :mod:`.kernel` for the step.
 
 Use: ``plant = make_plant(model)``, then ``simulate(plant, duration_s, ...)`` with settings
 dataclasses :class:`Bearings`, :class:`Amplifier`, :class:`Touchdown`, :class:`Sensors` and
@@ -111,6 +112,26 @@ class Controller:
             if np.shape(getattr(self, name)) != shp:
                 raise ValueError(f"controller {name} has shape {np.shape(getattr(self, name))}, "
                                  f"expected {shp}")
+
+
+@dataclass
+class DeadBand:
+    """Springs that act only beyond a gap (a support clearance: Truth ``support_clearance``).
+
+    Entry j acts on the physical displacement u_j = rows[j] @ q (a support node's DOF, or its
+    motion relative to the base plate it stands on), force -stiffness_j (|u_j| - gap_j)
+    sign(u_j) along rows[j] beyond the gap and zero inside it. rows (m, n) 1, stiffness (m,)
+    N/m, gap (m,) m. The plant's K must not hold these springs (their inside-the-gap state).
+    """
+
+    rows: np.ndarray
+    stiffness: np.ndarray
+    gap: np.ndarray
+
+    def engaged_K(self) -> np.ndarray:
+        """(n, n) N/m: the springs engaged (the stiffness they add beyond their gaps)."""
+        R = np.asarray(self.rows, dtype=float)
+        return R.T @ (np.asarray(self.stiffness, dtype=float)[:, None] * R)
 
 
 @dataclass
@@ -240,6 +261,22 @@ def modal_controller(Ad: np.ndarray, Bd: np.ndarray, Cd: np.ndarray, max_cond: f
             np.ascontiguousarray(Cd @ Vr), blk)
 
 
+#: entries of a modal matrix below this fraction of its largest are projection round-off
+ROUNDOFF = 1e-10
+
+
+def drop_roundoff(A: np.ndarray, rel: float = ROUNDOFF) -> np.ndarray:
+    """A copy of the modal matrix A (r, r) with the entries |A_ij| <= ``rel`` max|A| set to 0:
+    the round-off of Phi^T X Phi between modes that X does not couple (on the thesis rig's
+    truth, 1e-13 .. 1e-12 of the largest entry against 1e-8 and more for real couplings), so
+    that :func:`mode_blocks` finds the blocks the structure has. Changes the products by at
+    most ``rel`` of the largest entry per term."""
+    A = np.array(A, dtype=float)
+    m = float(np.max(np.abs(A))) if A.size else 0.0
+    A[np.abs(A) <= rel * m] = 0.0
+    return A
+
+
 def mode_blocks(Kr: np.ndarray, Cr: np.ndarray, Gr: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
     """A reordering of the r modes into groups that Kr, Cr and Gr (r, r) do not couple (the
@@ -275,10 +312,14 @@ def contact_pairs(axes: list[str]) -> list[tuple[int, int, str]]:
     return out
 
 
-def step_frequency(plant: Plant, touchdown: Touchdown | None, max_speed_hz: float) -> float:
-    """Largest |eigenvalue| rad/s of the modal plant at the top speed, contact springs engaged."""
+def step_frequency(plant: Plant, touchdown: Touchdown | None, max_speed_hz: float,
+                   extra_K: np.ndarray | None = None) -> float:
+    """Largest |eigenvalue| rad/s of the modal plant at the top speed, contact springs engaged;
+    ``extra_K`` (r, r): a modal stiffness added (e.g. the dead-band springs engaged)."""
     b = plant.basis
     K = b.Kr.copy()
+    if extra_K is not None:
+        K = K + extra_K
     D = b.Cr - TWO_PI * max_speed_hz * b.Gr
     if touchdown is not None and touchdown.enabled and plant.Pb.shape[0]:
         K = K + touchdown.stiffness * plant.Pb.T @ plant.Pb
@@ -325,6 +366,7 @@ def simulate(
     progress: Callable[[int, int], None] | None = None,
     cut: Callable[[float], np.ndarray] | None = None,
     cut_before_s: float | None = None,
+    dead_band: DeadBand | None = None,
 ) -> SimResult:
     """Integrate ``duration_s`` seconds and sample the outputs.
 
@@ -348,6 +390,10 @@ def simulate(
     it and ends at n_new (the records are that long). ``info`` then holds ``cut_time_s`` and
     ``cut_contact_speed_hz`` (the speed at the contact, on the profile before the cut).
     SimResult.speed_hz and ``info['speed_profile_hz']`` (n + 1,) are the profile run.
+
+    dead_band: springs acting only beyond a gap (:class:`DeadBand`; ``plant`` built without
+    them), forces evaluated in every RK4 stage like the touchdown contact; the step is set
+    with them engaged.
     """
     from . import kernel
 
@@ -388,10 +434,11 @@ def simulate(
     itest = np.ascontiguousarray(itest)
 
     b = plant.basis
-    # modes reordered so that Kr, Cr and Gr are block diagonal (the kernel skips the zeros)
-    perm, blk = mode_blocks(b.Kr, b.Cr, b.Gr)
-    kdiag, KoT, CT, GT = _dense_plant(*(np.asarray(x)[np.ix_(perm, perm)]
-                                        for x in (b.Kr, b.Cr, b.Gr)))
+    # modes reordered so that Kr, Cr and Gr are block diagonal (the kernel skips the zeros);
+    # the projections' round-off couplings are not couplings
+    mats = [drop_roundoff(x) for x in (b.Kr, b.Cr, b.Gr)]
+    perm, blk = mode_blocks(*mats)
+    kdiag, KoT, CT, GT = _dense_plant(*(x[np.ix_(perm, perm)] for x in mats))
     bcsr, icsr, ecsr = (_csr(P[:, perm]) for P in (plant.Pb, plant.Pi, plant.Pe))
     phi = b.phi[:, perm]
     nu = len(unbalance)
@@ -455,10 +502,19 @@ def simulate(
     eta0 = plant.modal(q0)[perm] if q0 is not None else np.zeros(r)
     deta0 = plant.modal(v0)[perm] if v0 is not None else np.zeros(r)
 
+    if dead_band is not None and len(dead_band.stiffness):
+        dbr = np.ascontiguousarray(np.asarray(dead_band.rows, dtype=float) @ phi)  # (m, r)
+        dbk = np.ascontiguousarray(np.asarray(dead_band.stiffness, dtype=float))
+        dbg = np.ascontiguousarray(np.asarray(dead_band.gap, dtype=float))
+        rb = np.asarray(dead_band.rows, dtype=float) @ b.phi  # the basis's mode order
+        k_db = rb.T @ (dbk[:, None] * rb)
+    else:
+        dbr, dbk, dbg, k_db = np.zeros((0, r)), np.zeros(0), np.zeros(0), None
+
     top = float(np.max(np.abs(speed)))
-    w_max = step_frequency(plant, None, top)
+    w_max = step_frequency(plant, None, top, k_db)
     nsub = max(1, int(math.ceil(w_max * dtc / max_wh)))
-    w_c = step_frequency(plant, touchdown, top) if td else w_max
+    w_c = step_frequency(plant, touchdown, top, k_db) if td else w_max
     nsub_c = max(nsub, int(math.ceil(w_c * dtc / max_wh)))
 
     out_cur = np.zeros((n_rec, a))
@@ -496,7 +552,7 @@ def simulate(
         np.ascontiguousarray(eta0, dtype=float), np.ascontiguousarray(deta0, dtype=float),
         out_cur, out_int, out_ext, out_eta, out_deta, bool(record_state),
         ev, ev_n, perm.astype(np.int64), progress=progress, stop_k=stop_k,
-        on_cut=on_cut if cut is not None else None,
+        on_cut=on_cut if cut is not None else None, dead_band=(dbr, dbk, dbg),
     )
     if status >= 0:
         from ..errors import CheckFailed

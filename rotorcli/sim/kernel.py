@@ -4,8 +4,13 @@ State: modal displacements ``eta`` and velocities ``deta`` (r,) of
     eta'' + D(Omega) eta' + Kr eta = Pb^T F(d, d', i) + Phi^T (f_unbalance + f0 + Omega^2 f2),
 with d = Pb eta the bearing-axis relative displacements (a,), D = Cr - Omega Gr (sparse, CSR,
 evaluated once per control period at its mid-time), Kr (CSR). F holds the magnetic-bearing
-force law (eq. 5.9) on the coil currents and the touchdown contact forces. The rotor angle and
-speed are exact within each control period (speed linear in time between control instants).
+force law (eq. 5.9) on the coil currents and the touchdown contact forces; springs that act
+only beyond a gap (a support clearance, force -k (|u| - gap) sign(u) on u = row . eta) add
+theirs. The rotor angle and speed are exact within each control period (speed linear in
+time between control instants); the angle at the RK4 stage times is the period's start angle
+turned by the small increment (angle-sum formulas, :func:`_cos_sin`), the amplifier lag at
+those times tabulated once (:func:`_lag_table`), and the unbalances' force is two modal
+vectors (:func:`unbalance_modes`).
 
 Per control period k (length dtc): sample the sensors at t_k (run-out, calibration gain,
 noise, ADC quantisation), run the discrete controller, add the test current, pass the demand
@@ -58,7 +63,7 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
         gi, ge, ni, ne, lsb, roi, roe, seed,
         eta0, deta0,
         out_cur, out_int, out_ext, out_eta, out_deta, rec_state,
-        ev, ev_n, perm, block=BLOCK, progress=None, stop_k=0, on_cut=None):
+        ev, ev_n, perm, block=BLOCK, progress=None, stop_k=0, on_cut=None, dead_band=None):
     """Integrate ``n_ctrl`` control periods; returns -1, or the period where the state diverged.
 
     The compiled loop (:func:`_periods`) runs ``block`` periods per call and keeps the
@@ -93,7 +98,9 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     gains; ni, ne noise RMS m; lsb ADC step m; roi (ai, 2), roe (e, 2) run-out [amplitude m,
     phase rad]; out_* (n_rec, .) filled at periods rec_start + j rec_every (out_eta,
     out_deta: mode i of the kernel's order in column perm[i]); ev (cap, 7) contact events,
-    ev_n (2,) [events stored, events dropped]; perm (r,) int64.
+    ev_n (2,) [events stored, events dropped]; perm (r,) int64; dead_band: None or (rows (m, r)
+    modal rows in the kernel's mode order, stiffness (m,) N/m, gap (m,) m) of springs acting
+    only beyond their gaps (:class:`rotorcli.sim.engine.DeadBand`).
     """
     r = eta0.shape[0]
     a = bp.shape[0] - 1
@@ -114,7 +121,11 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     AdT = np.ascontiguousarray(Ad.T)
     BdT = np.ascontiguousarray(Bd.T)
     CdT = np.ascontiguousarray(Cd.T)
-    ucs = np.ascontiguousarray(np.column_stack([np.cos(upsi), np.sin(upsi)])).reshape(-1, 2)
+    U = unbalance_modes(urows, ume, upsi)
+    if dead_band is None:
+        dead_band = (np.zeros((0, r)), np.zeros(0), np.zeros(0))
+    dbr, dbk, dbg = (np.ascontiguousarray(x, dtype=np.float64) for x in dead_band)
+    dbr = dbr.reshape(-1, r)
     rci = np.ascontiguousarray(np.column_stack([roi[:, 0] * np.cos(roi[:, 1]),
                                                 roi[:, 0] * np.sin(roi[:, 1])])).reshape(-1, 2)
     rce = np.ascontiguousarray(np.column_stack([roe[:, 0] * np.cos(roe[:, 1]),
@@ -124,12 +135,12 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
         k1 = min(k + block, n_ctrl)
         status = _periods(k, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                           kdiag, KoT, CT, GT, blk, bp, bix, bv, ip_, iix, iv, ep, eix, evv,
-                          urows, ume, ucs, f0, f2, omega, itest,
+                          U, len(ume) > 0, f0, f2, omega, itest,
                           law, bias, bpar, ilim, wc, delay, td, pairs, clr, tdpar,
                           has_ctrl, AdT, BdT, CdT, Dd, cblk, gi, ge, ni, ne, lsb, rci, rce, seed,
                           out_cur, out_int, out_ext, out_eta, out_deta, rec_state, ev, ev_n,
                           perm, eta, deta, xc, buf, ip0, im0, in_contact, cur_ev, theta,
-                          int(stop_k), held, resume, snap)
+                          int(stop_k), held, resume, snap, dbr, dbk, dbg)
         if status <= -2:  # the first contact, period kc undone: the caller cuts the drive
             kc = -2 - status
             new = np.ascontiguousarray(on_cut(kc, float(ev[0, EV_T]), float(ev[0, EV_SPEED])),
@@ -148,9 +159,52 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
 
 
 @njit(cache=True, fastmath=FASTMATH)
+def _cos_sin(x):
+    """cos x, sin x of a small angle (|x| <= 0.2 rad: Taylor series to x^10 / x^11, error
+    below 1e-16 relative; else the library's), rad."""
+    if abs(x) > 0.2:
+        return math.cos(x), math.sin(x)
+    x2 = x * x
+    c = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0 * (
+        1.0 - x2 / 90.0))))
+    sn = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0 * (
+        1.0 - x2 / 110.0)))))
+    return c, sn
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _lag_table(wc, dtc, ns):
+    """The amplifier lag exp(-wc t) at the RK4 stage times of ``ns`` sub-steps of a period
+    dtc s: (ns, 3) at the sub-step's start, middle and end; wc rad/s (<= 0: zeros)."""
+    out = np.zeros((ns, 3))
+    if wc > 0.0:
+        h = dtc / ns
+        for j in range(ns):
+            for m in range(3):
+                out[j, m] = math.exp(-wc * (j * h + 0.5 * m * h))
+    return out
+
+
+def unbalance_modes(urows: np.ndarray, ume: np.ndarray, upsi: np.ndarray) -> np.ndarray:
+    """The unbalances' generalised force as two modal vectors U (2, r): with the rotor angle
+    theta, speed Omega rad/s and acceleration alpha rad/s^2 the force is
+    (Omega^2 cos theta + alpha sin theta) U[0] + (Omega^2 sin theta - alpha cos theta) U[1]
+    (the sum over the unbalances of m e (Omega^2 cos + alpha sin)(theta + psi) on x and
+    m e (Omega^2 sin - alpha cos)(theta + psi) on y, by the angle-sum formulas).
+    urows (2 nu, r) modal rows of the x then y DOFs, ume (nu,) kg m, upsi (nu,) rad."""
+    r = urows.shape[1]
+    U = np.zeros((2, r))
+    for u in range(len(ume)):
+        c, s = ume[u] * math.cos(upsi[u]), ume[u] * math.sin(upsi[u])
+        U[0] += c * urows[2 * u] + s * urows[2 * u + 1]
+        U[1] += c * urows[2 * u + 1] - s * urows[2 * u]
+    return np.ascontiguousarray(U)
+
+
+@njit(cache=True, fastmath=FASTMATH)
 def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
              kdiag, KoT, CT, GT, blk, bp, bix, bv, ip_, iix, iv, ep, eix, evv,
-             urows, ume, ucs, f0, f2,
+             U, has_unb, f0, f2,
              omega, itest,
              law, bias, bpar, ilim, wc, delay,
              td, pairs, clr, tdpar,
@@ -159,13 +213,14 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
              out_cur, out_int, out_ext, out_eta, out_deta, rec_state,
              ev, ev_n, perm,
              eta, deta, xc, buf, ip0, im0, in_contact, cur_ev, theta_s,
-             stop_k, held, resume, snap):
+             stop_k, held, resume, snap, dbr, dbk, dbg):
     """Periods ``k0 .. k1 - 1`` of :func:`run`; the state arrays (eta, deta, xc, buf, ip0,
     im0, in_contact, cur_ev, theta_s (1,), held (3, a), resume (1,)) carry over from the
     previous block and are updated in place. AdT, BdT, CdT: the controller's Ad, Bd, Cd
-    transposed; ucs (nu, 2) cos, sin of the unbalance phases; rci, rce (., 2) run-out
-    amplitude x (cos, sin) of its phase. Returns -1, the period where the state diverged
-    (>= 0), or -2 - k: the first contact in period k < stop_k, its integration undone."""
+    transposed; U (2, r), has_unb: :func:`unbalance_modes`; rci, rce (., 2) run-out
+    amplitude x (cos, sin) of its phase; dbr, dbk, dbg: the dead band (:func:`run`). Returns
+    -1, the period where the state diverged (>= 0), or -2 - k: the first contact in period
+    k < stop_k, its integration undone."""
     if k0 == 0:
         np.random.seed(seed)  # noqa: NPY002 - numba's own generator, seeded per run
     r = eta.shape[0]
@@ -175,14 +230,13 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
     nb = pairs.shape[0]
     nc = AdT.shape[0]
     n_rec = out_cur.shape[0]
-    nu = ume.shape[0]
     k_full = KoT.shape[0] > 0
     nblk = blk.shape[0] - 1
     xs = np.empty(r)
     vs_ = np.empty(r)
     VS = np.empty((4, r))
     AS = np.empty((4, r))
-    DT = np.empty((r, r))
+    DM = np.empty((r, r))  # D^T = (Cr - Omega Gr)^T: row p is column p of D
     acc = np.empty(r)
     d = np.empty(a)
     dd = np.empty(a)
@@ -192,6 +246,8 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
     u = np.empty(a)
     xn = np.zeros(nc)
     L = delay + 1
+    lag1 = _lag_table(wc, dtc, nsub)
+    lag2 = _lag_table(wc, dtc, max(nsub_c, 1))
     ipd = held[0]
     imd = held[1]
     ua = held[2]
@@ -206,13 +262,13 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
         for bl in range(nblk):
             for p in range(blk[bl], blk[bl + 1]):
                 for i in range(blk[bl], blk[bl + 1]):
-                    DT[p, i] = CT[p, i] - om_mid * GT[p, i]
+                    DM[p, i] = CT[p, i] - om_mid * GT[p, i]
+        cth = math.cos(theta)  # the rotor angle at t_k (sensors' run-out, unbalance)
+        sth = math.sin(theta)
         if resume[0] == 1 and k == k0:
             resume[0] = 0  # sensors, controller, records and demands of period k stand
         else:
             # -- sensors at t_k
-            cth = math.cos(theta)
-            sth = math.sin(theta)
             for j in range(ai):
                 s = 0.0
                 for p in range(ip_[j], ip_[j + 1]):
@@ -307,6 +363,7 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                 snap[0, i] = eta[i]
                 snap[1, i] = deta[i]
         h = dtc / ns
+        lagt = lag1 if ns == nsub else lag2
         lag = 0.0
         cph = 1.0
         sph = 0.0
@@ -341,7 +398,7 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                 # magnetic bearings (eq. 5.9) or their linearisation (eq. 5.12)
                 if law == LAW_NONLINEAR:
                     if fresh:
-                        lag = math.exp(-wc * ts) if lag_on else 0.0
+                        lag = lagt[sstep, min(st, 2)] if lag_on else 0.0
                     for j in range(a):
                         ip = ipd[j] + (ip0[j] - ipd[j]) * lag
                         im = imd[j] + (im0[j] - imd[j]) * lag
@@ -379,25 +436,17 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                             Fa[jy] += -fn * ny + ft * nx
                 # generalised force minus K eta and D eta' (D = Cr - Omega Gr at mid-period)
                 om2 = om * om
-                for i in range(r):
-                    acc[i] = f0[i] + om2 * f2[i] - kdiag[i] * xs[i]
-                for j in range(a):
-                    fj = Fa[j]
-                    if fj != 0.0:
-                        for p in range(bp[j], bp[j + 1]):
-                            acc[bix[p]] += bv[p] * fj
-                if nu > 0:
+                ux = 0.0
+                uy = 0.0
+                if has_unb:
                     if fresh:
-                        th = theta + om_k * ts + 0.5 * alpha * ts * ts
-                        cph = math.cos(th)
-                        sph = math.sin(th)
-                    for uu in range(nu):
-                        cu = cph * ucs[uu, 0] - sph * ucs[uu, 1]  # cos(th + psi)
-                        su = sph * ucs[uu, 0] + cph * ucs[uu, 1]  # sin(th + psi)
-                        fx = ume[uu] * (om2 * cu + alpha * su)
-                        fy = ume[uu] * (om2 * su - alpha * cu)
-                        for i in range(r):
-                            acc[i] += urows[2 * uu, i] * fx + urows[2 * uu + 1, i] * fy
+                        cd, sd = _cos_sin(om_k * ts + 0.5 * alpha * ts * ts)
+                        cph = cth * cd - sth * sd  # cos, sin of the angle at ts
+                        sph = sth * cd + cth * sd
+                    ux = om2 * cph + alpha * sph
+                    uy = om2 * sph - alpha * cph
+                for i in range(r):
+                    acc[i] = f0[i] + om2 * f2[i] - kdiag[i] * xs[i] + ux * U[0, i] + uy * U[1, i]
                 for bl in range(nblk):
                     b0 = blk[bl]
                     b1 = blk[bl + 1]
@@ -409,7 +458,25 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                     for p in range(b0, b1):
                         vp = vs_[p]
                         for i in range(b0, b1):
-                            acc[i] -= DT[p, i] * vp
+                            acc[i] -= DM[p, i] * vp
+                for j in range(a):
+                    fj = Fa[j]
+                    if fj != 0.0:
+                        for p in range(bp[j], bp[j + 1]):
+                            acc[bix[p]] += bv[p] * fj
+                # dead band: a spring beyond its gap, -k (|u| - gap) sign(u), none inside
+                for q in range(dbr.shape[0]):
+                    uq = 0.0
+                    for i in range(r):
+                        uq += dbr[q, i] * xs[i]
+                    if uq > dbg[q]:
+                        fq = -dbk[q] * (uq - dbg[q])
+                    elif uq < -dbg[q]:
+                        fq = -dbk[q] * (uq + dbg[q])
+                    else:
+                        continue
+                    for i in range(r):
+                        acc[i] += dbr[q, i] * fq
                 for i in range(r):
                     AS[st, i] = acc[i]
             h6 = h / 6.0

@@ -30,6 +30,12 @@ model. Schema (SI; numbers may carry units as elsewhere in the rig YAML)::
                             # Rayleigh damping: each undamped mode gets the larger of this
                             # ratio and its own Rayleigh ratio, the modes uncoupled (a truth
                             # whose damping the nominal model's structure cannot hold)
+      support_clearance:    # a support with a dead band: its lateral spring (stiffness
+                            # k, the support's kxx / kyy after any scaling) acts only
+                            # beyond the gap, force -k (|u| - gap) sign(u) per plane
+                            # (u the support node's displacement, relative to the base
+                            # plate if it stands on one), zero inside; its damping stays
+        - {support: clamp_1a, gap: 2.0e-5, planes: [x, y]}
 
 :func:`parse_truth` validates it against the rig (support, node, axis and end names) and
 raises :class:`~rotorcli.errors.InputError` naming the file and ``truth.<field>``;
@@ -40,7 +46,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -65,7 +71,7 @@ from ..config import Q as _Q
 from ..errors import InputError
 from ..fe.assembly import Model, assemble
 from ..units import Range, brief
-from .engine import Amplifier, Bearings, Sensors, Touchdown, contact_pairs
+from .engine import Amplifier, Bearings, DeadBand, Sensors, Touchdown, contact_pairs
 
 # -- physical ranges of the truth's numbers, SI (see rotorcli/config.py for the rig's) -------
 FACTOR = Range(1e-3, 1e3)                          # stiffness and sensor scale factors
@@ -84,6 +90,7 @@ AERO_COEFFICIENT = Range(-1.0, 1.0, "force_per_speed2")  # 1 N/Hz^2 is 22 kN at 
 PLATE_FREQUENCY = Range(0.1, 1e4, "frequency")
 PLATE_MASS = Range(0.1, 1e5, "mass")
 DAMPING_RATIO = Range(0.0, 1.0)
+CLEARANCE_GAP = Range(0.0, 1e-2, "length")         # a support's dead band, m
 ENDS = (1, 9)                                      # axis names x1 .. y9
 
 Factor = _Q("dimensionless", FACTOR)
@@ -172,6 +179,15 @@ class BasePlate(_Strict):
     supports: list[Name] | None = None
 
 
+class SupportClearance(_Strict):
+    """A dead band in support ``support``: in each of ``planes`` its lateral spring acts only
+    beyond ``gap`` m (force -k (|u| - gap) sign(u), k the support's kxx or kyy)."""
+
+    support: Name
+    gap: _Q("length", CLEARANCE_GAP)
+    planes: list[Literal["x", "y"]] = ["x", "y"]
+
+
 class Truth(_Strict):
     base_plate: BasePlate | None = None
     supports: list[SupportScale] = []
@@ -184,6 +200,7 @@ class Truth(_Strict):
     aero: list[AeroLoad] = []
     touchdown: TouchdownTruth = TouchdownTruth()
     modal_damping: _Q("dimensionless", DAMPING_RATIO) | None = None
+    support_clearance: list[SupportClearance] = []
 
 
 def parse_truth(rig: Rig, file: str = "<config>") -> Truth:
@@ -241,6 +258,25 @@ def parse_truth(rig: Rig, file: str = "<config>") -> Truth:
     for i, ae in enumerate(truth.aero):
         if nodes.get(ae.node) != rotor:
             fail(f"aero[{i}].node", f"node {ae.node!r} is not a rotor node")
+    by_name = {sp.name: sp for sp in rig.supports if sp.name}
+    for i, sc in enumerate(truth.support_clearance):
+        key = f"support_clearance[{i}]"
+        if sc.support not in by_name:
+            fail(f"{key}.support", f"unknown support {sc.support!r}; named supports: "
+                 f"{list(by_name)}")
+        if sc.support in [o.support for o in truth.support_clearance[:i]]:
+            fail(f"{key}.support", f"support {sc.support!r} has a clearance already; one "
+                 "entry per support")
+        if not sc.planes or len(set(sc.planes)) != len(sc.planes):
+            fail(f"{key}.planes", f"{sc.planes}: give each of x, y at most once, at least one")
+        (kxx, kxy), (kyx, kyy) = by_name[sc.support].lateral()[0]
+        if kxy or kyx:
+            fail(f"{key}.support", f"support {sc.support!r} has cross-coupled lateral "
+                 f"stiffness (kxy {kxy:g}, kyx {kyx:g} N/m); a clearance acts per plane")
+        for plane in sc.planes:
+            if not (kxx if plane == "x" else kyy) > 0:
+                fail(f"{key}.planes", f"support {sc.support!r} has no lateral stiffness in "
+                     f"the {plane} plane to put a clearance in")
     if truth.base_plate is not None:
         for i, name in enumerate(truth.base_plate.supports or []):
             if name not in supports:
@@ -340,9 +376,10 @@ def scaled_supports_rig(rig: Rig, truth: Truth) -> Rig:
 class VirtualRig:
     """The rig as the virtual test rig runs it: true model, structure and engine settings.
 
-    K (n, n) structural stiffness incl. the truth's support scaling and cross-coupling;
-    bearing_constant (a,) N m^2/A^2; unbalance [(node, m e kg m, phase deg)]; speed2_load
-    (n,) N/Hz^2 or None.
+    K (n, n) structural stiffness incl. the truth's support scaling and cross-coupling (the
+    linear truth: support clearances closed); bearing_constant (a,) N m^2/A^2; unbalance
+    [(node, m e kg m, phase deg)]; speed2_load (n,) N/Hz^2 or None; dead_band: the support
+    clearances' springs (None without any), which the engine runs on ``plant_K``.
     """
 
     rig: Rig
@@ -355,11 +392,47 @@ class VirtualRig:
     touchdown: Touchdown
     unbalance: list[tuple[str, float, float]]
     speed2_load: np.ndarray | None
+    dead_band: DeadBand | None = None
+
+    @property
+    def plant_K(self) -> np.ndarray:
+        """(n, n) N/m: the stiffness the engine integrates: K without the springs of the
+        supports' clearances (they act in the kernel beyond their gaps, ``dead_band``)."""
+        return self.K if self.dead_band is None else self.K - self.dead_band.engaged_K()
+
+
+def clearance_dead_band(rig: Rig, truth: Truth, model: Model) -> DeadBand | None:
+    """The :class:`~rotorcli.sim.engine.DeadBand` of the truth's support clearances (None
+    without any): per plane, the support node's DOF (minus the base plate's, if the support
+    stands on it) with the support's lateral stiffness in ``rig`` (the truth's support scaling
+    applied) and the gap."""
+    if not truth.support_clearance:
+        return None
+    by_name = {sp.name: sp for sp in rig.supports if sp.name}
+    bp = truth.base_plate
+    on_plate = set() if bp is None else (set(bp.supports) if bp.supports is not None
+                                         else set(by_name))
+    rows, ks, gaps = [], [], []
+    for sc in truth.support_clearance:
+        sp = by_name[sc.support]
+        (kxx, _), (_, kyy) = sp.lateral()[0]
+        i = model.node_index[sp.node]
+        for plane in sc.planes:
+            off = 0 if plane == "x" else 1
+            row = np.zeros(model.n_dof)
+            row[i + off] = 1.0
+            if sc.support in on_plate:
+                row[model.node_index[PLATE_NODES[0]] + off] -= 1.0
+            rows.append(row)
+            ks.append(kxx if plane == "x" else kyy)
+            gaps.append(sc.gap)
+    return DeadBand(np.array(rows), np.array(ks, dtype=float), np.array(gaps, dtype=float))
 
 
 def virtual_rig(rig: Rig, truth: Truth) -> VirtualRig:
     """Assemble the true model and the engine settings of ``truth`` (see module docstring)."""
-    model = assemble(base_plate_rig(scaled_supports_rig(rig, truth), truth))
+    scaled = scaled_supports_rig(rig, truth)
+    model = assemble(base_plate_rig(scaled, truth))
     if truth.base_plate is not None:  # external sensors stand on the plate (Section 7.3.1)
         ip = model.node_index[PLATE_NODES[0]]
         for r, ax in enumerate(model.external_axes):
@@ -398,7 +471,7 @@ def virtual_rig(rig: Rig, truth: Truth) -> VirtualRig:
     ub_src = truth.unbalance if truth.unbalance is not None else rig.unbalance
     unbalance = [(u.node, u.mass * u.radius, u.phase) for u in ub_src]
     return VirtualRig(rig, truth, model, K, bearings, amp, sensors, touchdown, unbalance,
-                      speed2_load(model, truth.aero))
+                      speed2_load(model, truth.aero), clearance_dead_band(scaled, truth, model))
 
 
 def modal_damping_matrix(M: np.ndarray, K: np.ndarray, C0: np.ndarray, ratio: float
