@@ -166,6 +166,17 @@ def feedback_matrix(A1: np.ndarray, B1: np.ndarray, C1: np.ndarray, D1: np.ndarr
         np.concatenate((B2 @ T1 @ C1, A2 + sign * B2 @ D1 @ E_C2), axis=1)), axis=0)
 
 
+def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Ad (n, n), Bd (n, m)): the exact zero-order-hold discretisation at ``dt`` s of
+    x' = A x + B u, from expm of [[A, B], [0, 0]] dt (scipy's ``cont2discrete``)."""
+    import scipy.linalg as sla
+
+    n, m = B.shape
+    em = np.vstack((np.hstack((A, B)), np.zeros((m, n + m))))
+    ms = sla.expm(dt * em)[:n]
+    return ms[:, :n], ms[:, n:]
+
+
 def c2d(K: SS, dt: float, method: str = "tustin") -> SS:
     """Discretisation at ``dt`` s, python-control's ``c2d`` (scipy.signal.cont2discrete)
     step for step: ``tustin`` (bilinear, alpha 1/2: I - A dt/2 solved for I + A dt/2, B dt
@@ -183,9 +194,7 @@ def c2d(K: SS, dt: float, method: str = "tustin") -> SS:
         cd = sla.solve(ima.transpose(), c.transpose()).transpose()
         dd = d + alpha * np.dot(c, bd)
     elif method == "zoh":
-        em = np.vstack((np.hstack((a, b)), np.zeros((m, n + m))))
-        ms = sla.expm(dt * em)[:n]
-        ad, bd, cd, dd = ms[:, :n], ms[:, n:], c, d
+        (ad, bd), cd, dd = zoh(a, b, dt), c, d
     else:
         raise ValueError(f"{method!r}: expected tustin or zoh")
     return SS(ad, bd, cd, dd, dt, inputs=K.input_labels, outputs=K.output_labels)

@@ -371,15 +371,10 @@ def closed_loop_matrix(pl: Plant, Ak: np.ndarray, Bk: np.ndarray, Ck: np.ndarray
 
 def plant_zoh(pl: Plant, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """(Ap (N, N), Bp (N, a)): the plant's exact zero-order-hold discretisation at ``dt`` s,
-    expm([[A, Bu], [0, 0]] dt)."""
-    import scipy.linalg as sla
+    expm([[A, Bu], [0, 0]] dt) (:func:`rotorcli.control.ss.zoh`)."""
+    from .ss import zoh
 
-    N, a = pl.n, pl.Bu.shape[1]
-    Mx = np.zeros((N + a, N + a))
-    Mx[:N, :N] = pl.A * dt
-    Mx[:N, N:] = pl.Bu * dt
-    E = sla.expm(Mx)
-    return E[:N, :N], E[:N, N:]
+    return zoh(np.asarray(pl.A, float), np.asarray(pl.Bu, float), dt)
 
 
 def digital_loop_matrix(pl: Plant, dt: float, Ad: np.ndarray, Bd: np.ndarray, Cd: np.ndarray,

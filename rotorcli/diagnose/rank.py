@@ -735,39 +735,18 @@ def screen(ctx: Context, current: Fit, eff: Effect, x0: np.ndarray, N: int, n_ef
     ``MIN_ABSOLUTE``). The starts come from a coarse search (plate frequency, support scale
     grids), so the estimate is local to the basin a fit would descend. Returns {skip, gain,
     fit (the start, as a Fit, for the ranking's table)}."""
-    w = weights(ctx)
     lo, hi = eff.bounds(ctx)
     x0 = np.clip(np.asarray(x0, float), lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
-
-    def stack(x: np.ndarray) -> np.ndarray | None:
-        try:
-            res, _ = evaluate(ctx, current.effects + [eff], current.params + [eff.to_phys(x)])
-        except (InputError, np.linalg.LinAlgError, ValueError):
-            return None
-        out = _stack(res, w)
-        return out if np.all(np.isfinite(out)) else None
-
-    r0 = stack(x0)
-    if r0 is None:
+    rss_min = gn_rss(ctx, current, [eff], [x0], h)
+    if not math.isfinite(rss_min):  # the model refuses the structure at or near x0
         return {"skip": False, "gain": math.nan, "fit": None}
-    cols = []
-    for j in range(len(x0)):
-        step = h if x0[j] + h <= hi[j] else -h
-        x = x0.copy()
-        x[j] += step
-        rj = stack(x)
-        if rj is None:
-            return {"skip": False, "gain": math.nan, "fit": None}
-        cols.append((rj - r0) / step)
-    J = np.column_stack(cols)
-    dx, *_ = np.linalg.lstsq(J, -r0, rcond=None)
-    rss_min = float(np.sum((r0 + J @ dx) ** 2))
     k_add = len(x0)
     need_bic = current.rss * (1.0 - math.exp(-(DELTA_BIC + k_add * math.log(max(n_eff, 2.0)))
                                              / max(n_eff, 1.0)))
     need = max(need_bic, MIN_EXPLAINED * ref, MIN_ABSOLUTE**2 * N)
     gain = current.rss - rss_min
     res, preds = evaluate(ctx, current.effects + [eff], current.params + [eff.to_phys(x0)])
+    r0 = _stack(res, weights(ctx))
     f = Fit(effects=current.effects + [eff], params=current.params + [eff.to_phys(x0)],
             sd=current.sd + [np.full(k_add, np.inf)], rss=float(r0 @ r0), residuals=res,
             preds=preds, nfev=k_add + 1, k=current.k + k_add,

@@ -195,34 +195,7 @@ def simulate(rs: ReducedSystem, theta: np.ndarray, d: RecordData,
     compiled pass in real arithmetic (:func:`_modal_scan`: 1.7 ms for 26 modes x 8000
     samples, a third of the per-mode ``lfilter`` loop with its complex products).
     """
-    return modal_run(rs, theta, d, actuator).y
-
-
-@dataclass(frozen=True)
-class ModalRun:
-    """One record simulated on the modal form (:func:`modal_run`): y (N, ny) m the outputs;
-    lam (m,) rad/s, V (m, m), W (m, a), Cv (ny, m) the eigen-decomposition
-    (:meth:`ReducedSystem.eigen_vectors`); sel (m',) the modes run (upper complex and real),
-    fac (m',) 2 or 1, mu (m',) e^{lambda h}, z (N, 2 m') their states [Re, Im]; d the record
-    as simulated (its current delayed by the actuator's delay), h s the sample interval."""
-
-    y: np.ndarray
-    lam: np.ndarray
-    V: np.ndarray
-    W: np.ndarray
-    Cv: np.ndarray
-    sel: np.ndarray
-    fac: np.ndarray
-    mu: np.ndarray
-    z: np.ndarray
-    d: RecordData
-    h: float
-
-
-def modal_run(rs: ReducedSystem, theta: np.ndarray, d: RecordData,
-              actuator: bool = True) -> ModalRun:
-    """:func:`simulate` with what it computed on the way (:class:`ModalRun`)."""
-    lam, V, W, Cv = rs.eigen_vectors(theta, actuator, d.bias_scale, d.bias_a)
+    lam, Cv, W = rs.eigen(theta, actuator, d.bias_scale, d.bias_a)
     h = 1.0 / d.fs
     if actuator and rs.ps.delay_s > 0:
         u2, e2 = delayed_input(d.u, d.edge, h, rs.ps.delay_s)
@@ -247,8 +220,7 @@ def modal_run(rs: ReducedSystem, theta: np.ndarray, d: RecordData,
                     np.ascontiguousarray(G.imag.T), np.ascontiguousarray(d.u, dtype=float),
                     extra)  # (N, 2 m') [Re, Im] of z
     Cs = Cv[:, sel] * fac  # (ny, m')
-    y = z @ np.vstack([Cs.real.T, -Cs.imag.T])
-    return ModalRun(y, lam, V, W, Cv, sel, fac, mu, z, d, h)
+    return z @ np.vstack([Cs.real.T, -Cs.imag.T])
 
 
 def modal_selection(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -225,12 +225,12 @@ class ReducedSystem:
         C = self.C0 + np.tensordot(d, self.dC, 1)
         return K, C, self.Bf * ki
 
-    def state_space(self, theta: np.ndarray, actuator: bool = True,
-                    bias_scale: np.ndarray | None = None, bias_a: float | None = None
-                    ) -> tuple[np.ndarray, np.ndarray]:
-        """The first-order system x' = A x + Bin i of :meth:`eigen`: (A (m, m), Bin (m, a)),
-        x = [q, q'] (m = 2r), plus the coil current per axis when the actuator has a
-        bandwidth (and ``actuator``): i' = w_c (i_demand - i)."""
+    def eigen(self, theta: np.ndarray, actuator: bool = True,
+              bias_scale: np.ndarray | None = None, bias_a: float | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Modal form of the first-order system: (lambda (m,) rad/s, Cv (ny, m), W (m, a))
+        with x = V z, Cv = [Cy 0] V and W = V^-1 B; m = 2r, plus a lag state per axis when
+        the actuator has a bandwidth (and ``actuator``): i' = w_c (i_demand - i)."""
         K, C, B = self.matrices(theta, bias_scale, bias_a)
         r = self.r
         a = B.shape[1]
@@ -247,30 +247,12 @@ class ReducedSystem:
             A[r:, :r] = -K
             A[r:, r:] = -C
             Bin = np.vstack([np.zeros_like(B), B])
-        return A, Bin
-
-    def eigen(self, theta: np.ndarray, actuator: bool = True,
-              bias_scale: np.ndarray | None = None, bias_a: float | None = None
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Modal form of the first-order system: (lambda (m,) rad/s, Cv (ny, m), W (m, a))
-        with x = V z, Cv = [Cy 0] V and W = V^-1 B; m = 2r, plus a lag state per axis when
-        the actuator has a bandwidth (and ``actuator``): i' = w_c (i_demand - i)."""
-        lam, V, W, Cv = self.eigen_vectors(theta, actuator, bias_scale, bias_a)
-        return lam, Cv, W
-
-    def eigen_vectors(self, theta: np.ndarray, actuator: bool = True,
-                      bias_scale: np.ndarray | None = None, bias_a: float | None = None
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`eigen` with the right eigenvectors: (lambda (m,), V (m, m), W (m, a),
-        Cv (ny, m)), A V = V diag(lambda) (:meth:`state_space`)."""
-        A, Bin = self.state_space(theta, actuator, bias_scale, bias_a)
-        r = self.r
         lam, V = sla.eig(A, overwrite_a=True, check_finite=False)
         W = np.linalg.solve(V, Bin)
         Cv = self.Cy @ V[:r]
         if self.outputs and self.ps.dsy is not None:
             Cv = Cv * self.ps.sensor_gain(theta)[:, None]
-        return lam, V, W, Cv
+        return lam, Cv, W
 
 
 def reduced_system(ps: ParamSystem, theta: np.ndarray, max_hz: float) -> ReducedSystem:
