@@ -4,7 +4,9 @@ Run: `.venv/bin/python benchmarks/bench_synth.py [--cli]`. Prints wall times (be
 several repeats) and, for the whole stages, the CPU time of the process and its children
 (the synthesis runs in a child process; on a shared machine the CPU time is the steadier
 figure) for: the reduction to the design model, the well-posedness checks, the gamma
-bisection over sb10fd (in-process and in the time-limited child process), the whole H-inf
+bisection over sb10fd (in-process with the swept norm at every step and decided by
+ab13dd alone, the latter confirmed and backed off as `synth hinf` runs it, and in the
+time-limited child process), the whole H-inf
 stage with verification on the full model, its parts (the full-model verification at every
 speed, the loop curves), the PD stage, the overhung rig's H-inf stage with plant-derived
 weights and its relaxation retries; the plant-derived defaults (PD gains, H-inf weights);
@@ -89,6 +91,8 @@ def main() -> None:
     t_wp, _ = best(lambda: H.check_well_posed(aug))
     scaled, _ = H.scale_plant(aug)
     t_bis, bis = best(lambda: H.bisect_gamma(scaled))
+    t_fast, fast = best(lambda: H.bisect_gamma(scaled, swept=False))
+    t_des, des = best(lambda: H.bisect_and_back_off(scaled, aug))
     t_child, _ = best(lambda: H.synthesise(scaled))
     t_hinf, c_hinf, ctrl = best_cpu(lambda: synth_hinf(model, text, w, speeds))
     t_pd, c_pd, _ = best_cpu(lambda: synth_pd(model, text, PDGains(), speeds))
@@ -114,6 +118,10 @@ def main() -> None:
     print(f"well-posedness checks             {t_wp:8.3f} s")
     print(f"gamma bisection ({len(bis.history)} sb10fd calls)  {t_bis:8.3f} s "
           f"(gamma {bis.gamma:.4g})")
+    print(f"  decided by ab13dd (swept=False) {t_fast:8.3f} s (same gammas: "
+          f"{str(fast.history) == str(bis.history)})")
+    print(f"bisection + confirmation + back-off {t_des:6.3f} s (gamma_opt {des.gamma_opt:.6g}, "
+          f"backed off {des.backed_off})")
     print(f"bisection in child process        {t_child:8.3f} s")
     print(f"synth hinf (with verification)    {t_hinf:8.3f} s, CPU {c_hinf:.3f} s (order "
           f"{ctrl.order}, gamma {ctrl.gamma:.4g}, verified {ctrl.verified})")

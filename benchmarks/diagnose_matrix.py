@@ -1,11 +1,15 @@
 """`make bench-diagnose`: `rotor diagnose` on rigs it was never tuned to (issue 15).
 
-Each case (:mod:`rotorcli.diagnose.cases`, seeds 1..N): a rig geometry (the thesis rig, the
+Each case (:mod:`rotorcli.diagnose.cases`, seeds 1..60, two support dead bands and a block of
+rotating cases: :func:`default_seeds`): a rig geometry (the thesis rig, the
 case-study-like rotor with a bearing and a shaft, or a randomly perturbed one), a truth
 that differs from the nominal YAML by random +-20 % parameter changes and by structure
 (modal damping; a twice finer mesh on the generated rigs), an identification on a clean
 PRBS record of that truth, then a diagnosis of two PRBS records (3 A, 2 A) carrying none,
-one or two library effects or one effect outside the library.
+one or two library effects or one effect outside the library; the rotating block's cases
+(:func:`~rotorcli.diagnose.cases.make_rotating_case`) are diagnosed on three balance-kind runs
+below the first critical and carry unbalance, rotor run-out, aero load, or unbalance +
+run-out (scored with the singles and pairs, and on their own: amount and angle errors).
 
 Prints the confusion matrix (true effect -> top-1 chosen), per-effect recall and
 precision, the false-positive rate on clean cases, the share of out-of-library cases left
@@ -13,12 +17,12 @@ precision, the false-positive rate on clean cases, the share of out-of-library c
 error before/after and the time, with PASS/FAIL lines for the issue's targets; writes
 everything to results/bench/diagnose.json.
 
-    .venv/bin/python benchmarks/diagnose_matrix.py [--cases 60] [--quick] [--jobs 2]
+    .venv/bin/python benchmarks/diagnose_matrix.py [--cases N] [--quick] [--jobs 2]
         [--only pair] [--seeds 18,21]
 
 ``--quick``: 10 cases. ``--only KIND`` (clean, single, pair, outside): of the seeds, run
 only the cases of that kind (their draw is unchanged: seed 18 is the same case either way);
-``--seeds``: an explicit list of seeds instead of 1..N. Cases run in ``--jobs`` processes
+``--seeds``: an explicit list of seeds; ``--cases N``: seeds 1..N. Cases run in ``--jobs`` processes
 (one BLAS thread each).
 """
 
@@ -45,12 +49,46 @@ def _one(seed: int) -> dict:
     from rotorcli.threads import apply
 
     apply(1)
-    from rotorcli.diagnose.cases import make_case, run_case
+    from rotorcli.diagnose.cases import case_for, run_case
 
     try:
-        return run_case(make_case(seed))
+        return run_case(case_for(seed))
     except Exception as exc:  # noqa: BLE001 - a crashed case is a result, reported as such
         return {"seed": seed, "error": f"{type(exc).__name__}: {exc}"}
+
+
+def default_seeds() -> list[int]:
+    """Seeds 1..60 (as they always were), two support dead bands (``DEAD_BAND_SEEDS``: seeds
+    1..60 draw none) and the rotating block (``ROTATING_SEEDS``: balance-kind records with
+    unbalance, run-out, aero load and unbalance + run-out on each geometry)."""
+    from rotorcli.diagnose.cases import DEAD_BAND_SEEDS, ROTATING_SEEDS
+
+    return list(range(1, 61)) + list(DEAD_BAND_SEEDS) + list(ROTATING_SEEDS)
+
+
+def rotating_metrics(rows: list[dict]) -> dict:
+    """Scores of the rotating cases: top-1 of the singles, both of the pairs, and per
+    rotating effect the median relative vector error, the median amount error and the
+    median |angle error| (deg) of its (amount, angle) pairs."""
+    import numpy as np
+
+    rot = [r for r in rows if "error" not in r and r.get("rotating")]
+    single = [r for r in rot if r["kind"] == "single"]
+    pair = [r for r in rot if r["kind"] == "pair"]
+    detail: dict[str, list] = defaultdict(list)
+    for r in rot:
+        for e, v in r.get("param_detail", {}).items():
+            detail[e] += v
+    return {"cases": len(rot),
+            "single_top1": (sum(r["top1"] == r["truth"][0] for r in single) / len(single)
+                            if single else None),
+            "pair_both": (sum(set(r["truth"]) <= set(r["chosen"]) for r in pair) / len(pair)
+                          if pair else None),
+            "exact": sum(set(r["truth"]) == set(r["chosen"]) for r in rot),
+            "params": {e: {"vector": float(np.median([x["vector"] for x in v])),
+                           "amount": float(np.median([x["amount"] for x in v])),
+                           "angle_deg": float(np.median([abs(x["angle_deg"]) for x in v])),
+                           "n": len(v)} for e, v in detail.items()}}
 
 
 def select(seeds: list[int], kind: str) -> list[int]:
@@ -112,6 +150,7 @@ def metrics(rows: list[dict]) -> dict:
         "confusion": {k: dict(v) for k, v in confusion.items()},
         "per_effect": per_effect,
         "seconds_per_case_median": float(np.median([r["seconds"] for r in ok])) if ok else None,
+        "rotating": rotating_metrics(rows),
     }
 
 
@@ -126,6 +165,13 @@ def report(m: dict, minutes: float, jobs: int) -> list[str]:
             return "  -  " if x is None else f"{x:5.2f}"
         lines.append(f"  {e:24s} {f(v['recall'])} / {f(v['precision'])} "
                      f"({v['tp']}, {v['fp']}, {v['fn']})")
+    rot = m.get("rotating") or {}
+    if rot.get("cases"):
+        lines += ["", f"rotating cases: {rot['cases']} ({rot['exact']} exactly right), singles "
+                  f"top-1 {rot['single_top1']}, pairs complete {rot['pair_both']}"]
+        for e, v in sorted(rot["params"].items()):
+            lines.append(f"  {e:24s} vector error {v['vector']:.3g}, amount {v['amount']:.3g}, "
+                         f"angle {v['angle_deg']:.3g} deg (median of {v['n']})")
     lines.append("")
     lines.append(f"clean false-positive rate {m['clean_false_positive_rate']}")
     lines.append(f"error before / after (median) {m['error_before_median']} / "
@@ -148,7 +194,8 @@ def report(m: dict, minutes: float, jobs: int) -> list[str]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", type=int, default=60)
+    ap.add_argument("--cases", type=int, default=None,
+                    help="seeds first-seed..first-seed+N-1 (default: default_seeds())")
     ap.add_argument("--quick", action="store_true", help="10 cases")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--first-seed", type=int, default=1)
@@ -158,8 +205,12 @@ def main() -> int:
     ap.add_argument("--out", default=str(ROOT / "results" / "bench" / "diagnose.json"))
     a = ap.parse_args()
     n = 10 if a.quick else a.cases
-    seeds = ([int(v) for v in a.seeds.split(",")] if a.seeds
-             else list(range(a.first_seed, a.first_seed + n)))
+    if a.seeds:
+        seeds = [int(v) for v in a.seeds.split(",")]
+    elif n is None:
+        seeds = default_seeds()
+    else:
+        seeds = list(range(a.first_seed, a.first_seed + n))
     if a.only:
         seeds = select(seeds, a.only)
     n = len(seeds)

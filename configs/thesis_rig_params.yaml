@@ -15,9 +15,11 @@ max_extra_stages: 0        # (an extra time stage here gains nothing: cost 1.824
 freeze_unidentifiable: true
 basis_max_hz: 2500
 frequency: {f_min_hz: 5, f_max_hz: 450, segment_s: 0.5, phase_weight: 0.3}
+# time-domain stages only: on this rig both frequency stages (bearings and supports, then
+# all factors) raise the time-domain error (6.41 -> 11.9 and 10.3: the nominal model lacks
+# the external sensor gains and the amplifier lag that the FRF fit then absorbs in the
+# bearing factors) and were rejected every time, so they cost 3 s and changed nothing
 stages:
-  - {domain: frequency, kinds: [bearing_kn, bearing_ki, support_lateral, support_rotational]}
-  - {domain: frequency}
   - {domain: time}
   - {domain: time}
 parameters:

@@ -380,10 +380,10 @@ def linear_calibration(plan: Plan, o: RundownOptions, up: P.SpinUp, drag: P.Drag
     res = simulate(plant, t_up, control_rate_hz=rate, record_rate_hz=rate,
                    speed_hz=lambda t: np.minimum(P.spinup_speed(t, up, drag), to_hz),
                    unbalance=plan.pattern, bearings=lin, amplifier=Amplifier(),
-                   touchdown=Touchdown(enabled=False), sensors=Sensors(), record_state=True,
+                   touchdown=Touchdown(enabled=False), sensors=Sensors(), record_rows=plant.Pb,
                    dead_band=plan.dead_band)
     (work or EngineWork()).add(res)
-    gap = res.eta @ plant.Pb.T
+    gap = res.rows
     peak = _radial_peak(gap, list(model.axes))
     pairs = contact_pairs(list(model.axes))
     radial = np.max([np.hypot(gap[:, x], gap[:, y]) for x, y, _ in pairs], axis=0)
@@ -563,6 +563,12 @@ class SpinCoast:
     touchdown_speed_hz: float | None
 
 
+def gap_and_rotor_rows(plant: Plant) -> np.ndarray:
+    """The modal rows (a + e, r) a run-down records: the bearing gaps Pb (a, r) m, then the
+    rotor displacements at the external sensors Pe (e, r) m, per modal displacement."""
+    return np.vstack([plant.Pb, plant.Pe])
+
+
 def spin_and_coast(plan: Plan, o: RundownOptions, up: P.SpinUp, drag: P.Drag, to_hz: float,
                    unbalance, ctrl: Controller | None, progress=None,
                    work: EngineWork | None = None) -> SpinCoast:
@@ -589,7 +595,8 @@ def spin_and_coast(plan: Plan, o: RundownOptions, up: P.SpinUp, drag: P.Drag, to
                    record_rate_hz=o.sample_rate_hz, speed_hz=sp, unbalance=unbalance,
                    speed2_load=plan.speed2_load, bearings=plan.bearings,
                    amplifier=plan.amplifier, touchdown=plan.touchdown, sensors=plan.sensors,
-                   controller=ctrl, seed=o.seed, record_state=True, progress=_speed_progress(
+                   controller=ctrl, seed=o.seed, record_rows=gap_and_rotor_rows(plan.plant),
+                   progress=_speed_progress(
                        progress or (lambda *a, **k: None), "spin-up and coast-down",
                        lambda k: now["speed"][min(int(k), len(now["speed"]) - 1)]),
                    cut=on_cut, cut_before_s=t_up, dead_band=plan.dead_band)
@@ -665,8 +672,7 @@ def run_rundown(plan: Plan, o: RundownOptions, speed_max_hz: float, controller=N
     theta = rotor_angle(sp, 1.0 / o.control_rate_hz)
     k_rec = int(round(o.control_rate_hz / o.sample_rate_hz)) * np.arange(len(res.time))
     th = theta[k_rec]
-    rotor = res.eta @ plan.plant.Pe.T
-    gap = res.eta @ plan.plant.Pb.T
+    gap, rotor = np.split(res.rows, [plan.plant.Pb.shape[0]], axis=1)
     ib = plan.bearings.bias_a if plan.bearings.bias_a is not None else model.bias_current
     ilim = (plan.bearings.current_limit_a if plan.bearings.current_limit_a is not None
             else model.current_limit)

@@ -18,6 +18,7 @@ Artifact "rotor-controller" v1 layout: root attrs ``kind``, ``verified``, ``reas
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass, field
@@ -102,16 +103,23 @@ def _check_rate(sample_rate_hz: float) -> float:
 
 def config_unbalance(config_text: str) -> list[tuple[str, float, float]]:
     """The rig config's unbalance set [(node, m e kg m, phase deg)] (empty if none/unparsable)."""
+    return list(_config_unbalance(config_text))
+
+
+@functools.lru_cache(maxsize=8)
+def _config_unbalance(config_text: str) -> tuple[tuple[str, float, float], ...]:
+    """:func:`config_unbalance`, remembered per text (a stage asks for it several times and
+    each parse validates the whole rig config)."""
     from .config import parse_rig
 
     if not config_text:
-        return []
+        return ()
     try:
         rig = parse_rig(config_text)
     except Exception:  # noqa: BLE001 - the model's own text; fall back on the default
-        return []
-    return [(u.node, float(u.mass) * float(u.radius), float(getattr(u, "phase", 0.0) or 0.0))
-            for u in (rig.unbalance or [])]
+        return ()
+    return tuple((u.node, float(u.mass) * float(u.radius),
+                  float(getattr(u, "phase", 0.0) or 0.0)) for u in (rig.unbalance or []))
 
 
 def _unbalance(unbalance_node: str | None, config_text: str) -> list[tuple[str, float, float]]:
@@ -137,14 +145,17 @@ def _finish(ctrl: Controller, model: Model, speeds_hz: np.ndarray, max_zone: str
             data: PlantData | None = None) -> Controller:
     """Verify ``ctrl`` at ``speeds_hz``, then its loop curves, notes and reasons."""
     data = PlantData(model) if data is None else data
-    v = _verify(ctrl, model, speeds_hz, max_zone, unbalance_node, progress, config_text, data)
+    _aside(ctrl, model, speeds_hz, data)
+    try:
+        v = _verify(ctrl, model, speeds_hz, max_zone, unbalance_node, progress, config_text,
+                    data)
+    except BaseException:
+        data.drop_aside()
+        raise
     ctrl.verification = v
     gap = np.asarray(getattr(model, "gap", np.nan), float)
     ctrl.gap_m = float(np.min(gap)) if gap.size else float("nan")
-    sp = np.unique([float(ctrl.design_speed_hz), float(np.min(speeds_hz)),
-                    float(np.max(speeds_hz))])
-    ctrl.loops = loop_curves(model, (ctrl.Kd.A, ctrl.Kd.B, ctrl.Kd.C, ctrl.Kd.D), ctrl.dt, sp,
-                             data=data)
+    ctrl.loops = _loops(ctrl, model, speeds_hz, data)
     imax = float(v.unb_current.max())
     lim = float(np.min(ctrl.current_limit))
     ctrl.notes.append(f"unbalance ({v.unbalance}): peak current demand {imax:.3g} A against "
@@ -159,6 +170,32 @@ def _finish(ctrl: Controller, model: Model, speeds_hz: np.ndarray, max_zone: str
         + ", ".join(f"{f:.2f} Hz (zeta {z:.3f})" for f, z in
                     zip(fc, v.modes_closed_zeta, strict=True) if z < 0.5))
     return ctrl
+
+
+def _loops(ctrl: Controller, model: Model, speeds_hz: np.ndarray, data: PlantData
+           ) -> LoopCurves:
+    """:func:`loop_curves` of ``ctrl`` at the design speed and the ends of ``speeds_hz``
+    (remembered in ``data`` per controller)."""
+    sp = np.unique([float(ctrl.design_speed_hz), float(np.min(speeds_hz)),
+                    float(np.max(speeds_hz))])
+    Kd = (ctrl.Kd.A, ctrl.Kd.B, ctrl.Kd.C, ctrl.Kd.D)
+    key = ("loops", sp.tobytes(), float(ctrl.dt)) + tuple(
+        (np.shape(x), np.asarray(x, float).tobytes()) for x in Kd)
+    return data.memo(key, lambda: loop_curves(model, Kd, ctrl.dt, sp, data=data))
+
+
+def _aside(ctrl: Controller, model: Model, speeds_hz: np.ndarray, data: PlantData) -> None:
+    """Start the sampled loop's poles at ``speeds_hz``, the rotor-mode shift
+    (:func:`rotor_mode_shift` at the design speed) and the loop curves (:func:`_loops`) of
+    ``ctrl`` in a child process (:meth:`PlantData.aside`): the work that the rest of the
+    verification (its frequency grids need the continuous loop's poles, computed here)
+    does not wait for."""
+    Kd = (ctrl.Kd.A, ctrl.Kd.B, ctrl.Kd.C, ctrl.Kd.D)
+    dt, Kc, sp0 = ctrl.dt, ctrl.Kc, ctrl.design_speed_hz
+    calls = [lambda d, sp=float(sp): d.digital_poles(sp, dt, Kd) for sp in speeds_hz]
+    calls.append(lambda d: rotor_mode_shift(model, Kc, sp0, d))
+    calls.append(lambda d: _loops(ctrl, model, speeds_hz, d))
+    data.aside(calls, ("digital", "rotor_mode", "loops"))
 
 
 def _reference(config_text: str) -> str:
@@ -229,10 +266,18 @@ def rotor_mode_shift(model: Model, Kc: H.SS, speed_hz: float = 0.0,
     0 to 1 (so that the pole is followed, not merely the nearest one taken): at each of the
     gains 0.05, 0.10, ..., 0.95 the eigenvalue nearest the previous one
     (:func:`nearest_eigenvalue`), at gain 1 the nearest of the whole spectrum. ``data``:
-    the model's :class:`PlantData` to reuse."""
+    the model's :class:`PlantData` to reuse (the result is remembered there, per
+    controller)."""
+    data = PlantData(model) if data is None else data
+    key = ("rotor_mode", float(speed_hz)) + tuple(
+        (np.shape(x), np.asarray(x, float).tobytes()) for x in (Kc.A, Kc.B, Kc.C, Kc.D))
+    return data.memo(key, lambda: _rotor_mode_shift(model, Kc, speed_hz, data))
+
+
+def _rotor_mode_shift(model: Model, Kc: H.SS, speed_hz: float, data: PlantData) -> dict:
+    """:func:`rotor_mode_shift`, computed."""
     from .control.verify import closed_loop_matrix
 
-    data = PlantData(model) if data is None else data
     pl = data.plant(speed_hz)
     lam, V = data.eig(speed_hz)
     # the open-loop rotor mode: the lowest mode with most of its kinetic energy in the rotor

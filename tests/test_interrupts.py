@@ -382,3 +382,35 @@ def test_pair_cut_between_its_renames_is_refused(tmp_path, monkeypatch):
         with pytest.raises(InputError, match="not written by the same run") as exc:
             check_run_set(p)
         assert str(out) in str(exc.value) and str(red) in str(exc.value)
+
+
+def test_interrupt_lost_in_a_callback_is_not_printed(monkeypatch):
+    """Seen: SIGTERM arriving inside a weakref callback printed "Exception ignored in ...
+    Traceback" (Python cannot propagate an exception from there; the stage stops on the
+    recorded signal instead). While a stage runs, such a lost Interrupted is dropped
+    quietly; any other unraisable exception still reaches the previous hook, which is put
+    back afterwards."""
+    from rotorcli.artifacts import Interrupted
+    from rotorcli.cli.common import _install_interrupts
+
+    class Raises:
+        def __init__(self, exc: BaseException):
+            self.exc = exc
+
+        def __del__(self):
+            raise self.exc
+
+    seen: list = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: seen.append(u.exc_value))
+    before = sys.unraisablehook
+    restore = _install_interrupts()
+    try:
+        Raises(Interrupted(signal.SIGTERM))
+        assert seen == []
+        Raises(ValueError("kept"))
+        assert [type(e) for e in seen] == [ValueError]
+    finally:
+        restore()
+    assert sys.unraisablehook is before
+    Raises(Interrupted(signal.SIGINT))  # outside a stage: reported as before
+    assert [type(e) for e in seen] == [ValueError, Interrupted]

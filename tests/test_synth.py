@@ -545,3 +545,96 @@ def test_relaxation_retry_started_ahead_changes_nothing(monkeypatch, second):
     assert out is passed and out.info["weights_relaxed"]["factor"] == S.RELAX_FACTOR
     assert len(prepared) == 2  # retry 1 and retry 2 (started ahead), nothing more
     assert cancelled == ([] if second == "raises" else [2])
+
+
+# ------------------------------------------------------------------------------------------
+# issue 21: the faster synth hinf path gives the same numbers
+
+
+@pytest.fixture(scope="module")
+def design_plant(model):
+    """(scaled, unscaled) augmented plant of the thesis weights on the bundled model."""
+    from rotorcli.control import hinf as H
+    from rotorcli.control.verify import reduced_plant
+    from rotorcli.control.weights import load_weights
+    from rotorcli.reduce import reduce
+
+    w = load_weights(CONFIGS / "thesis_rig_weights.yaml")
+    aug = H.augmented_plant(reduced_plant(reduce(model, "second-order", 1000.0), model, 0.0),
+                            w, list(model.axes), list(model.external_axes))
+    return H.scale_plant(aug)[0], aug
+
+
+def test_bisection_by_ab13dd_is_the_swept_one(design_plant, monkeypatch):
+    """The bisection decided by ab13dd's norm and confirmed by the swept norm tries the
+    same gammas and keeps the same controller as the one that sweeps at every step; when
+    ab13dd falls short (made to here: half its value), the confirmation notices it and the
+    swept bisection is the result."""
+    from rotorcli.control import hinf as H
+
+    scaled, aug = design_plant
+    swept = H.bisect_gamma(scaled, swept=True)
+    fast = H.bisect_gamma(scaled, swept=False)
+    assert str(fast.history) == str(swept.history)  # nan-safe: the same gammas and norms
+    assert fast.gamma == swept.gamma and len(swept.history) > 5
+    np.testing.assert_array_equal(fast.K.A, swept.K.A)
+    ref = H.design_at_backoff(swept, scaled, aug, 0.1)
+    des = H.bisect_and_back_off(scaled, aug, backoff=0.1)
+    assert (des.gamma_opt, des.gamma, des.backed_off) == (ref.gamma_opt, ref.gamma, True)
+    np.testing.assert_array_equal(des.K.C, ref.K.C)
+    assert ref.gamma_opt <= swept.gamma_requested * (1 + 1e-3)
+    true = H._ab13dd
+    monkeypatch.setattr(H, "_ab13dd", lambda sys: 0.5 * true(sys))
+    short = H.bisect_and_back_off(scaled, aug, backoff=0.0)
+    unconfirmed = H.bisect_gamma(scaled, swept=False)  # would accept what ab13dd says
+    swept_short = H.bisect_gamma(scaled, swept=True)  # the sweep sets the norms now
+    assert str(unconfirmed.history) != str(swept_short.history)
+    assert unconfirmed.gamma < 0.75 * swept_short.gamma  # ab13dd's halved norm kept
+    assert str(short.bisection.history) == str(swept_short.history)
+    assert short.gamma_opt == H.hinf_norm(H.lft(aug, H.unscale_controller(swept_short.K)))
+    assert short.gamma_opt == pytest.approx(ref.gamma_opt, rel=1e-3)  # the sweep's bound
+
+
+def test_plant_data_aside_same_entries_and_fallback(model):
+    """Entries computed in the aside child are the in-process ones bit for bit; a child
+    that fails leaves the entries to be computed here, and no child is left running."""
+    import multiprocessing as mp
+
+    from rotorcli.control.pd import PDGains, pd_state_space
+    from rotorcli.control.verify import PlantData
+
+    Kc = pd_state_space(PDGains(1e4, 12.0, 1650.0), model.ki)
+    from rotorcli.control import hinf as H
+
+    Kd = H.discretise(H.SS(*Kc), 1e-4)
+    Kd = (Kd.A, Kd.B, Kd.C, Kd.D)
+    ref = PlantData(model)
+    want = [ref.digital_poles(sp, 1e-4, Kd) for sp in (0.0, 150.0)]
+    data = PlantData(model)
+    data.aside([lambda d, sp=sp: d.digital_poles(sp, 1e-4, Kd) for sp in (0.0, 150.0)],
+               ("digital",))
+    assert data._aside is not None
+    got = [data.digital_poles(sp, 1e-4, Kd) for sp in (0.0, 150.0)]
+    assert data._aside is None and not mp.active_children()
+    for a, b in zip(got, want, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+    def fails(d):
+        raise np.linalg.LinAlgError("in the child")
+
+    bad = PlantData(model)
+    bad.aside([fails], ("digital",))
+    np.testing.assert_array_equal(bad.digital_poles(0.0, 1e-4, Kd), want[0])
+    bad.aside([lambda d: time.sleep(30)], ("digital",))
+    bad.drop_aside()
+    assert bad._aside is None and not mp.active_children()
+
+
+def test_synchronous_frf_does_not_depend_on_the_chunk(model):
+    from rotorcli.control.verify import synchronous_frf, unbalance_pattern
+
+    Fu, _ = unbalance_pattern(model, None)
+    sp = np.linspace(1.0, 150.0, 37)
+    a, b = (synchronous_frf(model, sp, Fu, chunk=c) for c in (5, 128))
+    for x, y in ((a.abs_w, b.abs_w), (a.rel_u, b.rel_u), (a.abs_d, b.abs_d)):
+        np.testing.assert_array_equal(x, y)

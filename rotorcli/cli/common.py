@@ -8,6 +8,7 @@ import json
 import math
 import os
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -113,6 +114,21 @@ def check_folder(folder: str | Path, inputs: Sequence[str | Path | None] = (), *
     return d
 
 
+def _quiet_lost_interrupt(hook: Callable[[Any], object]) -> Callable[[Any], object]:
+    """An unraisable hook that drops an :class:`~rotorcli.artifacts.Interrupted` which
+    Python could not propagate (the signal arrived inside a weakref callback or a
+    ``__del__``) instead of printing its traceback: the signal is recorded
+    (``received_interrupt``) and the stage stops on it; anything else goes to ``hook``."""
+    from ..artifacts import Interrupted
+
+    def quiet(unraisable: Any) -> object:
+        if isinstance(unraisable.exc_value, Interrupted):
+            return None
+        return hook(unraisable)
+
+    return quiet
+
+
 def _install_interrupts() -> Callable[[], None]:
     """SIGINT and SIGTERM raise rotorcli.artifacts.Interrupted while the stage runs (so its
     atomic writes clean up); returns the function that puts the previous handlers back. A
@@ -128,10 +144,13 @@ def _install_interrupts() -> Callable[[], None]:
         if old is not signal.SIG_IGN:
             previous[s] = old
             signal.signal(s, interrupt_handler)
+    hook = sys.unraisablehook
+    sys.unraisablehook = _quiet_lost_interrupt(hook)
 
     def restore() -> None:
         for s, old in previous.items():
             signal.signal(s, old if old is not None else signal.SIG_DFL)
+        sys.unraisablehook = hook
         reset_interrupts()
 
     return restore

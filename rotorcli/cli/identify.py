@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import typer
@@ -129,22 +130,36 @@ def identify(
         ident = identify(m, rig, prm, recs, progress=prog, require_convergence=False)
         ps = ident.system if ident.system is not None else param_system(m, rig, prm)
         m_id = identified_model(m, ps, ident.theta)
-        result = build_identified(rig, config_text, m_id)
-        red = reduce(m_id, "second-order", cutoff_hz)
-    freqs = natural_frequencies(m_id)
+        # the identified model's build (modes, Campbell, unbalance, SVs: LAPACK, which
+        # releases the GIL) on a second thread while this one reduces it and draws the
+        # fit figure (matplotlib): the same results, the two side by side on two cores
+        pool = ThreadPoolExecutor(1, thread_name_prefix="identify-build")
+        built = pool.submit(build_identified, rig, config_text, m_id)
+        try:
+            red = reduce(m_id, "second-order", cutoff_hz)
+            freqs = natural_frequencies(m_id)
+            rec0 = recs[0][1]
+            fig = fit_figure(rec0.time, rec0.current, ident_data_y(rec0, m),
+                             ident.sim_before[0], ident.sim_after[0], ident.output_labels,
+                             ident.fit_before, ident.fit_after)
+        except BaseException:
+            built.cancel()
+            pool.shutdown(wait=True)
+            raise
     prov = provenance(config_text + "\n---\n" + params_text,
                       inputs=[model, *records, *([params] if params else [])])
     prov = checked_provenance(prov, ident.failure)
     out, red_path, fig_path = (checked_path(p, not ident.failure) for p in
                                (output, Path(f"{stem}.reduced.h5"), Path(f"{stem}.fit.png")))
     prov = {**prov, **run_set_attrs(new_run_id(), [out, red_path])}
-    rec0 = recs[0][1]
-    with atomic_paths([out, red_path, fig_path]) as (tmp_out, tmp_red, tmp_fig):
-        write_identified(str(tmp_out), result, ident, ps, m, prov, freqs, params_text)
-        write_reduced(str(tmp_red), red, None, prov, config_text)
-        save_png(fit_figure(rec0.time, rec0.current, ident_data_y(rec0, m),
-                            ident.sim_before[0], ident.sim_after[0], ident.output_labels,
-                            ident.fit_before, ident.fit_after), tmp_fig)
+    try:
+        with atomic_paths([out, red_path, fig_path]) as (tmp_out, tmp_red, tmp_fig):
+            save_png(fig, tmp_fig)  # drawn while the build finishes
+            result = built.result()
+            write_identified(str(tmp_out), result, ident, ps, m, prov, freqs, params_text)
+            write_reduced(str(tmp_red), red, None, prov, config_text)
+    finally:
+        pool.shutdown(wait=True)
     s = summary(ident, m, ps, freqs)
     s["params_source"] = source
     biases = sorted({float(r.bias_current_a) for _, r in recs})

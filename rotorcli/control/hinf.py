@@ -17,10 +17,12 @@ full row rank, no imaginary-axis invariant zeros of P12 / P21, stabilisability a
 detectability), so an ill-posed weight set fails in milliseconds instead of hanging inside
 SLICOT. Then a gamma bisection over SLICOT ``sb10fd`` (:func:`bisect_gamma`) in which a
 gamma counts as achieved only if the *computed* closed-loop H-inf norm (SLICOT ``ab13dd``,
-cross-checked by a frequency sweep) is within ``accept`` of it: the gamma a solver reports is
-not trusted. Run in a child process with a time limit (:func:`synthesise`; with the
-back-off of :func:`design_at_backoff`, :func:`synthesise_design`), while the parent does
-the work that does not need the controller. Signals are
+cross-checked by a frequency sweep: at every step, or, as `synth hinf` runs it, on the
+best controller and the backed-off one, :func:`bisect_and_back_off`) is within ``accept``
+of it: the gamma a solver reports is not trusted. Run in a child process with a time
+limit (:func:`synthesise`; with the back-off of :func:`design_at_backoff`,
+:func:`synthesise_design`), while the parent does the work that does not need the
+controller. Signals are
 scaled (y in mm, state balancing ``tb01id``) for conditioning; the controller is scaled back.
 
 Post-processing as the thesis: removal of the dynamics faster than 1e4 rad/s by a
@@ -271,11 +273,31 @@ def hinf_norm(sys: SS, sweep: int = 400) -> float:
     """H-inf norm of a stable continuous system: SLICOT ab13dd, cross-checked (and bounded
     below) by the largest singular value on a frequency sweep that includes the pole
     frequencies. inf if unstable."""
-    import slycot
-
     lam = sys.poles()
     if sys.n and np.max(lam.real) >= 0:
         return float("inf")
+    return _checked_norm(sys, lam, _ab13dd(sys), sweep)
+
+
+def ab13dd_norm(sys: SS, sweep: int = 400) -> float:
+    """H-inf norm of a stable continuous system by SLICOT ab13dd alone, inf if unstable;
+    :func:`hinf_norm` (with its sweep) only where ab13dd fails. The sweep bounds the norm
+    below, so it can only raise ab13dd's value: this is :func:`hinf_norm` whenever ab13dd
+    is right (on the bundled designs the sweep stays 5e-6 to 2e-4 below it), at less than
+    half the cost on the design plant."""
+    lam = sys.poles()
+    if sys.n and np.max(lam.real) >= 0:
+        return float("inf")
+    val = _ab13dd(sys)
+    if sys.n and np.isfinite(val) and val > 0:
+        return float(val)
+    return _checked_norm(sys, lam, val, sweep)
+
+
+def _ab13dd(sys: SS) -> float:
+    """SLICOT ab13dd's H-inf norm of the stable ``sys``; 0 if it fails (or no states)."""
+    import slycot
+
     n, m, p = sys.n, sys.B.shape[1], sys.C.shape[0]
     val = 0.0
     if n:
@@ -284,6 +306,13 @@ def hinf_norm(sys: SS, sweep: int = 400) -> float:
                                    sys.C, sys.D)
         except Exception:  # noqa: BLE001 - fall back on the sweep
             val = 0.0
+    return val
+
+
+def _checked_norm(sys: SS, lam: np.ndarray, val: float, sweep: int) -> float:
+    """max(``val``, the largest singular value on the sweep and at DC) of the stable
+    ``sys`` with poles ``lam``."""
+    n = sys.n
     wmax = max(10 * float(np.abs(lam).max()) if n else 1.0, 1.0)
     w = np.concatenate([np.logspace(-2, np.log10(wmax), sweep), np.abs(lam.imag)])
     from .verify import ss_frf
@@ -321,19 +350,22 @@ class Bisection:
 
 
 def bisect_gamma(aug: Augmented, rtol: float = 1e-2, accept: float = 1e-3,
-                 gamma0: float = 1.0, max_iter: int = 60) -> Bisection:
+                 gamma0: float = 1.0, max_iter: int = 60, swept: bool = True) -> Bisection:
     """Gamma bisection over sb10fd; a gamma is kept only when the achieved closed-loop norm
     is <= gamma (1 + accept). Stops when upper/lower < 1 + rtol. Raises CheckFailed if no
-    gamma up to 1e12 works."""
+    gamma up to 1e12 works. ``swept``: each achieved norm by :func:`hinf_norm` (ab13dd and
+    the sweep), else by :func:`ab13dd_norm` (then the caller confirms the result with
+    :func:`hinf_norm`, as :func:`bisect_and_back_off` does)."""
     t0 = time.perf_counter()
     hist: list[tuple[float, float]] = []
+    norm = hinf_norm if swept else ab13dd_norm
 
     def attempt(g: float) -> tuple[SS | None, float]:
         K = _sb10fd(aug, g)
         if K is None:
             hist.append((g, float("nan")))
             return None, float("inf")
-        nrm = hinf_norm(lft(aug, K))
+        nrm = norm(lft(aug, K))
         hist.append((g, nrm))
         return (K, nrm) if nrm <= g * (1 + accept) else (None, nrm)
 
@@ -399,28 +431,61 @@ class Design:
 
 
 def design_at_backoff(bis: Bisection, scaled: Augmented, aug: Augmented, backoff: float,
-                      y_scale: float = Y_SCALE) -> Design:
+                      y_scale: float = Y_SCALE, gamma_opt: float | None = None) -> Design:
     """From the bisection ``bis`` on the ``scaled`` plant (:func:`scale_plant` of ``aug``):
-    the best controller unscaled and its norm on ``aug``, then, if ``backoff`` > 0, sb10fd
-    at gamma = (1 + backoff) x that norm, kept when its achieved norm on the scaled plant is
-    within 1e-3 of the target (a near-optimal H-inf controller is fragile)."""
+    the best controller unscaled and its norm on ``aug`` (``gamma_opt`` if already
+    computed), then, if ``backoff`` > 0, sb10fd at gamma = (1 + backoff) x that norm, kept
+    when its achieved norm on the scaled plant is within 1e-3 of the target (a near-optimal
+    H-inf controller is fragile). That norm is ab13dd's (:func:`ab13dd_norm`), confirmed by
+    the controller's :func:`hinf_norm` on ``aug`` (its reported norm, which the sweep may
+    only raise): kept only if that is within the same bound too (to 1e-9: the scaled and
+    unscaled loops' norms differ by rounding)."""
     K = unscale_controller(bis.K, y_scale)
-    gamma = hinf_norm(lft(aug, K))
+    gamma = hinf_norm(lft(aug, K)) if gamma_opt is None else gamma_opt
     out = Design(bis, K, gamma, gamma)
     if backoff > 0:
         out.target = gamma * (1 + backoff)
+        bound = out.target * (1 + 1e-3)
         Kb = _sb10fd(scaled, out.target)
-        out.backoff_norm = hinf_norm(lft(scaled, Kb)) if Kb is not None else float("inf")
-        if Kb is not None and out.backoff_norm <= out.target * (1 + 1e-3):
-            out.K = unscale_controller(Kb, y_scale)
-            out.gamma = hinf_norm(lft(aug, out.K))
-            out.backed_off = True
+        out.backoff_norm = ab13dd_norm(lft(scaled, Kb)) if Kb is not None else float("inf")
+        if Kb is not None and out.backoff_norm <= bound:
+            Ku = unscale_controller(Kb, y_scale)
+            g_b = hinf_norm(lft(aug, Ku))
+            if g_b <= bound * (1 + CONFIRM_RTOL):
+                out.K, out.gamma, out.backed_off = Ku, g_b, True
+            else:  # the sweep found more than ab13dd: not kept
+                out.backoff_norm = g_b
     return out
+
+
+#: relative slack of a norm confirmed on the unscaled plant against a bound met on the
+#: scaled one (the two loops are similar: their norms differ by rounding, ~1e-13 here)
+CONFIRM_RTOL = 1e-9
+
+
+def bisect_and_back_off(scaled: Augmented, aug: Augmented, rtol: float = 1e-2,
+                        accept: float = 1e-3, backoff: float = 0.1) -> Design:
+    """:func:`bisect_gamma` on ``scaled`` with ab13dd's norms (``swept=False``), its best
+    controller's norm on ``aug`` by :func:`hinf_norm` (the reported ``gamma_opt``), then
+    :func:`design_at_backoff`. If the sweep raised that norm above ab13dd's (ab13dd fell
+    short on the best controller), the bisection is repeated with the swept norm at every
+    step (``swept=True``, the slower original). The sweep only guards ab13dd: where ab13dd
+    is right, the gammas tried, the controllers and the norms are the same as with
+    ``swept=True`` (a shortfall on a controller the bisection later improved on is not
+    looked for: it could change the gammas tried, not the validity of the result)."""
+    bis = bisect_gamma(scaled, rtol, accept, swept=False)
+    gamma = hinf_norm(lft(aug, unscale_controller(bis.K)))
+    if gamma > bis.gamma * (1 + CONFIRM_RTOL):
+        t = bis.seconds
+        bis = bisect_gamma(scaled, rtol, accept, swept=True)
+        bis.seconds += t
+        gamma = None
+    return design_at_backoff(bis, scaled, aug, backoff, gamma_opt=gamma)
 
 
 def _bisect_and_back_off(scaled: Augmented, aug: Augmented, rtol: float, accept: float,
                          backoff: float) -> Design:
-    return design_at_backoff(bisect_gamma(scaled, rtol, accept), scaled, aug, backoff)
+    return bisect_and_back_off(scaled, aug, rtol, accept, backoff)
 
 
 def _child(conn, fn, args: tuple) -> None:

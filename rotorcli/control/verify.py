@@ -271,9 +271,12 @@ def full_frf(model: Model, freqs_hz: np.ndarray, speed_hz: float = 0.0,
 
 
 def synchronous_frf(model: Model, speeds_hz: np.ndarray, extra_forces: np.ndarray,
-                    chunk: int = 128) -> FRF:
+                    chunk: int = 16) -> FRF:
     """:class:`FRF` at frequency = speed for each of ``speeds_hz`` (k,) (the synchronous
-    response: each point its own speed's gyroscopic matrix), by batched direct solves."""
+    response: each point its own speed's gyroscopic matrix), by batched direct solves.
+    ``chunk``: speeds per batch; small, so that the batch's (chunk, n, n) complex temporaries
+    reuse the heap instead of being mapped fresh (and page-faulted) each time (at 128 speeds
+    and n = 100 a first call cost 6x the solves themselves; the results do not depend on it)."""
     speeds_hz = np.asarray(speeds_hz, float)
     M, C, G, K = mechanical_matrices(model)
     _, Kb, _ = _dynamic_parts(model, 0.0)
@@ -421,13 +424,22 @@ class PlantData:
     :meth:`poles` (``eigvals`` of the plant's A), :meth:`eig` (``eig``, with vectors),
     :meth:`synchronous` (:func:`synchronous_frf`); and, per controller, :meth:`closed_poles`
     (the continuous loop's eigenvalues, asked for by the stability test, the closed-loop
-    modes and the rotor-mode shift at the design speed) and :meth:`loop_poles`."""
+    modes and the rotor-mode shift at the design speed), :meth:`digital_poles` (the sampled
+    loop's), :meth:`loop_poles` (both) and a caller's own (:meth:`memo`). :meth:`aside`
+    computes some of them in a child process while this one does other work (the modal
+    FRFs' one check against direct solves then happens on the child's first grid for the
+    entries it makes, and on this process's for the others)."""
 
     def __init__(self, model: Model) -> None:
         self.model = model
         self._cache: dict = {}
+        self._aside = None  # (LimitedJob, kinds) of :meth:`aside`
 
     def _get(self, key: tuple, fn):
+        if key not in self._cache:
+            pending = getattr(self, "_aside", None)
+            if pending is not None and key[0] in pending[1]:
+                self._collect()
         if key not in self._cache:
             self._cache[key] = fn()
         return self._cache[key]
@@ -464,12 +476,62 @@ class PlantData:
         return self._get(key, lambda: np.linalg.eigvals(closed_loop_matrix(self.plant(sp),
                                                                             *Kc)))
 
+    def digital_poles(self, speed_hz: float, dt: float, Kd: tuple) -> np.ndarray:
+        """``eigvals`` of :func:`digital_loop_matrix` with ``Kd`` = (A, B, C, D) at
+        ``speed_hz`` and period ``dt`` s (remembered per controller, by its matrices)."""
+        sp = float(speed_hz)
+        Kd = tuple(np.asarray(x, float) for x in Kd)
+        key = ("digital", sp, float(dt)) + tuple((x.shape, x.tobytes()) for x in Kd)
+        return self._get(key, lambda: np.linalg.eigvals(digital_loop_matrix(
+            self.plant(sp), dt, *Kd, zoh=self.zoh(sp, dt))))
+
     def loop_poles(self, speed_hz: float, dt: float, Kc: tuple, Kd: tuple
                    ) -> tuple[np.ndarray, np.ndarray]:
         """:func:`loop_poles` at ``speed_hz`` from this data (the same matrices)."""
-        zd = np.linalg.eigvals(digital_loop_matrix(self.plant(speed_hz), dt, *Kd,
-                                                   zoh=self.zoh(speed_hz, dt)))
+        zd = self.digital_poles(speed_hz, dt, Kd)
         return self.closed_poles(speed_hz, Kc), zd
+
+    def memo(self, key: tuple, fn):
+        """``fn()`` remembered under ``key`` (a tuple whose first item names the kind of
+        entry, e.g. a caller's per-controller result; :meth:`aside` can compute it)."""
+        return self._get(key, fn)
+
+    def aside(self, calls: list, kinds: tuple[str, ...], timeout_s: float = 120.0) -> None:
+        """Compute the entries that the callables ``calls`` (each ``fn(data)`` calling
+        methods of this data) make, in a forked child process
+        (:class:`rotorcli.control.hinf.LimitedJob`), while this process does other work on
+        the other core; an entry of one of the ``kinds`` (its key's first item) asked for
+        later first takes the child's results. They are the same computations, so the same
+        values bit for bit. Where the platform cannot fork, or the child fails, is stopped
+        or runs out of time, nothing is taken from it: the entries are computed here when
+        asked for (a child's error is met again then)."""
+        import multiprocessing as mp
+
+        self.drop_aside()
+        if "fork" not in mp.get_all_start_methods():
+            return
+        from .hinf import LimitedJob
+
+        self._aside = (LimitedJob(_aside_entries, (self, list(calls)), timeout_s),
+                       tuple(kinds))
+
+    def drop_aside(self) -> None:
+        """Stop the :meth:`aside` child, if any, without taking its results."""
+        pending, self._aside = getattr(self, "_aside", None), None
+        if pending is not None:
+            pending[0].cancel()
+
+    def _collect(self) -> None:
+        """Take the :meth:`aside` child's entries (waiting for it), if there is one."""
+        pending, self._aside = getattr(self, "_aside", None), None
+        if pending is None:
+            return
+        try:
+            new = pending[0].wait()
+        except Exception:  # noqa: BLE001 - computed here instead when asked for
+            return
+        for key, value in new.items():
+            self._cache.setdefault(key, value)
 
     def synchronous(self, speeds_hz: np.ndarray, extra_forces: np.ndarray) -> FRF:
         sp = np.asarray(speeds_hz, float)
@@ -497,6 +559,15 @@ class PlantData:
             self.poles(sp)
         Fu, _ = unbalance_pattern(self.model, unbalance)
         self.synchronous(unbalance_speeds(speeds_hz, unb_points), Fu)
+
+
+def _aside_entries(data: PlantData, calls: list) -> dict:
+    """The entries that ``calls`` (each ``fn(data)``) add to ``data`` (run in the child
+    process of :meth:`PlantData.aside`)."""
+    before = set(data._cache)
+    for fn in calls:
+        fn(data)
+    return {k: v for k, v in data._cache.items() if k not in before}
 
 
 def unbalance_pattern(model: Model, unbalance: list[tuple[str, float, float]] | None
@@ -668,6 +739,14 @@ def _margins_interp(L: np.ndarray, freqs_hz: np.ndarray) -> dict:
             "gm_freq_hz": float(f_gm), "pm_freq_hz": float(f_pm)}
 
 
+def loop_sensitivity(G: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(S (f, a, a), L (f, a)) of :func:`closed_loop_responses` from the plant's response
+    ``G`` = rel_u (f, a, a) and the controller's ``K`` (f, a, a) alone (the margins and
+    |S| peaks need no other channel)."""
+    S = np.linalg.inv(np.eye(G.shape[1]) - G @ K)
+    return S, 1.0 / np.einsum("fii->fi", S) - 1.0
+
+
 def closed_loop_responses(fr: FRF, K: np.ndarray) -> dict:
     """Closed-loop frequency responses from the full-model FRF ``fr`` and the controller
     response ``K`` (f, a, a) (u = K y_rel):
@@ -680,11 +759,9 @@ def closed_loop_responses(fr: FRF, K: np.ndarray) -> dict:
     """
     a = fr.rel_u.shape[1]
     eye = np.eye(a)
-    GK = fr.rel_u @ K
-    S = np.linalg.inv(eye - GK)
+    S, L = loop_sensitivity(fr.rel_u, K)
     Sin = np.linalg.inv(eye - K @ fr.rel_u)
-    Sd = np.einsum("fii->fi", S)
-    out = {"S": S, "L": 1.0 / Sd - 1.0,
+    out = {"S": S, "L": L,
            "rel_u": fr.rel_u @ Sin, "abs_u": fr.abs_u @ Sin}
     u_d = K @ S @ fr.rel_d
     out["abs_d"] = fr.abs_d + fr.abs_u @ u_d
@@ -810,26 +887,27 @@ def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: 
         if progress:
             progress("verify", i, s_n)
         pl = data.plant(sp)
-        lam, zd = data.loop_poles(sp, dt, (Ak, Bk, Ck, Dk), (Ad, Bd, Cd, Dd))
+        lam = data.closed_poles(sp, (Ak, Bk, Ck, Dk))
         maxre[i] = lam.real.max()
-        rho[i] = np.abs(zd).max()
-        z_worst = complex(zd[np.argmax(np.abs(zd))])
         mod = data.modal(sp)  # its poles are the open-loop ones
         lam_ol = mod.lam if mod is not None else np.linalg.eigvals(pl.A)
         extra = np.abs(np.concatenate([lam.imag, lam_ol.imag])) / TWO_PI
         f = np.unique(np.concatenate([base, extra[(extra > 1) & (extra < 0.98 * fnyq)]]))
         fr = full_frf(model, f, float(sp), basis=basis, modal=mod)
         K = digital_frf(Ad, Bd, Cd, Dd, dt, f)
-        cl = closed_loop_responses(fr, K)
-        Sc = np.einsum("fii->fi", cl["S"])
+        S, L = loop_sensitivity(fr.rel_u, K)
+        Sc = np.einsum("fii->fi", S)
         s_dev = max(s_dev, float(np.abs(Sc - 1).max()))
         Sd = np.abs(Sc)
         for j in range(a):
-            mg = loop_margins(cl["L"][:, j], f)
+            mg = loop_margins(L[:, j], f)
             gm[i, j], gml[i, j], pm[i, j] = mg["gm_db"], mg["gm_lower_db"], mg["pm_deg"]
             k = int(np.argmax(Sd[:, j]))
             peak[i, j], peak_f[i, j] = Sd[k, j], f[k]
-        z_all.append(z_worst)
+    for i, sp in enumerate(speeds_hz):  # the sampled loop (perhaps computed aside)
+        zd = data.digital_poles(sp, dt, (Ad, Bd, Cd, Dd))
+        rho[i] = np.abs(zd).max()
+        z_all.append(complex(zd[np.argmax(np.abs(zd))]))
     # one reason per failure kind, naming the speeds where it holds (not one per speed)
     bad_c = np.nonzero(maxre >= 0)[0]
     if len(bad_c):
@@ -985,10 +1063,10 @@ def loop_curves(model: Model, Kd: tuple, dt: float, speeds_hz, n_freq: int = 600
         S, KS, L = (np.zeros((len(speeds_hz), len(fq), len(model.axes)), complex)
                     for _ in range(3))
         for i, sp in enumerate(speeds_hz):
-            cl = closed_loop_responses(full_frf(model, fq, float(sp), modal=modal[i]), K)
-            S[i] = np.einsum("fii->fi", cl["S"])
-            KS[i] = np.einsum("fii->fi", K @ cl["S"])
-            L[i] = cl["L"]
+            Si, L[i] = loop_sensitivity(full_frf(model, fq, float(sp), modal=modal[i]).rel_u,
+                                        K)
+            S[i] = np.einsum("fii->fi", Si)
+            KS[i] = np.einsum("fii->fi", K @ Si)
         return S, KS, L
 
     S, KS, L = curves(f)

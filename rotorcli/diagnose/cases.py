@@ -36,6 +36,16 @@ OUTSIDE_DRAWN = ("rub", "saturation", "slow_gain", "tone")
 OUTSIDE_NEW = ("structural_mode", "dead_band")
 OUTSIDE = OUTSIDE_DRAWN + OUTSIDE_NEW
 OUTSIDE_SEED = 20_000  # the new kinds' own generator: seed + OUTSIDE_SEED
+ROTATING_EFFECTS = ("unbalance", "rotor_runout", "aero_load")
+ROTATING_SEED = 30_000  # the rotating cases' own generator: seed + ROTATING_SEED
+# the rotating block: 3 geometries x (unbalance, run-out, aero load, unbalance + run-out)
+ROTATING_GEOMETRIES = ("thesis", "case_study", "random")
+ROTATING_PLAN = (("unbalance",), ("rotor_runout",), ("aero_load",),
+                 ("unbalance", "rotor_runout"))
+ROTATING_SEEDS = tuple(range(101, 101 + len(ROTATING_GEOMETRIES) * len(ROTATING_PLAN)))
+# the first two seeds after 60 whose drawn case is a support dead band (outside_kind)
+DEAD_BAND_SEEDS = (63, 78)
+BALANCE_FRACTIONS = (0.3, 0.6, 0.9)  # balance speeds / the rig's default balance speed
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 RATE = 2000.0
 NOISE = 0.1e-6
@@ -327,7 +337,9 @@ def _draw_kind(rng: np.random.Generator) -> str:
 
 
 def draw_kind(seed: int) -> str:
-    """The kind :func:`make_case` draws for ``seed`` (without building the case)."""
+    """The kind :func:`case_for` draws for ``seed`` (without building the case)."""
+    if seed in ROTATING_SEEDS:
+        return "single" if len(_rotating_plan(seed)[1]) == 1 else "pair"
     rng = np.random.default_rng(seed)
     _draw_geometry(rng)
     return _draw_kind(rng)
@@ -389,6 +401,136 @@ def make_case(seed: int, geometry: str | None = None, kind: str | None = None) -
     return case
 
 
+def _rotating_plan(seed: int) -> tuple[str, tuple[str, ...]]:
+    """(geometry, effects) of rotating case ``seed`` (one of ``ROTATING_SEEDS``)."""
+    k = ROTATING_SEEDS.index(seed)
+    return ROTATING_GEOMETRIES[k // len(ROTATING_PLAN)], ROTATING_PLAN[k % len(ROTATING_PLAN)]
+
+
+def case_for(seed: int) -> Case:
+    """The benchmark's case ``seed``: :func:`make_rotating_case` for ``ROTATING_SEEDS``,
+    else :func:`make_case` (seeds 1..60 as they always were)."""
+    return make_rotating_case(seed) if seed in ROTATING_SEEDS else make_case(seed)
+
+
+def rotor_mass(rig: dict[str, Any]) -> float:
+    """kg: the rotating member's translational mass (elements and discs) of rig mapping
+    ``rig``: the sum of its x-DOF block of the assembled mass matrix."""
+    from ..config import parse_rig
+    from ..fe.assembly import assemble
+
+    r = {k: v for k, v in rig.items() if k != "truth"}
+    m = assemble(parse_rig(yaml.safe_dump(r, sort_keys=False), "<case rig>"))
+    jx = [m.node_index[n] for n in m.rotor.nodes]
+    return float(m.M[np.ix_(jx, jx)].sum())
+
+
+def balance_speeds(rig: dict[str, Any]) -> list[float]:
+    """Hz: the rotating records' speeds, ``BALANCE_FRACTIONS`` of the rig's default balance
+    speed (0.85 x its first rotor mode at standstill, at most its top speed: below the
+    first critical, as open-loop runs on soft supports need)."""
+    from ..config import parse_rig
+    from ..measure import default_balance_speed
+
+    r = {k: v for k, v in rig.items() if k != "truth"}
+    top = default_balance_speed(parse_rig(yaml.safe_dump(r, sort_keys=False), "<case rig>"))
+    return [f * top for f in BALANCE_FRACTIONS]
+
+
+def _truth_node(nominal: dict[str, Any], truth_rig: dict[str, Any], node: str) -> str:
+    """The truth rig's name of nominal rotor node ``node`` (the generated truths have a
+    finer mesh: a disc keeps its name; other nodes R k map to R refine (k - 1) + 1)."""
+    for d, t in zip(nominal["discs"], truth_rig["discs"], strict=True):
+        if d["node"] == node:
+            return str(t["node"])
+    n_nom = sum(int(e.get("repeat", 1)) for e in nominal["members"][0]["elements"])
+    n_tr = sum(int(e.get("repeat", 1)) for e in truth_rig["members"][0]["elements"])
+    refine = n_tr // n_nom
+    k = int(node.lstrip("R"))
+    return f"R{refine * (k - 1) + 1}"
+
+
+def inject_rotating(name: str, truth: dict[str, Any], nominal: dict[str, Any],
+                    truth_rig: dict[str, Any], speeds: list[float], rng: np.random.Generator
+                    ) -> dict[str, float]:
+    """Add rotating effect ``name`` to ``truth`` with a random magnitude in a detectable
+    range; returns its true parameters in the diagnosis's names (nominal node names).
+
+    unbalance: m e = eps M_rotor per balancing plane (eps 2-6 um, angle uniform), at the
+    nominal's balancing planes (its declared unbalance nodes, else its two heaviest rotor
+    discs: :func:`~.effects.balancing_planes`); rotor_runout: 8-20 um per end at a random
+    phase; aero_load: c speed^2 at a random rotor disc, c such that the top speed's force
+    over the node's local stiffness is 4-10 um, at a random angle."""
+    rotor = str(nominal["members"][0].get("node_prefix", "R"))
+    if name == "unbalance":
+        planes = list(dict.fromkeys(str(u["node"]) for u in nominal.get("unbalance", [])))
+        if not planes:
+            discs = sorted((d for d in nominal["discs"] if str(d["node"]).startswith(rotor)),
+                           key=lambda d: -float(d["mass"]))[:2]
+            planes = [str(d["node"]) for d in discs]
+        mass = rotor_mass(nominal)
+        radius = 0.05
+        ub, out = [], {}
+        for p in planes:
+            me = float(rng.uniform(2e-6, 6e-6)) * mass
+            ang = float(rng.uniform(-180.0, 180.0))
+            ub.append({"node": _truth_node(nominal, truth_rig, p), "mass": me / radius,
+                       "radius": radius, "phase": ang})
+            out[f"unbalance_{p}"], out[f"angle_{p}"] = me, ang
+        truth["unbalance"] = ub
+        return out
+    if name == "rotor_runout":
+        axes = [a for b in nominal["magnetic_bearings"] for a in b["axes"]]
+        ro = [{"end": int(e), "amplitude": float(rng.uniform(8e-6, 2e-5)),
+               "phase": float(rng.uniform(-180.0, 180.0))} for e in sorted({a[1:] for a in axes})]
+        truth["runout"] = ro
+        out = {}
+        for r in ro:
+            out[f"amplitude_{r['end']}"], out[f"phase_{r['end']}"] = r["amplitude"], r["phase"]
+        return out
+    if name == "aero_load":
+        discs = [str(d["node"]) for d in nominal["discs"] if str(d["node"]).startswith(rotor)]
+        node = str(rng.choice(discs))
+        c = float(rng.uniform(4e-6, 1e-5)) * local_stiffness(nominal, node) / max(speeds) ** 2
+        ang = float(rng.uniform(-180.0, 180.0))
+        truth["aero"] = [{"node": _truth_node(nominal, truth_rig, node), "coefficient": c,
+                          "angle": ang}]
+        return {"coefficient": c, "angle": ang}
+    raise KeyError(name)
+
+
+def make_rotating_case(seed: int) -> Case:
+    """Rotating case ``seed`` (one of ``ROTATING_SEEDS``): its geometry and effects from the
+    fixed plan (:data:`ROTATING_PLAN` on each of :data:`ROTATING_GEOMETRIES`), everything
+    else (the random geometry, the truth's perturbation and modal damping, the effects'
+    magnitudes) from a generator of its own, ``seed + ROTATING_SEED``. Its records are
+    balance-kind runs (:func:`rotating_records`) with the truth's unbalance the case's
+    (none unless drawn)."""
+    geometry, effects = _rotating_plan(seed)
+    rng = np.random.default_rng(seed + ROTATING_SEED)
+    if geometry == "thesis":
+        nominal, params = thesis_rig(), thesis_params()
+        truth_rig = perturbed(nominal, rng)
+    else:
+        grng = np.random.default_rng(seed + ROTATING_SEED + 10_000)
+        nominal = generated_rig(grng, jitter=geometry == "random")
+        grng = np.random.default_rng(seed + ROTATING_SEED + 10_000)
+        truth_rig = perturbed(generated_rig(grng, refine=2, jitter=geometry == "random"), rng)
+        params = generated_params()
+    truth: dict[str, Any] = {"sensors": {"internal": {"noise": NOISE},
+                                         "external": {"noise": NOISE}},
+                             "modal_damping": float(rng.uniform(0.004, 0.012)),
+                             "unbalance": []}
+    speeds = balance_speeds(nominal)
+    case = Case(seed, geometry, nominal, truth_rig, params,
+                "single" if len(effects) == 1 else "pair", list(effects),
+                post={"rotating": speeds})
+    for name in effects:
+        case.expect[name] = inject_rotating(name, truth, nominal, truth_rig, speeds, rng)
+    truth_rig["truth"] = truth
+    return case
+
+
 # ------------------------------------------------------------------------------------------
 # records
 
@@ -405,12 +547,30 @@ def _measure(rig_map: dict[str, Any], bias: float, seed: int, duration: float,
         bias_current_a=bias, amplitude_a=amplitude))
 
 
+def rotating_records(case: Case, duration: float = 1.0) -> list:
+    """Balance-kind runs (open loop, 3 A bias, no input) of ``case``'s truth at the speeds
+    ``case.post['rotating']``, each ``duration`` s at 2 kHz after 1 s of settling."""
+    from ..config import parse_rig
+    from ..measure import MeasureOptions, measure
+    from ..sim.truth import parse_truth
+
+    rig = parse_rig(yaml.safe_dump(case.truth_rig, sort_keys=False), "<case truth>")
+    truth = parse_truth(rig)
+    return [measure(rig, truth, MeasureOptions(
+        test="balance", speed_hz=sp, duration_s=duration, settle_s=1.0, sample_rate_hz=RATE,
+        seed=case.seed * 7 + k, bias_current_a=3.0))
+        for k, sp in enumerate(case.post["rotating"])]
+
+
 def case_records(case: Case, duration: float = 1.0) -> list:
-    """The diagnosis records of ``case``: PRBS at 3 A and 2 A bias with its effects, the
-    outside-library ones applied to the rig (rub: clearance at a fraction of the clean
-    record's peak bearing displacement; saturation: current limit of the 3 A record's coils
-    a fraction of the test amplitude above the bias) or to the readings (slow gain: a
-    gain 1 + a sin(pi t / T + phi) on every channel; tone: a sine on one channel)."""
+    """The diagnosis records of ``case`` (a rotating case's: :func:`rotating_records`): PRBS
+    at 3 A and 2 A bias with its effects, the outside-library ones applied to the rig (rub:
+    clearance at a fraction of the clean record's peak bearing displacement; saturation:
+    current limit of the 3 A record's coils a fraction of the test amplitude above the
+    bias) or to the readings (slow gain: a gain 1 + a sin(pi t / T + phi) on every
+    channel; tone: a sine on one channel)."""
+    if "rotating" in case.post:
+        return rotating_records(case, duration)
     out = []
     for k, bias in enumerate((3.0, 2.0)):
         rig_map = copy.deepcopy(case.truth_rig)
@@ -501,24 +661,67 @@ def identified(case: Case, duration: float = 1.0):
 # scoring
 
 
+# (amount, angle) parameter pairs of the rotating effects, scored as one complex vector
+VECTOR_PARAMS = {"unbalance": ("unbalance_", "angle_"), "rotor_runout": ("amplitude_", "phase_"),
+                 "aero_load": ("coefficient", "angle")}
+
+
+def vector_errors(name: str, exp: dict[str, float], got: dict[str, float]
+                  ) -> list[dict[str, float]]:
+    """The (amount, angle) pairs of rotating effect ``name`` (``VECTOR_PARAMS``): per pair
+    {amount: relative error of the amount, angle_deg: the angle's error in degrees (wrapped
+    to +-180), vector: |a e^{j phi} - a0 e^{j phi0}| / a0}; missing fitted values skip a pair."""
+    amt, ang = VECTOR_PARAMS[name]
+    out = []
+    for k, a0 in exp.items():
+        if not k.startswith(amt):
+            continue
+        ka = ang + k[len(amt):]
+        if ka not in exp or k not in got or ka not in got or a0 == 0:
+            continue
+        z0 = a0 * np.exp(1j * math.radians(exp[ka]))
+        z = got[k] * np.exp(1j * math.radians(got[ka]))
+        out.append({"amount": abs(got[k] - a0) / abs(a0),
+                    "angle_deg": float((got[ka] - exp[ka] + 180.0) % 360.0 - 180.0),
+                    "vector": float(abs(z - z0) / abs(a0))})
+    return out
+
+
 def param_errors(case: Case, chosen: list[dict[str, Any]]) -> dict[str, float]:
     """{effect: median relative error of its fitted parameters against the truth} for the
     chosen effects that are in the case (damping ratio and mass of a plate are not scored:
-    the plate's mode is what the records see)."""
+    the plate's mode is what the records see; a rotating effect's amount and angle are
+    scored together, as the relative error of the vector: :func:`vector_errors`)."""
     out = {}
     for c in chosen:
         exp = case.expect.get(c["name"])
         if not exp:
             continue
+        got_all = {k: v.get("value") for k, v in c["params"].items()}
+        if c["name"] in VECTOR_PARAMS:
+            errs = [v["vector"] for v in vector_errors(c["name"], exp, got_all)]
+            if errs:
+                out[c["name"]] = float(np.median(errs))
+            continue
         errs = []
         for k, v in exp.items():
             if c["name"] == "base_plate" and k != "frequency_hz":
                 continue
-            got = c["params"].get(k, {}).get("value")
+            got = got_all.get(k)
             if got is not None and v != 0:
                 errs.append(abs(got - v) / abs(v))
         if errs:
             out[c["name"]] = float(np.median(errs))
+    return out
+
+
+def param_detail(case: Case, chosen: list[dict[str, Any]]) -> dict[str, list]:
+    """{rotating effect: :func:`vector_errors`} for the chosen rotating effects of the case."""
+    out = {}
+    for c in chosen:
+        if c["name"] in VECTOR_PARAMS and c["name"] in case.expect:
+            out[c["name"]] = vector_errors(c["name"], case.expect[c["name"]],
+                                           {k: v.get("value") for k, v in c["params"].items()})
     return out
 
 
@@ -545,6 +748,8 @@ def run_case(case: Case, duration: float = 1.0, ident_duration: float = 1.0
             "next_tests": s["next_tests"],
             "error_before": s["error_before"], "error_after": s["error_after"],
             "param_error": param_errors(case, d.chosen),
+            "param_detail": param_detail(case, d.chosen),
+            "rotating": "rotating" in case.post,
             "rejected": {c["name"]: c.get("rejected_because", [])
                          for c in s["candidates"][:4]},
             "rounds": [{"accepted": rd.accepted,

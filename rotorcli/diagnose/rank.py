@@ -69,6 +69,8 @@ PAIR_STARTS = 1      # joint fits per pair of candidates, likewise
 SCREEN_FRACTION = 0.25  # a structural candidate whose linearised gain is below this share
 #                         of the gain acceptance needs is not fitted (:func:`screen`)
 PAIR_TOP = 3         # pairs tried when no single candidate passed (:func:`pair_step`)
+SD_TOL = 0.1         # a fit stops once a step moves the parameters by < ~0.1 standard error
+#                      (:func:`fit_ftol`)
 
 
 @dataclass
@@ -109,6 +111,17 @@ def evaluate(ctx: Context, effects: list[Effect], params: list[np.ndarray]
     preds = [predict(ctx, i, spec) for i in range(len(ctx.records))]
     res = [ctx.measured(i) - preds[i] for i in range(len(ctx.records))]
     return res, preds
+
+
+def fit_ftol(n_eff: float, k: int) -> float:
+    """Relative cost tolerance of a fit matched to the data: moving the parameters by ``c``
+    standard errors from the optimum raises the RSS by about ``c^2 RSS / (n_eff - k)`` (the
+    covariance of :func:`fit`), so a step that lowers the cost by less than
+    ``SD_TOL^2 / (n_eff - k)`` of it is within ``SD_TOL`` standard errors of the optimum, and
+    its Delta BIC within ``SD_TOL^2`` of the optimum's. Finer steps (least_squares' default
+    1e-8, ~400 x finer on a record of n_eff ~ 400) only crawl along a poorly determined
+    valley or towards a bound; never looser than 1e-3 nor tighter than the default."""
+    return float(min(max(SD_TOL**2 / max(n_eff - k, 1.0), 1e-8), 1e-3))
 
 
 def _stack(res: list[np.ndarray], w: list[np.ndarray]) -> np.ndarray:
@@ -165,7 +178,7 @@ def fit(ctx: Context, effects: list[Effect], starts: list[list[np.ndarray]],
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             sol = least_squares(fun, x0, bounds=(lo, hi), x_scale="jac", diff_step=1e-4,
-                                max_nfev=max_nfev)
+                                max_nfev=max_nfev, ftol=fit_ftol(n_eff, len(x0)))
         nfev += sol.nfev
         if best is None or sol.cost < best.cost:
             best = sol
@@ -290,6 +303,67 @@ def _block_rss(r: np.ndarray, w: np.ndarray, m: np.ndarray) -> np.ndarray:
     return np.bincount(inv, weights=e[idx])
 
 
+def octave_bands(n: int) -> list[np.ndarray]:
+    """Bins of an n-sample block's rfft grouped into octave bands: [0], [1], [2, 3], [4..7],
+    ..., the last one closed at Nyquist ([32..64] for n = 128: the Nyquist bin alone, where
+    the sampled model is least exact, is no band of its own; seen: a true external sensor
+    scale refused at "1 kHz"); a list of index arrays."""
+    nb = n // 2 + 1
+    out, lo = [np.array([0])], 1
+    while lo < nb:
+        hi = min(2 * lo, nb)
+        if nb - hi == 1:
+            hi = nb
+        out.append(np.arange(lo, hi))
+        lo = hi
+    return out
+
+
+def band_products(ra: np.ndarray, rb: np.ndarray, w: np.ndarray, m: np.ndarray
+                  ) -> np.ndarray:
+    """(n_blocks, n_bands): the weighted inner product Re<ra, rb> of two (N, ny) signals
+    (m) per whole ``BLOCK`` of the samples where m (N,) is True and per octave band
+    (:func:`octave_bands`) of the block's spectrum, summed over channels (dimensionless;
+    by Parseval the bands of a block add up to its time-domain product)."""
+    idx = np.flatnonzero(m)
+    full = [b for b in np.unique(idx // BLOCK) if (b + 1) * BLOCK <= len(m)
+            and m[b * BLOCK:(b + 1) * BLOCK].all()]
+    bands = octave_bands(BLOCK)
+    if not full:
+        return np.zeros((0, len(bands)))
+    A, B = (np.fft.rfft(np.stack([r[b * BLOCK:(b + 1) * BLOCK] * w[None, :] for b in full]),
+                        axis=1) for r in (ra, rb))
+    X = np.real(A * np.conj(B))
+    X[:, 1:(BLOCK + 1) // 2] *= 2.0  # one-sided: the bins between DC and Nyquist count twice
+    e = X.sum(axis=2) / BLOCK
+    return np.stack([e[:, j].sum(axis=1) for j in bands], axis=1)
+
+
+def band_support(num: np.ndarray, den: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per octave band, the share ``a`` of an effect's change d of the residual that the
+    held-out residual r0 bears out, a = <r0, d> / <d, d> (1: the data show exactly the
+    change the effect predicts there, 0: none of it), and its standard error from the
+    block-to-block scatter of the ratio estimate. ``num`` = <r0, d>, ``den`` = <d, d>, each
+    (n_blocks, n_bands) (:func:`band_products`); returns (a, sd), each (n_bands,), sd inf
+    where the effect changes nothing."""
+    n = len(num)
+    tot = den.sum(axis=0)
+    ok = tot > 1e-12 * max(float(tot.sum()), 1e-300)
+    a = np.where(ok, num.sum(axis=0) / np.where(ok, tot, 1.0), 1.0)
+    e = num - a[None, :] * den
+    sd = np.sqrt((e**2).sum(axis=0) * n / max(n - 1, 1)) / np.where(ok, tot, 1.0)
+    return a, np.where(ok & (n >= 3), sd, np.inf)
+
+
+def inconsistent_bands(a: np.ndarray, sd: np.ndarray) -> np.ndarray:
+    """(n_bands,) bool: bands where the held-out data bear out less than ``KEEP_HELD_OUT``
+    of the effect's change (:func:`band_support`) and the share is more than ``Z_HELD_OUT``
+    standard errors below 1 (all of it, what a real effect's change would show). One-sided:
+    data that ask for more of the change than the fold's fit makes (a > 1: an effect larger
+    on the held-out record) still confirm the effect there."""
+    return (a < KEEP_HELD_OUT) & (1.0 - a > Z_HELD_OUT * sd)
+
+
 def held_out(ctx: Context, current: Fit, eff: Effect, full: Fit, n_eff: float
              ) -> dict[str, Any]:
     """Does ``eff`` lower the error on data it was not fitted on?
@@ -304,22 +378,38 @@ def held_out(ctx: Context, current: Fit, eff: Effect, full: Fit, n_eff: float
     ``full`` (the candidate fitted on everything) on those same samples: an effect that only
     fits because it is flexible does not carry over. Records the effect does not change
     (no prediction change on them: e.g. an at-rest effect on a rotating record) do not take
-    part. Returns {z, gain, in_sample_gain, keep, passed, folds}."""
+    part.
+
+    And it must hold band by band: in every octave band of the blocks' spectra the held-out
+    residual must bear out at least ``KEEP_HELD_OUT`` of the change the effect makes there
+    (:func:`band_support`, :func:`inconsistent_bands`; a sensor scale is one gain at every
+    frequency, a lag one corner). An effect that lowers a residual it does not describe
+    (a model gain error, a support dead band's amplitude-dependent modes) takes it off
+    where it can and adds to it elsewhere: seen, an amplifier lag that "explained" a dead
+    band's 60-110 Hz peak while the data bore out 31 % of what it changed at 125-230 Hz,
+    and an internal sensor scale whose change the data bore out at 62-230 Hz and not at
+    all below 47 Hz. Returns {z, gain, in_sample_gain, keep, passed, folds, band_support,
+    band_sd, bands_hz, inconsistent_hz}."""
     w = weights(ctx)
     d_all: list[np.ndarray] = []
+    num_all: list[np.ndarray] = []
+    den_all: list[np.ndarray] = []
     g_out = g_in = 0.0
     used = 0
     start = [_internal(ctx, eff, full.params[-1])]
     changed = [i for i in range(len(ctx.records)) if not np.allclose(
         full.residuals[i], current.residuals[i], rtol=0.0,
         atol=1e-6 * ctx.channel_scale(i).max())]
+    fs = ctx.records[changed[0]].sample_rate_hz if changed else 1.0
+    bands_hz = [(float(b[0] * fs / BLOCK), float(b[-1] * fs / BLOCK))
+                for b in octave_bands(BLOCK)]
     for train, test in folds(ctx, changed):
         live = [i for i in changed if test[i].any()]
         f = fit(ctx, [eff], [start], n_eff, mask=train, max_nfev=30,
                 fixed=(current.effects, current.params))
         if not math.isfinite(f.rss):
             return {"z": -math.inf, "gain": -math.inf, "in_sample_gain": 0.0, "keep": 0.0,
-                    "passed": False, "folds": used}
+                    "passed": False, "folds": used, "inconsistent_hz": []}
         used += 1
         for i in live:
             b0 = _block_rss(current.residuals[i], w[i], test[i])
@@ -328,15 +418,41 @@ def held_out(ctx: Context, current: Fit, eff: Effect, full: Fit, n_eff: float
             d_all.append(b0 - b1)
             g_out += float(np.sum(b0 - b1))
             g_in += float(np.sum(b0 - bf))
+            change = current.residuals[i] - f.residuals[i]
+            num_all.append(band_products(current.residuals[i], change, w[i], test[i]))
+            den_all.append(band_products(change, change, w[i], test[i]))
     d = np.concatenate(d_all) if d_all else np.zeros(0)
     if len(d) < 3:
         return {"z": 0.0, "gain": g_out, "in_sample_gain": g_in, "keep": 0.0,
-                "passed": False, "folds": used}
+                "passed": False, "folds": used, "inconsistent_hz": []}
     se = float(np.std(d, ddof=1)) / math.sqrt(len(d))
     z = float(np.mean(d) / se) if se > 0 else (math.inf if np.mean(d) > 0 else 0.0)
     keep = g_out / g_in if g_in > 0 else 0.0
+    a, sd = band_support(np.concatenate(num_all), np.concatenate(den_all))
+    bad = inconsistent_bands(a, sd)
     return {"z": z, "gain": g_out, "in_sample_gain": g_in, "keep": float(keep),
-            "passed": bool(z > Z_HELD_OUT and keep >= KEEP_HELD_OUT), "folds": used}
+            "passed": bool(z > Z_HELD_OUT and keep >= KEEP_HELD_OUT and not bad.any()),
+            "folds": used, "band_support": a.tolist(), "band_sd": sd.tolist(),
+            "bands_hz": bands_hz,
+            "inconsistent_hz": [bands_hz[j] for j in np.flatnonzero(bad)]}
+
+
+def _hz(bands: list[tuple[float, float]]) -> str:
+    """'0 Hz, 15.6 Hz, 31.2-46.9 Hz' for a list of (lo, hi) bands."""
+    return ", ".join(f"{lo:.3g} Hz" if lo == hi else f"{lo:.3g}-{hi:.3g} Hz" for lo, hi in bands)
+
+
+def held_out_reason(ho: dict[str, Any]) -> str:
+    """Why :func:`held_out` refused a candidate, for its ``rejected_because``."""
+    out = (f"held-out check failed: gain on unseen data {ho['z']:.2g} standard errors "
+           f"(needs > {Z_HELD_OUT:g}), keeps {100 * ho['keep']:.2g}% of its in-sample gain "
+           f"(needs >= {100 * KEEP_HELD_OUT:g}%)")
+    if ho.get("inconsistent_hz"):
+        out += (f"; the unseen data bear out less than {100 * KEEP_HELD_OUT:g}% of the "
+                f"change it makes at "
+                f"{_hz(ho['inconsistent_hz'])} (by > {Z_HELD_OUT:g} standard errors): it "
+                "does not hold in every band")
+    return out
 
 
 def off_null(ctx: Context, eff: Effect, fit_: Fit) -> float:
@@ -448,10 +564,7 @@ def rank_round(ctx: Context, current: Fit, library: list[Effect],
             c["significant"] = True
             acc = c["name"]
             break
-        c["rejected_because"].append(
-            f"held-out check failed: gain on unseen data {ho['z']:.2g} standard errors "
-            f"(needs > {Z_HELD_OUT:g}), keeps {100 * ho['keep']:.2g}% of its in-sample gain "
-            f"(needs >= {100 * KEEP_HELD_OUT:g}%)")
+        c["rejected_because"].append(held_out_reason(ho))
     if acc is None:
         acc = pair_step(ctx, current, cands, fits, by, sig, n_eff, N, b0,
                         reference_rss if reference_rss is not None else current.rss)
@@ -616,7 +729,9 @@ def pair_step(ctx: Context, current: Fit, cands: list[dict[str, Any]], fits: dic
                 ho = held_out(ctx, alone, e, one, n_eff)
                 if not ho["passed"]:
                     reasons.append(f"{e.name}: held-out check failed ({ho['z']:.2g} "
-                                   "standard errors)")
+                                   "standard errors" + (", not borne out at " + _hz(
+                                       ho["inconsistent_hz"]) if ho.get("inconsistent_hz")
+                                       else "") + ")")
         c = {"name": f"{ea.name}+{eb.name}", "score": b0 - b1, "delta_bic": b0 - b1,
              "explained": explained, "rss_after": f.rss,
              "added_params": f.k - current.k, "error_after": math.sqrt(f.rss / N),

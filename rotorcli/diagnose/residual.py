@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 from scipy import signal
+from scipy.signal import lfilter
 
 from ..errors import InputError
 from ..fe.assembly import Model
@@ -191,13 +192,22 @@ def _zoh_delay(A: np.ndarray, B: np.ndarray, T: float, delay: float
     return Phi, Ga, P1 @ G0, m
 
 
-def _dsim(Phi: np.ndarray, Ga: np.ndarray, Gb: np.ndarray, m: int, u: np.ndarray
-          ) -> np.ndarray:
-    """States (N, r) of x[k+1] = Phi x[k] + Ga u[k-m] + Gb u[k-m-1], x[0] = 0."""
-    N = u.shape[0]
+MODAL_COND = 1e8  # above this condition number of Phi's eigenvectors, step the recursion
+
+
+def _delayed(u: np.ndarray, m: int) -> np.ndarray:
+    """(N, a): u delayed by m samples (zeros before)."""
     ud = np.zeros_like(u)
-    if m < N:
-        ud[m:] = u[:N - m]
+    if m < u.shape[0]:
+        ud[m:] = u[:u.shape[0] - m]
+    return ud
+
+
+def _dsim_loop(Phi: np.ndarray, Ga: np.ndarray, Gb: np.ndarray, m: int, u: np.ndarray
+               ) -> np.ndarray:
+    """States (N, r) by stepping the recursion sample by sample (:func:`_dsim`)."""
+    N = u.shape[0]
+    ud = _delayed(u, m)
     w = ud @ Ga.T
     w[1:] += ud[:-1] @ Gb.T
     x = np.zeros((N, Phi.shape[0]))
@@ -207,6 +217,37 @@ def _dsim(Phi: np.ndarray, Ga: np.ndarray, Gb: np.ndarray, m: int, u: np.ndarray
         xk = xk @ PT + w[k]
         x[k + 1] = xk
     return x
+
+
+def _dsim(Phi: np.ndarray, Ga: np.ndarray, Gb: np.ndarray, m: int, u: np.ndarray,
+          C: np.ndarray | None = None) -> np.ndarray:
+    """States (N, r) of x[k+1] = Phi x[k] + Ga u[k-m] + Gb u[k-m-1], x[0] = 0, or with ``C``
+    (ny, r) the outputs x C^T (N, ny).
+
+    In Phi's eigenvector basis (Phi = V diag(lam) V^-1) the recursion is one first-order
+    filter per mode, z_j[k+1] = lam_j z_j[k] + (V^-1 (Ga u[k-m] + Gb u[k-m-1]))_j, run by
+    :func:`scipy.signal.lfilter` (compiled) instead of N Python steps; a real input makes a
+    complex pair's modes conjugate, so one of each pair is filtered and counted twice. Round-
+    off grows with cond(V) (1.5e4 on the thesis rig: 2e-13 of the peak); beyond
+    ``MODAL_COND`` (a nearly defective Phi) the recursion is stepped instead."""
+    lam, V = np.linalg.eig(Phi)
+    if not np.all(np.isfinite(lam)) or np.linalg.cond(V) > MODAL_COND:
+        x = _dsim_loop(Phi, Ga, Gb, m, u)
+        return x if C is None else x @ C.T
+    keep = lam.imag >= 0.0  # LAPACK returns a pair as exact conjugates, real ones with 0
+    Vi = np.linalg.inv(V)[keep]
+    ud = _delayed(np.asarray(u, float), m)
+    q = (Vi @ Ga) @ ud.T
+    q[:, 1:] += (Vi @ Gb) @ ud[:-1].T
+    z = np.empty_like(q)
+    for j, lj in enumerate(lam[keep]):
+        if lj.imag == 0.0:
+            z[j] = lfilter([0.0, 1.0], [1.0, -lj.real], q[j].real)
+        else:
+            z[j] = lfilter([0.0, 1.0], [1.0, -lj], q[j])
+    Vk = V[:, keep] * np.where(lam[keep].imag > 0.0, 2.0, 1.0)[None, :]
+    out = Vk if C is None else C @ Vk
+    return np.real(out @ z).T
 
 
 def _plant(ctx: Context, i: int, struct: tuple, bandwidth_hz: float | None, inputs: str):
@@ -239,9 +280,9 @@ def current_response(ctx: Context, i: int, spec: Spec) -> np.ndarray:
         rec = ctx.records[i]
         A, B, C, D = _plant(ctx, i, spec.struct, spec.bandwidth_hz, "current")
         Phi, Ga, Gb, m = _zoh_delay(A, B, 1.0 / rec.sample_rate_hz, spec.delay_s)
-        x = _dsim(Phi, Ga, Gb, m, np.asarray(rec.current))
+        y = _dsim(Phi, Ga, Gb, m, np.asarray(rec.current), C)
         _limit(ctx._sim)
-        ctx._sim[key] = x @ C.T
+        ctx._sim[key] = y
     return ctx._sim[key]
 
 
@@ -364,7 +405,7 @@ def nonlinear_response(ctx: Context, i: int) -> np.ndarray:
                              np.where(red.gap > 0, red.gap, 1.0))
             A2, B2, C2, D2 = _plant(ctx, i, struct, None, "force")
             Phi2, Ga2, Gb2, m2 = _zoh_delay(A2, B2, h, 0.0)
-            out = _dsim(Phi2, Ga2, Gb2, m2, f3) @ C2.T + f3 @ D2.T
+            out = _dsim(Phi2, Ga2, Gb2, m2, f3, C2) + f3 @ D2.T
         _limit(ctx._nl, 100)
         ctx._nl[key] = out
     return ctx._nl[key]

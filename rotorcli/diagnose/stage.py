@@ -311,6 +311,54 @@ def next_tests(ctx: Context, chosen: list[str], unexplained: list[dict[str, Any]
     return out
 
 
+HELD_OUT_PREFIX = "held-out check failed"
+
+
+def blocked(rd: rank.Round) -> dict[str, Any] | None:
+    """The best candidate (Delta BIC) of round ``rd`` refused by the held-out check alone
+    (it passed every in-sample test), or None."""
+    out = [c for c in rd.candidates if not c.get("pair") and c["rejected_because"]
+           and all(r.startswith(HELD_OUT_PREFIX) for r in c["rejected_because"])]
+    return max(out, key=lambda c: c["delta_bic"]) if out else None
+
+
+def revisit_pair(ctx: Context, prev: rank.Fit, sig: dict[str, Any], rd_prev: rank.Round,
+                 name: str, lib: list[Effect]) -> rank.Round | None:
+    """Round ``rd_prev`` (from ``prev``, which accepted one effect A) taken again as the pair
+    A + ``name``: a candidate the next round refused by the held-out check alone (``sig``
+    the signatures ``rd_prev`` started from, ``lib`` the effects).
+
+    The held-out check holds the effects already chosen at their values, and A's were fitted
+    without ``name``: when the two overlap (a run-out fitted alone takes up part of an
+    unbalance's 1x response, issue 15) the newcomer is refitted beside a distorted A and
+    fails on unseen data. Fitted jointly, the pair is accepted only by the pair step's own
+    tests (:func:`rank.pair_step`: the joint fit's in-sample tests, each member's Delta BIC
+    beside the other, bounds, "no effect", and each member's held-out check with the other
+    held at the joint fit). Returns the round with the pair accepted, or None."""
+    acc = rd_prev.accepted
+    by = {c["name"]: c for c in rd_prev.candidates}
+    if acc is None or "+" in acc or name not in by or name not in rd_prev.fits:
+        return None
+    cands = [dict(by[acc]), dict(by[name])]
+    for c in cands:
+        c["rejected_because"] = list(c["rejected_because"])
+    fits = dict(rd_prev.fits)
+    effects = {e.name: e for e in lib}
+    N = sum(r.size for r in prev.residuals)
+    n_eff = rd_prev.n_eff
+    b0 = rank.bic(prev.rss, N, n_eff, prev.k)
+    ctx.extra["current"] = (list(prev.effects), list(prev.params))
+    try:
+        got = rank.pair_step(ctx, prev, cands, fits, effects, sig, n_eff, N, b0,
+                             rank.dynamic_rss(ctx, prev))
+    finally:
+        ctx.extra.pop("current", None)
+    if got is None:
+        return None
+    cands.insert(0, cands.pop([c["name"] for c in cands].index(got)))
+    return rank.Round(prev.rss, n_eff, cands, fits, got)
+
+
 def run(model: Model, records: list[Record], rig_text: str = "",
         effects: list[Effect] | None = None, progress: Progress = _noop,
         params: ParamsFile | None = None, hold: set[str] | None = None) -> Diagnosis:
@@ -327,6 +375,7 @@ def run(model: Model, records: list[Record], rig_text: str = "",
     rounds: list[rank.Round] = []
     reasons: dict[str, str] = {}
     ambiguous: list[tuple[str, list[str]]] = []
+    history: list[tuple[rank.Fit, dict[str, Any]]] = []  # (fit, signatures) before each round
     for k in range(rank.MAX_EFFECTS):
         if len(current.effects) >= rank.MAX_EFFECTS:
             break
@@ -337,8 +386,18 @@ def run(model: Model, records: list[Record], rig_text: str = "",
         ref_rss = rank.dynamic_rss(ctx, current)
         rd = rank.rank_round(ctx, current, lib, sig, reference_rss=ref_rss)
         rounds.append(rd)
+        if rd.accepted is None and history:
+            nb = blocked(rd)
+            again = (revisit_pair(ctx, *history[-1], rounds[-2], nb["name"], lib) if nb
+                     else None)
+            if again is not None:
+                current, sig = history.pop()
+                reasons.pop(rounds[-2].accepted, None)
+                rd = again
+                rounds.append(rd)
         if rd.accepted is None:
             break
+        history.append((current, sig))
         n_before = len(current.effects)
         current = rd.fits[rd.accepted]
         c = rd.candidates[0]

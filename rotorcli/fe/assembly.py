@@ -16,11 +16,11 @@ magnetic bearings' negative stiffness acting on the relative rotor-minus-shaft d
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
 
-from ..config import Rig
 from .elements import (
     DOF_NAMES,
     disc_matrices,
@@ -29,6 +29,9 @@ from .elements import (
     section_properties,
     stiffness_matrix,
 )
+
+if TYPE_CHECKING:
+    from ..config import Rig
 
 X, Y, THETA, PHI = range(4)
 

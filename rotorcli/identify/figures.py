@@ -42,5 +42,10 @@ def fit_figure(t: np.ndarray, u: np.ndarray, y: np.ndarray, y_nom: np.ndarray,
         ax.set_xlabel("time (s)")
     axes[0][0].legend(fontsize=7, loc="upper right")
     fig.suptitle("PRBS response: measured, nominal and identified model (Figures 6.7-6.9)")
-    fig.tight_layout()
+    # fixed margins (room for the panel titles and the left column's tick labels) rather
+    # than tight_layout, whose layout pass is a third drawing of every text (the saved
+    # figure is cropped to its content anyway)
+    top = 1.0 - 0.6 / (2.2 * rows)  # the suptitle: about 0.6 in
+    fig.subplots_adjust(left=0.07, right=0.985, bottom=0.45 / (2.2 * rows) + 0.02,
+                        top=top, hspace=0.36, wspace=0.14)
     return fig

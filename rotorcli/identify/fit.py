@@ -19,6 +19,10 @@ try:  # scipy's private trust-region-reflective module: see _fast_trf_svd
     from scipy.optimize._lsq import trf as _trf
 except ImportError:  # pragma: no cover - a scipy that moved it: keep its own SVD
     _trf = None
+try:  # scipy's own step rules of its '2-point' differences: see fd_jacobian
+    from scipy.optimize._numdiff import _adjust_scheme_to_bounds, _compute_absolute_step
+except ImportError:  # pragma: no cover - a scipy that moved them: its own differences
+    _adjust_scheme_to_bounds = _compute_absolute_step = None
 
 from ..config import Rig
 from ..errors import CheckFailed, InputError
@@ -33,7 +37,7 @@ from .data import (
     welch_frf,
     welch_h,
 )
-from .error import fit_table, offset_free
+from .error import fit_table
 from .model import (
     ParamSystem,
     ReducedSystem,
@@ -235,6 +239,8 @@ def _fast_trf_svd() -> Iterator[None]:
 STAGE_FTOL = {"time": 1e-8, "frequency": 1e-5}
 #: most threads that evaluate a stage's finite-difference Jacobian columns (:func:`_fd_map`)
 MAX_FD_WORKERS = 4
+#: relative step of the stages' forward differences (scipy's ``diff_step``)
+DIFF_STEP = 1e-4
 
 
 def fd_workers() -> int:
@@ -261,32 +267,126 @@ def _fd_map() -> Iterator[dict[str, object]]:
         yield {"workers": pool.map}
 
 
+class _LastEval:
+    """``fun`` that remembers its latest argument and value (the solver's own evaluations,
+    on one thread): the forward differences of :func:`fd_jacobian` start from it."""
+
+    def __init__(self, fun: Callable[[np.ndarray], np.ndarray]) -> None:
+        self.fun = fun
+        self.x: np.ndarray | None = None
+        self.f: np.ndarray | None = None
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        f = np.atleast_1d(self.fun(x))
+        self.x, self.f = np.array(x, copy=True), f
+        return f
+
+    def at(self, x: np.ndarray) -> np.ndarray:
+        """fun(x): the remembered value if ``x`` is the latest argument."""
+        if self.x is None or not np.array_equal(x, self.x):
+            return self(x)
+        assert self.f is not None
+        return self.f
+
+
+def fd_jacobian(fun: Callable[[np.ndarray], np.ndarray], lower: np.ndarray,
+                upper: np.ndarray, diff_step: float, mapper: Callable = map
+                ) -> tuple[Callable, Callable] | None:
+    """(fun', jac) for ``least_squares(fun', x0, jac=jac, ...)``: scipy's '2-point'
+    Jacobian (m, n) with ``diff_step`` within ``bounds=(lower, upper)``, the same steps
+    (scipy's own step rules), the same columns (f(x + h_i e_i) - f(x)) / dx_i and the same
+    memory layout (a transposed (n, m) array), so the same fit bit for bit; but each
+    column is differenced and stored on the thread that evaluated it (``mapper``, e.g.
+    :func:`_fd_map`'s pool) instead of in series on the solver's thread afterwards (two
+    passes and a copy of the m x n matrix: about 20 ms an iteration on the thesis rig's
+    128000 x 23, a third of the iteration). ``fun'`` is ``fun`` remembering its latest
+    value, from which the differences start. None where scipy's step rules are not
+    importable (the caller then passes jac='2-point')."""
+    if _compute_absolute_step is None or _adjust_scheme_to_bounds is None:
+        return None
+    last = _LastEval(fun)
+    lb = np.asarray(lower, float)
+    ub = np.asarray(upper, float)
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        x0 = np.asarray(x, float)
+        f0 = last.at(x0)
+        h = _compute_absolute_step(diff_step, x0, f0, "2-point")
+        h, _ = _adjust_scheme_to_bounds(x0, h, 1, "1-sided", lb, ub)
+        Jt = np.empty((x0.size, f0.size))
+
+        def column(i: int) -> None:
+            x1 = np.copy(x0)
+            x1[i] = x0[i] + h[i]
+            df = np.atleast_1d(fun(x1)) - f0
+            np.divide(df, (x0[i] + h[i]) - x0[i], out=Jt[i])
+
+        for _ in mapper(column, range(x0.size)):
+            pass
+        return Jt.T
+
+    return last, jac
+
+
 def _residual_time(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData]) -> np.ndarray:
-    parts = []
+    """The time stages' residual (sum_k N_k ny,): per record, the offset-free output error
+    (:func:`.error.offset_free`) over each channel's scale, / sqrt(N_k), time-major. (In
+    place on the simulated outputs and into one output array: the same numbers as
+    ``np.concatenate`` of the per-record expressions.)"""
+    out = np.empty(sum(d.y.size for d in data))
+    i0 = 0
     for d in data:
-        e = offset_free(simulate(rs, theta, d) - d.y) / d.scale
-        parts.append(e.ravel() / np.sqrt(len(d.y)))
-    return np.concatenate(parts)
+        e = simulate(rs, theta, d)  # a fresh (N, ny) array, worked on in place
+        e -= d.y
+        e -= e.mean(axis=0)
+        e /= d.scale
+        e /= np.sqrt(len(d.y))
+        out[i0:i0 + e.size] = e.ravel()
+        i0 += e.size
+    return out
+
+
+@dataclass(frozen=True)
+class _FreqTarget:
+    """What a frequency stage's residual takes of one record's measured FRF, fixed for the
+    stage (:func:`_freq_target`): H_safe (F, ny, a) the measured H (zeros replaced by
+    1e-300), w (F, ny, a) the bins' weights, sigma (F, ny, a) m/A, floor (F, ny, a) m/A
+    = |H| with the noise bias removed, plus sigma."""
+
+    H_safe: np.ndarray
+    w: np.ndarray
+    sigma: np.ndarray
+    floor: np.ndarray
+
+
+def _freq_target(d: RecordData) -> _FreqTarget:
+    """:class:`_FreqTarget` of record ``d`` (its ``frf``, with the stage's ``model_weight``)."""
+    assert d.frf is not None
+    snr = d.frf.model_weight if d.frf.model_weight is not None else d.frf.weight
+    w = np.where(snr >= MIN_SNR, np.minimum(snr, MAX_SNR), 0.0)
+    w = w / np.sqrt(max(np.sum(w**2), 1e-300))
+    sg = d.frf.sigma
+    hm = np.sqrt(np.maximum(np.abs(d.frf.H) ** 2 - sg**2, 0.0))  # noise bias removed
+    return _FreqTarget(np.where(d.frf.H == 0, 1e-300, d.frf.H), w, sg, hm + sg)
 
 
 def _residual_freq(rs: ReducedSystem, theta: np.ndarray, data: list[RecordData],
-                   opts) -> np.ndarray:
+                   opts, targets: list[_FreqTarget] | None = None) -> np.ndarray:
+    """The frequency stages' residual: per record, the weighted log-magnitude and phase
+    error of the simulated outputs' H1 estimate against the measured one (module
+    docstring). ``targets``: :func:`_freq_target` of each record, computed once per stage
+    (the same numbers; default: from ``data`` on each call)."""
     parts = []
-    for d in data:
-        assert d.frf is not None
+    if targets is None:
+        targets = [_freq_target(d) for d in data]
+    for d, tg in zip(data, targets, strict=True):
         ys = simulate(rs, theta, d)
         Hs = welch_h(d.u, ys, d.fs, opts.segment_s, opts.f_min_hz, opts.f_max_hz)
-        ratio = Hs / np.where(d.frf.H == 0, 1e-300, d.frf.H)
-        snr = d.frf.model_weight if d.frf.model_weight is not None else d.frf.weight
-        w = np.where(snr >= MIN_SNR, np.minimum(snr, MAX_SNR), 0.0)
-        w = w / np.sqrt(max(np.sum(w**2), 1e-300))
-        sg = d.frf.sigma
-        hm = np.sqrt(np.maximum(np.abs(d.frf.H) ** 2 - sg**2, 0.0))  # noise bias removed
-        lm = np.log((np.abs(Hs) + sg) / (hm + sg))
+        ratio = Hs / tg.H_safe
+        lm = np.log((np.abs(Hs) + tg.sigma) / tg.floor)
         ph = np.angle(ratio) * opts.phase_weight
-        parts += [(w * lm).ravel(), (w * ph).ravel()]
+        parts += [(tg.w * lm).ravel(), (tg.w * ph).ravel()]
     return np.concatenate(parts)
-
 
 
 def _reporting(fun: Callable[[np.ndarray], np.ndarray], progress: Progress, stage: str,
@@ -395,17 +495,23 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
                                fo.f_max_hz).H
                 d.frf.model_weight = np.abs(H0) / d.frf.sigma
 
-            def fun(x: np.ndarray, rs: ReducedSystem = rs) -> np.ndarray:
-                return _residual_freq(rs, full(x), data, fo)
+            targets = [_freq_target(d) for d in data]
+
+            def fun(x: np.ndarray, rs: ReducedSystem = rs,
+                    targets: list[_FreqTarget] = targets) -> np.ndarray:
+                return _residual_freq(rs, full(x), data, fo, targets)
         budget = params.max_nfev * (1 + len(fi) // 10) * (len(fi) + 1)
         fun = _reporting(fun, progress, f"stage {k + 1} ({st.domain})", budget)
         try:
             with _fast_trf_svd(), _fd_map() as workers:
-                res = least_squares(fun, x0, bounds=(lower[fi], upper[fi]), x_scale="jac",
-                                    diff_step=1e-4,
+                fd = fd_jacobian(fun, lower[fi], upper[fi], DIFF_STEP,
+                                 workers.get("workers", map))
+                how = (dict(jac="2-point", diff_step=DIFF_STEP, **workers) if fd is None
+                       else dict(jac=fd[1]))
+                res = least_squares(fun if fd is None else fd[0], x0,
+                                    bounds=(lower[fi], upper[fi]), x_scale="jac",
                                     max_nfev=params.max_nfev * (1 + len(fi) // 10),
-                                    xtol=1e-6, ftol=STAGE_FTOL[st.domain], gtol=1e-8,
-                                    **workers)
+                                    xtol=1e-6, ftol=STAGE_FTOL[st.domain], gtol=1e-8, **how)
         except (np.linalg.LinAlgError, ValueError) as exc:
             raise CheckFailed(f"stage {k + 1} ({st.domain}) failed: {exc}") from None
         theta_start = theta.copy()
@@ -462,7 +568,9 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
         return _residual_time(rs_fin, th, data)
 
     r0 = ffun(theta)
-    J = _jacobian(ffun, theta, np.arange(P), r0, central=True)
+    with _fd_map() as workers:  # its 2 P columns on the fit's threads: the same J
+        J = _jacobian(ffun, theta, np.arange(P), r0, central=True,
+                      mapper=workers.get("workers", map))
     # a factor on a bound of any stage is that bound, not an estimate: held fixed (as the
     # frozen ones) in the covariance of the others
     bound = final_at_bound(results, theta, ps.names)

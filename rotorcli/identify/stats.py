@@ -22,19 +22,28 @@ POLISH_HALVINGS = 3
 
 
 def _jacobian(fun: Callable[[np.ndarray], np.ndarray], theta: np.ndarray, idx: np.ndarray,
-              r0: np.ndarray, central: bool = False, rel: float = 1e-5) -> np.ndarray:
-    """Finite-difference Jacobian of ``fun`` at ``theta`` in the factors ``idx``."""
-    J = np.empty((len(r0), len(idx)))
-    for c, i in enumerate(idx):
+              r0: np.ndarray, central: bool = False, rel: float = 1e-5,
+              mapper: Callable = map) -> np.ndarray:
+    """Finite-difference Jacobian (m, len(idx)) of ``fun`` (m,) at ``theta`` (P,) in the
+    factors ``idx``, steps ``rel`` x max(|theta_i|, 1e-3). ``mapper``: how the columns'
+    evaluations are run (e.g. a thread pool's ``map``, as :func:`.fit._fd_map` gives the
+    fit): each column is its own evaluations, so the same Jacobian, bit for bit, as in
+    series."""
+    idx = [int(i) for i in idx]
+
+    def column(i: int) -> np.ndarray:
         step = rel * max(abs(theta[i]), 1e-3)
         tp = theta.copy()
         tp[i] += step
         if central:
             tm = theta.copy()
             tm[i] -= step
-            J[:, c] = (fun(tp) - fun(tm)) / (2 * step)
-        else:
-            J[:, c] = (fun(tp) - r0) / step
+            return (fun(tp) - fun(tm)) / (2 * step)
+        return (fun(tp) - r0) / step
+
+    J = np.empty((len(r0), len(idx)))
+    for c, col in enumerate(mapper(column, idx)):
+        J[:, c] = col
     return J
 
 

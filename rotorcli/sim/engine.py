@@ -193,7 +193,7 @@ class SimResult:
     + controller, before delay and clipping); internal (N, ai) m; external (N, e) m; speed_hz
     (N,); contacts: dict of (k,) arrays time_s, speed_hz, bearing (end index), penetration_m
     (peak), force_n (peak normal), angle_deg (direction at the peak), duration_s; eta, deta
-    (N, r) modal state if requested.
+    (N, r) modal state if requested; rows (N, m): ``record_rows`` @ eta if requested.
     """
 
     time: np.ndarray
@@ -210,6 +210,7 @@ class SimResult:
     eta: np.ndarray | None = None
     deta: np.ndarray | None = None
     info: dict = field(default_factory=dict)
+    rows: np.ndarray | None = None
 
     @property
     def touchdown(self) -> bool:
@@ -367,6 +368,7 @@ def simulate(
     cut: Callable[[float], np.ndarray] | None = None,
     cut_before_s: float | None = None,
     dead_band: DeadBand | None = None,
+    record_rows: np.ndarray | None = None,
 ) -> SimResult:
     """Integrate ``duration_s`` seconds and sample the outputs.
 
@@ -394,6 +396,12 @@ def simulate(
     dead_band: springs acting only beyond a gap (:class:`DeadBand`; ``plant`` built without
     them), forces evaluated in every RK4 stage like the touchdown contact; the step is set
     with them engaged.
+
+    record_rows: (m, r) modal rows (the basis's mode order, e.g. ``plant.Pb``): their
+    products with the modal displacements are recorded (SimResult.rows (N, m)), 8 bytes per
+    row and sample where ``record_state`` stores 16 per mode (a run-down's spin-up and
+    coast-down: 17 MB for the gaps and rotor displacements against 121 MB of modal state,
+    whose first touch of fresh memory costs the run time too).
     """
     from . import kernel
 
@@ -521,7 +529,10 @@ def simulate(
     out_int = np.zeros((n_rec, ai))
     out_ext = np.zeros((n_rec, ne))
     out_eta = np.zeros((n_rec if record_state else 0, r))
-    out_deta = np.zeros_like(out_eta)
+    out_deta = np.zeros(out_eta.shape)  # np.zeros: pages touched only when written
+    prow = (np.zeros((0, r)) if record_rows is None
+            else np.ascontiguousarray(np.asarray(record_rows, dtype=float).reshape(-1, r)[:, perm]))
+    out_rows = np.zeros((n_rec, prow.shape[0]))
     ev = np.zeros((100_000, kernel.N_EV))
     ev_n = np.zeros(2, dtype=np.int64)
 
@@ -553,6 +564,7 @@ def simulate(
         out_cur, out_int, out_ext, out_eta, out_deta, bool(record_state),
         ev, ev_n, perm.astype(np.int64), progress=progress, stop_k=stop_k,
         on_cut=on_cut if cut is not None else None, dead_band=(dbr, dbk, dbg),
+        rows=prow, out_rows=out_rows,
     )
     if status >= 0:
         from ..errors import CheckFailed
@@ -565,7 +577,7 @@ def simulate(
         n = len(speed) - 1
         n_rec = (n - rec_start + rec_every - 1) // rec_every
         out_cur, out_int, out_ext = out_cur[:n_rec], out_int[:n_rec], out_ext[:n_rec]
-        out_eta, out_deta = out_eta[:n_rec], out_deta[:n_rec]
+        out_eta, out_deta, out_rows = out_eta[:n_rec], out_deta[:n_rec], out_rows[:n_rec]
         info.update(cut_at)
     k_rec = rec_start + rec_every * np.arange(n_rec)
     m = int(ev_n[0])
@@ -587,4 +599,5 @@ def simulate(
         eta=out_eta if record_state else None, deta=out_deta if record_state else None,
         info={"w_max_rad_s": w_max, "modes": r, "simulated_s": n * dtc,
               "speed_profile_hz": speed, **info},
+        rows=out_rows if record_rows is not None else None,
     )

@@ -21,8 +21,11 @@ or may reach its touchdown clearance within the period (the stiff contact needs 
 
 The plant and controller matrices are dense and laid out so that the inner loops run over
 contiguous memory (column-by-column ``axpy`` of transposed matrices), which the compiler turns
-into SIMD instructions; the rotor-angle sines and cosines are taken once per RK4 stage time
-and combined with the fixed phases of the unbalances and run-outs by the angle-sum formulas.
+into SIMD instructions; so are the bearing and sensor projections Pb, Pi, Pe
+(:func:`dense_rows`: on the thesis rig's 28 modes the dense loops cost less than the CSR's
+gathers of their 40 of 112 entries); the rotor-angle sines and cosines are taken once per
+RK4 stage time and combined with the fixed phases of the unbalances and run-outs by the
+angle-sum formulas.
 
 A run can be *cut* at its first contact (:func:`run` ``stop_k``, ``on_cut``): the state is
 rolled back to the start of the period's integration and the caller gives the speed profile
@@ -63,7 +66,8 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
         gi, ge, ni, ne, lsb, roi, roe, seed,
         eta0, deta0,
         out_cur, out_int, out_ext, out_eta, out_deta, rec_state,
-        ev, ev_n, perm, block=BLOCK, progress=None, stop_k=0, on_cut=None, dead_band=None):
+        ev, ev_n, perm, block=BLOCK, progress=None, stop_k=0, on_cut=None, dead_band=None,
+        rows=None, out_rows=None):
     """Integrate ``n_ctrl`` control periods; returns -1, or the period where the state diverged.
 
     The compiled loop (:func:`_periods`) runs ``block`` periods per call and keeps the
@@ -100,7 +104,9 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     out_deta: mode i of the kernel's order in column perm[i]); ev (cap, 7) contact events,
     ev_n (2,) [events stored, events dropped]; perm (r,) int64; dead_band: None or (rows (m, r)
     modal rows in the kernel's mode order, stiffness (m,) N/m, gap (m,) m) of springs acting
-    only beyond their gaps (:class:`rotorcli.sim.engine.DeadBand`).
+    only beyond their gaps (:class:`rotorcli.sim.engine.DeadBand`); rows (m, r) modal rows in
+    the kernel's mode order and out_rows (n_rec, m): rows @ eta recorded with the outputs
+    (e.g. the bearing gaps and rotor displacements, instead of the whole modal state).
     """
     r = eta0.shape[0]
     a = bp.shape[0] - 1
@@ -122,10 +128,16 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     BdT = np.ascontiguousarray(Bd.T)
     CdT = np.ascontiguousarray(Cd.T)
     U = unbalance_modes(urows, ume, upsi)
+    PbD = dense_rows(bp, bix, bv, r)
+    PiD = dense_rows(ip_, iix, iv, r)
+    PeD = dense_rows(ep, eix, evv, r)
     if dead_band is None:
         dead_band = (np.zeros((0, r)), np.zeros(0), np.zeros(0))
     dbr, dbk, dbg = (np.ascontiguousarray(x, dtype=np.float64) for x in dead_band)
     dbr = dbr.reshape(-1, r)
+    if rows is None:
+        rows, out_rows = np.zeros((0, r)), np.zeros((out_cur.shape[0], 0))
+    rows = np.ascontiguousarray(rows, dtype=np.float64).reshape(-1, r)
     rci = np.ascontiguousarray(np.column_stack([roi[:, 0] * np.cos(roi[:, 1]),
                                                 roi[:, 0] * np.sin(roi[:, 1])])).reshape(-1, 2)
     rce = np.ascontiguousarray(np.column_stack([roe[:, 0] * np.cos(roe[:, 1]),
@@ -134,13 +146,13 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     while k < n_ctrl:
         k1 = min(k + block, n_ctrl)
         status = _periods(k, k1, nsub, nsub_c, dtc, rec_every, rec_start,
-                          kdiag, KoT, CT, GT, blk, bp, bix, bv, ip_, iix, iv, ep, eix, evv,
+                          kdiag, KoT, CT, GT, blk, PbD, PiD, PeD,
                           U, len(ume) > 0, f0, f2, omega, itest,
                           law, bias, bpar, ilim, wc, delay, td, pairs, clr, tdpar,
                           has_ctrl, AdT, BdT, CdT, Dd, cblk, gi, ge, ni, ne, lsb, rci, rce, seed,
                           out_cur, out_int, out_ext, out_eta, out_deta, rec_state, ev, ev_n,
                           perm, eta, deta, xc, buf, ip0, im0, in_contact, cur_ev, theta,
-                          int(stop_k), held, resume, snap, dbr, dbk, dbg)
+                          int(stop_k), held, resume, snap, dbr, dbk, dbg, rows, out_rows)
         if status <= -2:  # the first contact, period kc undone: the caller cuts the drive
             kc = -2 - status
             new = np.ascontiguousarray(on_cut(kc, float(ev[0, EV_T]), float(ev[0, EV_SPEED])),
@@ -185,6 +197,19 @@ def _lag_table(wc, dtc, ns):
     return out
 
 
+def dense_rows(indptr: np.ndarray, indices: np.ndarray, values: np.ndarray, r: int
+               ) -> np.ndarray:
+    """The dense (m, r) C-contiguous matrix of the CSR rows (indptr (m + 1,), indices,
+    values): the RK4 stages project on Pb and scatter the bearing forces back with dense,
+    contiguous loops (SIMD over the r modes), cheaper than the CSR's gathers at the thesis
+    rig's 40 of 112 entries."""
+    m = indptr.shape[0] - 1
+    out = np.zeros((m, r))
+    for j in range(m):
+        out[j, indices[indptr[j]:indptr[j + 1]]] = values[indptr[j]:indptr[j + 1]]
+    return np.ascontiguousarray(out)
+
+
 def unbalance_modes(urows: np.ndarray, ume: np.ndarray, upsi: np.ndarray) -> np.ndarray:
     """The unbalances' generalised force as two modal vectors U (2, r): with the rotor angle
     theta, speed Omega rad/s and acceleration alpha rad/s^2 the force is
@@ -203,7 +228,7 @@ def unbalance_modes(urows: np.ndarray, ume: np.ndarray, upsi: np.ndarray) -> np.
 
 @njit(cache=True, fastmath=FASTMATH)
 def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
-             kdiag, KoT, CT, GT, blk, bp, bix, bv, ip_, iix, iv, ep, eix, evv,
+             kdiag, KoT, CT, GT, blk, Pb, Pi, Pe,
              U, has_unb, f0, f2,
              omega, itest,
              law, bias, bpar, ilim, wc, delay,
@@ -213,20 +238,22 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
              out_cur, out_int, out_ext, out_eta, out_deta, rec_state,
              ev, ev_n, perm,
              eta, deta, xc, buf, ip0, im0, in_contact, cur_ev, theta_s,
-             stop_k, held, resume, snap, dbr, dbk, dbg):
+             stop_k, held, resume, snap, dbr, dbk, dbg, rows, out_rows):
     """Periods ``k0 .. k1 - 1`` of :func:`run`; the state arrays (eta, deta, xc, buf, ip0,
     im0, in_contact, cur_ev, theta_s (1,), held (3, a), resume (1,)) carry over from the
-    previous block and are updated in place. AdT, BdT, CdT: the controller's Ad, Bd, Cd
-    transposed; U (2, r), has_unb: :func:`unbalance_modes`; rci, rce (., 2) run-out
-    amplitude x (cos, sin) of its phase; dbr, dbk, dbg: the dead band (:func:`run`). Returns
-    -1, the period where the state diverged (>= 0), or -2 - k: the first contact in period
-    k < stop_k, its integration undone."""
+    previous block and are updated in place. Pb (a, r), Pi (ai, r), Pe (e, r):
+    :func:`dense_rows` of the CSR bp/bix/bv, ip_/iix/iv, ep/eix/evv of :func:`run`. AdT,
+    BdT, CdT: the controller's Ad, Bd, Cd transposed; U (2, r), has_unb:
+    :func:`unbalance_modes`; rci, rce (., 2) run-out amplitude x (cos, sin) of its phase;
+    dbr, dbk, dbg: the dead band, rows, out_rows: the recorded projections (:func:`run`).
+    Returns -1, the period where the state diverged (>= 0), or -2 - k: the first contact in
+    period k < stop_k, its integration undone."""
     if k0 == 0:
         np.random.seed(seed)  # noqa: NPY002 - numba's own generator, seeded per run
     r = eta.shape[0]
-    a = bp.shape[0] - 1
-    ai = ip_.shape[0] - 1
-    ne_ = ep.shape[0] - 1
+    a = Pb.shape[0]
+    ai = Pi.shape[0]
+    ne_ = Pe.shape[0]
     nb = pairs.shape[0]
     nc = AdT.shape[0]
     n_rec = out_cur.shape[0]
@@ -271,8 +298,8 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
             # -- sensors at t_k
             for j in range(ai):
                 s = 0.0
-                for p in range(ip_[j], ip_[j + 1]):
-                    s += iv[p] * eta[iix[p]]
+                for i in range(r):
+                    s += Pi[j, i] * eta[i]
                 s = gi[j] * (s + rci[j, 0] * cth - rci[j, 1] * sth)
                 if ni > 0.0:
                     s += ni * np.random.standard_normal()  # noqa: NPY002
@@ -281,8 +308,8 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                 yint[j] = s
             for j in range(ne_):
                 s = 0.0
-                for p in range(ep[j], ep[j + 1]):
-                    s += evv[p] * eta[eix[p]]
+                for i in range(r):
+                    s += Pe[j, i] * eta[i]
                 s = ge[j] * (s + rce[j, 0] * cth - rce[j, 1] * sth)
                 if ne > 0.0:
                     s += ne * np.random.standard_normal()  # noqa: NPY002
@@ -327,6 +354,11 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                         for i in range(r):
                             out_eta[jr, perm[i]] = eta[i]
                             out_deta[jr, perm[i]] = deta[i]
+                    for q in range(rows.shape[0]):
+                        s = 0.0
+                        for i in range(r):
+                            s += rows[q, i] * eta[i]
+                        out_rows[jr, q] = s
             # -- loop delay and coil demands (zero-order hold over the period)
             for j in range(a):
                 buf[k % L, j] = u[j]
@@ -347,12 +379,11 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                 sy = 0.0
                 vx = 0.0
                 vy = 0.0
-                for p in range(bp[jx], bp[jx + 1]):
-                    sx += bv[p] * eta[bix[p]]
-                    vx += bv[p] * deta[bix[p]]
-                for p in range(bp[jy], bp[jy + 1]):
-                    sy += bv[p] * eta[bix[p]]
-                    vy += bv[p] * deta[bix[p]]
+                for i in range(r):
+                    sx += Pb[jx, i] * eta[i]
+                    vx += Pb[jx, i] * deta[i]
+                    sy += Pb[jy, i] * eta[i]
+                    vy += Pb[jy, i] * deta[i]
                 reach = math.sqrt(sx * sx + sy * sy) + 2.0 * math.sqrt(vx * vx + vy * vy) * dtc
                 if reach > 0.98 * clr[bb]:
                     ns = nsub_c
@@ -388,9 +419,9 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                 for j in range(a):
                     sx = 0.0
                     sv = 0.0
-                    for p in range(bp[j], bp[j + 1]):
-                        sx += bv[p] * xs[bix[p]]
-                        sv += bv[p] * vs_[bix[p]]
+                    for i in range(r):
+                        sx += Pb[j, i] * xs[i]
+                        sv += Pb[j, i] * vs_[i]
                     d[j] = sx
                     dd[j] = sv
                 for j in range(a):
@@ -461,9 +492,8 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                             acc[i] -= DM[p, i] * vp
                 for j in range(a):
                     fj = Fa[j]
-                    if fj != 0.0:
-                        for p in range(bp[j], bp[j + 1]):
-                            acc[bix[p]] += bv[p] * fj
+                    for i in range(r):
+                        acc[i] += Pb[j, i] * fj
                 # dead band: a spring beyond its gap, -k (|u| - gap) sign(u), none inside
                 for q in range(dbr.shape[0]):
                     uq = 0.0
@@ -494,12 +524,11 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                     sy = 0.0
                     vx = 0.0
                     vy = 0.0
-                    for p in range(bp[jx], bp[jx + 1]):
-                        sx += bv[p] * eta[bix[p]]
-                        vx += bv[p] * deta[bix[p]]
-                    for p in range(bp[jy], bp[jy + 1]):
-                        sy += bv[p] * eta[bix[p]]
-                        vy += bv[p] * deta[bix[p]]
+                    for i in range(r):
+                        sx += Pb[jx, i] * eta[i]
+                        vx += Pb[jx, i] * deta[i]
+                        sy += Pb[jy, i] * eta[i]
+                        vy += Pb[jy, i] * deta[i]
                     rr = math.sqrt(sx * sx + sy * sy)
                     if rr > clr[b]:
                         pen = rr - clr[b]

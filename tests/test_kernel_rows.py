@@ -1,0 +1,71 @@
+"""The kernel's recorded projections (simulate ``record_rows``): what a run-down records
+instead of the whole modal state."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rotorcli.config import load_rig
+from rotorcli.fe.assembly import assemble
+from rotorcli.sim.engine import Sensors, make_plant, simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+NOMINAL = ROOT / "configs" / "thesis_rig.yaml"
+
+
+@pytest.fixture(scope="module")
+def plant():
+    rig, _ = load_rig(NOMINAL)
+    return make_plant(assemble(rig))
+
+
+def test_recorded_rows_are_the_rows_times_the_modal_state(plant):
+    """Through a touchdown and the cut it triggers: rows recorded by the kernel equal
+    rows @ eta of the recorded modal state (to round-off: the kernel sums in its own mode
+    order), are cut to the records' length, and leave every other record bit-for-bit as it
+    was without them."""
+    dt = 1e-4
+    n = 20_000
+    t = np.arange(n + 1) * dt
+    sweep = 42.0 + 2.0 * t  # through the 43.4 Hz critical
+
+    def coast(t_c):
+        k = int(np.floor(t_c / dt))
+        out = sweep[:k + 1 + 2_000].copy()
+        out[k + 1:] = sweep[k] - 5.0 * (t[k + 1:k + 1 + 2_000] - t[k])
+        return out
+
+    kw = dict(speed_hz=sweep, unbalance=[("R5", 0.004 * 0.04, 0.0)], record_rate_hz=2000.0,
+              seed=3, sensors=Sensors(internal_noise_m=1e-7), cut=coast)
+    rows = np.vstack([plant.Pb, plant.Pe])
+    both = simulate(plant, n * dt, record_state=True, record_rows=rows, **kw)
+    only = simulate(plant, n * dt, record_rows=rows, **kw)
+    plain = simulate(plant, n * dt, **kw)
+    assert "cut_time_s" in both.info and both.touchdown  # the rows went through a cut
+    assert only.eta is None and plain.rows is None
+    assert both.rows.shape == (len(both.time), rows.shape[0])
+    want = both.eta @ rows.T
+    scale = np.sqrt(np.mean(want ** 2, axis=0))
+    assert np.all(scale > 0)
+    assert np.max(np.abs(both.rows - want) / scale) < 1e-12
+    np.testing.assert_array_equal(only.rows, both.rows)
+    for name in ("internal", "external", "current", "speed_hz"):
+        np.testing.assert_array_equal(getattr(only, name), getattr(plain, name), err_msg=name)
+    for k in plain.contacts:
+        np.testing.assert_array_equal(only.contacts[k], plain.contacts[k], err_msg=k)
+
+
+def test_dense_rows_rebuild_the_csr_matrix():
+    """kernel.dense_rows of engine._csr gives back the matrix (zeros, empty rows included)."""
+    from rotorcli.sim.engine import _csr
+    from rotorcli.sim.kernel import dense_rows
+
+    rng = np.random.default_rng(1)
+    A = rng.standard_normal((5, 7)) * (rng.random((5, 7)) < 0.4)
+    A[2] = 0.0
+    out = dense_rows(*_csr(A), 7)
+    np.testing.assert_array_equal(out, A)
+    assert out.flags["C_CONTIGUOUS"]
