@@ -12,8 +12,9 @@ What it frees (every factor on a quantity that is non-zero in the nominal model)
   mid-length (e.g. the two clamps of a secondary shaft's end) share their factors, which
   is how the thesis identified its clamps (Section 6.3).
 
-The stages follow the thesis rig's bundled file: a frequency stage on the stiffness-like
-factors, one on all, then two time stages; ``freeze_unidentifiable`` on, so that factors
+The stages are a frequency stage on the stiffness-like factors, one on all, then two time
+stages (the thesis rig's file keeps only the time stages: on its records both frequency
+stages are rejected, docs/params.md); ``freeze_unidentifiable`` on, so that factors
 the records cannot determine are fixed and reported rather than wander. Unnamed supports
 cannot be referred to by a params file and are left out (named in ``notes``).
 """
