@@ -34,6 +34,7 @@ from .control.verify import (
     PlantData,
     Verification,
     loop_curves,
+    matrices_key,
     reduced_plant,
     verify_controller,
 )
@@ -179,8 +180,7 @@ def _loops(ctrl: Controller, model: Model, speeds_hz: np.ndarray, data: PlantDat
     sp = np.unique([float(ctrl.design_speed_hz), float(np.min(speeds_hz)),
                     float(np.max(speeds_hz))])
     Kd = (ctrl.Kd.A, ctrl.Kd.B, ctrl.Kd.C, ctrl.Kd.D)
-    key = ("loops", sp.tobytes(), float(ctrl.dt)) + tuple(
-        (np.shape(x), np.asarray(x, float).tobytes()) for x in Kd)
+    key = ("loops", sp.tobytes(), float(ctrl.dt)) + matrices_key(Kd)
     return data.memo(key, lambda: loop_curves(model, Kd, ctrl.dt, sp, data=data))
 
 
@@ -269,8 +269,7 @@ def rotor_mode_shift(model: Model, Kc: H.SS, speed_hz: float = 0.0,
     the model's :class:`PlantData` to reuse (the result is remembered there, per
     controller)."""
     data = PlantData(model) if data is None else data
-    key = ("rotor_mode", float(speed_hz)) + tuple(
-        (np.shape(x), np.asarray(x, float).tobytes()) for x in (Kc.A, Kc.B, Kc.C, Kc.D))
+    key = ("rotor_mode", float(speed_hz)) + matrices_key((Kc.A, Kc.B, Kc.C, Kc.D))
     return data.memo(key, lambda: _rotor_mode_shift(model, Kc, speed_hz, data))
 
 

@@ -408,6 +408,12 @@ def loop_poles(pl: Plant, dt: float, Kc: tuple, Kd: tuple,
     return lam, zd
 
 
+def matrices_key(matrices) -> tuple:
+    """A cache key for a set of arrays (a controller's A, B, C, D): each one's shape and the
+    bytes of its float64 values."""
+    return tuple((np.shape(x), np.asarray(x, float).tobytes()) for x in matrices)
+
+
 class PlantData:
     """The controller-independent parts of the verification of controllers on ``model``,
     each computed once (on first use, or ahead by :meth:`warm`, e.g. while the H-inf
@@ -472,7 +478,7 @@ class PlantData:
         ``speed_hz`` (remembered per controller, by the bytes of its matrices)."""
         sp = float(speed_hz)
         Kc = tuple(np.asarray(x, float) for x in Kc)
-        key = ("closed", sp) + tuple((x.shape, x.tobytes()) for x in Kc)
+        key = ("closed", sp) + matrices_key(Kc)
         return self._get(key, lambda: np.linalg.eigvals(closed_loop_matrix(self.plant(sp),
                                                                             *Kc)))
 
@@ -481,7 +487,7 @@ class PlantData:
         ``speed_hz`` and period ``dt`` s (remembered per controller, by its matrices)."""
         sp = float(speed_hz)
         Kd = tuple(np.asarray(x, float) for x in Kd)
-        key = ("digital", sp, float(dt)) + tuple((x.shape, x.tobytes()) for x in Kd)
+        key = ("digital", sp, float(dt)) + matrices_key(Kd)
         return self._get(key, lambda: np.linalg.eigvals(digital_loop_matrix(
             self.plant(sp), dt, *Kd, zoh=self.zoh(sp, dt))))
 

@@ -442,9 +442,13 @@ def _hz(bands: list[tuple[float, float]]) -> str:
     return ", ".join(f"{lo:.3g} Hz" if lo == hi else f"{lo:.3g}-{hi:.3g} Hz" for lo, hi in bands)
 
 
+#: how every reason :func:`held_out_reason` gives begins (stage.blocked recognises them by it)
+HELD_OUT_FAILED = "held-out check failed"
+
+
 def held_out_reason(ho: dict[str, Any]) -> str:
     """Why :func:`held_out` refused a candidate, for its ``rejected_because``."""
-    out = (f"held-out check failed: gain on unseen data {ho['z']:.2g} standard errors "
+    out = (f"{HELD_OUT_FAILED}: gain on unseen data {ho['z']:.2g} standard errors "
            f"(needs > {Z_HELD_OUT:g}), keeps {100 * ho['keep']:.2g}% of its in-sample gain "
            f"(needs >= {100 * KEEP_HELD_OUT:g}%)")
     if ho.get("inconsistent_hz"):

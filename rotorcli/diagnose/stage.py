@@ -311,14 +311,11 @@ def next_tests(ctx: Context, chosen: list[str], unexplained: list[dict[str, Any]
     return out
 
 
-HELD_OUT_PREFIX = "held-out check failed"
-
-
 def blocked(rd: rank.Round) -> dict[str, Any] | None:
     """The best candidate (Delta BIC) of round ``rd`` refused by the held-out check alone
     (it passed every in-sample test), or None."""
     out = [c for c in rd.candidates if not c.get("pair") and c["rejected_because"]
-           and all(r.startswith(HELD_OUT_PREFIX) for r in c["rejected_because"])]
+           and all(r.startswith(rank.HELD_OUT_FAILED) for r in c["rejected_because"])]
     return max(out, key=lambda c: c["delta_bic"]) if out else None
 
 
