@@ -4,17 +4,18 @@ Run: `.venv/bin/python benchmarks/bench_synth.py [--cli]`. Prints wall times (be
 several repeats) and, for the whole stages, the CPU time of the process and its children
 (the synthesis runs in a child process; on a shared machine the CPU time is the steadier
 figure) for: the reduction to the design model, the well-posedness checks, the gamma
-bisection over sb10fd (in-process with the swept norm at every step and decided by
-ab13dd alone, the latter confirmed and backed off as `synth hinf` runs it, and in the
-time-limited child process), the whole H-inf
-stage with verification on the full model, its parts (the full-model verification at every
-speed, the loop curves), the PD stage, the overhung rig's H-inf stage with plant-derived
-weights and its relaxation retries; the plant-derived defaults (PD gains, H-inf weights);
-the export of the 48-state controller (C source, balanced truncation to 12 states,
-second-order sections of the reduced one) and the loop curves. ``--cli`` adds the import
-time of ``rotorcli.synth`` and the wall time of `rotor synth hinf` as a user runs it (the
-CLI limits BLAS to one thread, rotorcli.threads; this script applies the same policy: with
-the library's default two threads on a busy two-core machine the bisection took 13x the CPU).
+bisection over sb10fd (in-process with the swept norm at every step, decided by ab13dd
+alone, with the Parrott floor that skips the gammas no controller can reach, the latter
+confirmed and backed off as `synth hinf` runs it, and in the time-limited child process),
+the whole H-inf stage with verification on the full model, its parts (the full-model
+verification at every speed, the loop curves), the PD stage, the overhung rig's H-inf stage
+with plant-derived weights and its relaxation retries; the plant-derived defaults (PD gains,
+H-inf weights); the export of the 48-state controller (C source, balanced truncation to 12
+states, second-order sections of the reduced one) and the loop curves. ``--cli`` adds the
+import time of ``rotorcli.synth`` and the wall time of `rotor synth hinf` as a user runs it
+(the CLI limits BLAS to one thread, rotorcli.threads; this script applies the same policy:
+with the library's default two threads on a busy two-core machine the bisection took 13x the
+CPU).
 """
 
 from __future__ import annotations
@@ -92,6 +93,8 @@ def main() -> None:
     scaled, _ = H.scale_plant(aug)
     t_bis, bis = best(lambda: H.bisect_gamma(scaled))
     t_fast, fast = best(lambda: H.bisect_gamma(scaled, swept=False))
+    t_floor, floor = best(lambda: H.parrott_bound(scaled))
+    t_fl, fl = best(lambda: H.bisect_gamma(scaled, swept=False, floor=floor))
     t_des, des = best(lambda: H.bisect_and_back_off(scaled, aug))
     t_child, _ = best(lambda: H.synthesise(scaled))
     t_hinf, c_hinf, ctrl = best_cpu(lambda: synth_hinf(model, text, w, speeds))
@@ -120,6 +123,9 @@ def main() -> None:
           f"(gamma {bis.gamma:.4g})")
     print(f"  decided by ab13dd (swept=False) {t_fast:8.3f} s (same gammas: "
           f"{str(fast.history) == str(bis.history)})")
+    print(f"  with the Parrott floor {floor:.5g}    {t_fl:8.3f} s ({len(fl.history)} sb10fd "
+          f"calls, {len(fl.skipped)} gammas skipped; the bound {t_floor:.3f} s; same "
+          f"controller: {fl.gamma == fast.gamma and np.array_equal(fl.K.A, fast.K.A)})")
     print(f"bisection + confirmation + back-off {t_des:6.3f} s (gamma_opt {des.gamma_opt:.6g}, "
           f"backed off {des.backed_off})")
     print(f"bisection in child process        {t_child:8.3f} s")

@@ -7,6 +7,7 @@ stores it; ``summary`` is the JSON the CLI prints. Nothing here draws.
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import h5py
@@ -81,21 +82,28 @@ def build_model(rig: Rig, config_text: str = "", progress: Progress = _noop,
     members, coupled = _modes(rig, model, warnings)
     progress("modes", 1, 1)
 
-    sr = rig.speed_range
-    speeds = np.linspace(sr.min, sr.max, a.campbell_speeds)
-    camp = campbell(model, speeds, a.n_modes)
-    progress("campbell", 1, 1)
+    # the singular values (LAPACK, GIL released) on a second thread beside Campbell and the
+    # unbalance response; its notes are appended after theirs, in the serial order
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        sv_job = pool.submit(_singular_values, rig, model)
+        sr = rig.speed_range
+        speeds = np.linspace(sr.min, sr.max, a.campbell_speeds)
+        camp = campbell(model, speeds, a.n_modes)
+        progress("campbell", 1, 1)
 
-    rmax = a.response_max_hz if a.response_max_hz is not None else sr.max
-    rspeeds = np.linspace(min(sr.min, rmax), rmax, a.response_speeds)
-    result = BuildResult(rig, config_text, model, members, coupled, camp, rspeeds,
-                         warnings=warnings)
-    if rig.unbalance:
-        _unbalance(rig, model, result)
-        progress("unbalance", 1, 1)
-    _singular_values(rig, model, result)
-    if result.sv:
-        progress("singular values", 1, 1)
+        rmax = a.response_max_hz if a.response_max_hz is not None else sr.max
+        rspeeds = np.linspace(min(sr.min, rmax), rmax, a.response_speeds)
+        result = BuildResult(rig, config_text, model, members, coupled, camp, rspeeds,
+                             warnings=warnings)
+        if rig.unbalance:
+            _unbalance(rig, model, result)
+            progress("unbalance", 1, 1)
+        sv = sv_job.result()
+    if sv is not None:
+        result.sv_freqs_hz, result.sv_speed_hz, result.sv, notes = sv
+        result.warnings += notes
+        if result.sv:
+            progress("singular values", 1, 1)
     return result
 
 
@@ -135,20 +143,24 @@ def _unbalance(rig: Rig, model: Model, result: BuildResult) -> None:
         result.unbalance[name] = UnbalanceCase(cpl, rms_over_nodes(Q, model), major)
 
 
-def _singular_values(rig: Rig, model: Model, result: BuildResult) -> None:
+def _singular_values(rig: Rig, model: Model
+                     ) -> tuple[np.ndarray, float, dict[str, np.ndarray], list[str]] | None:
+    """(frequencies (f,) Hz, speed Hz, {'rotor_alone', 'coupled'}: largest singular value
+    (f,) m/N, notes) of the analysis section's singular-value sweep; None if it asks for
+    none (sv_max_hz <= 0)."""
     a, sr = rig.analysis, rig.speed_range
     fmax = a.sv_max_hz if a.sv_max_hz is not None else sr.max
     if fmax <= 0:
-        return
+        return None
     freqs = np.linspace(fmax / a.sv_points, fmax, a.sv_points)
     sv_speed = a.sv_speed if a.sv_speed is not None else sr.max
-    result.sv_freqs_hz = freqs
-    result.sv_speed_hz = sv_speed
-    result.sv["rotor_alone"] = max_singular_value(model, freqs, sv_speed, rotor_alone=True,
-                                                  notes=result.warnings)
+    notes: list[str] = []
+    sv = {"rotor_alone": max_singular_value(model, freqs, sv_speed, rotor_alone=True,
+                                            notes=notes)}
     if len(model.members) > 1:
-        result.sv["coupled"] = max_singular_value(model, freqs, sv_speed, rotor_alone=False,
-                                                  couplings="all", notes=result.warnings)
+        sv["coupled"] = max_singular_value(model, freqs, sv_speed, rotor_alone=False,
+                                           couplings="all", notes=notes)
+    return freqs, sv_speed, sv, notes
 
 
 def _write_modes(g: h5py.Group, m: Modes) -> None:

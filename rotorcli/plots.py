@@ -18,15 +18,51 @@ WHIRL_STYLE = {"forward": ("tab:red", "^"), "backward": ("tab:blue", "v"),
                "planar": ("tab:gray", "o"), "none": ("tab:green", ".")}
 
 
+#: savefig's margin around the tight bounding box (rcParams savefig.pad_inches), inches
+PAD_INCHES = 0.1
+
+
+def tight_crop(fig: Figure, dpi: float) -> np.ndarray | None:
+    """``fig`` drawn once on an Agg canvas at ``dpi`` and cut to its tight bounding box plus
+    :data:`PAD_INCHES`: the RGBA pixels (h, w, 4) uint8 of what ``savefig(bbox_inches=
+    "tight")`` writes (which draws the figure twice: once for the box, once cropped), or
+    None when the padded box leaves the figure (an artist drawn outside it: the caller
+    falls back to savefig, which grows the canvas). Sizes as savefig's: int(box size x dpi)
+    pixels; the box's corner is rounded to whole pixels (savefig shifts the drawing by the
+    fraction instead: anti-aliased edges differ by that sub-pixel shift)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    fig.set_dpi(dpi)
+    canvas.draw()
+    box = fig.get_tightbbox(canvas.get_renderer()).padded(PAD_INCHES)
+    W, H = canvas.get_width_height()
+    w, h = int(box.width * dpi), int(box.height * dpi)
+    x0 = int(round(box.x0 * dpi))
+    top = int(round(H - box.y0 * dpi - h))  # rows run down from the figure's top edge
+    if x0 < 0 or top < 0 or x0 + w > W or top + h > H or w < 1 or h < 1:
+        return None
+    return np.asarray(canvas.buffer_rgba())[top:top + h, x0:x0 + w]
+
+
 def save_png(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
     """Write ``fig`` to ``path`` as PNG through :func:`rotorcli.artifacts.atomic_path` and
-    close it; returns ``path``."""
+    close it; returns ``path``. Cropped to the figure's tight box as ``bbox_inches="tight"``
+    does, but drawn once (:func:`tight_crop`) and written by matplotlib's own PNG writer
+    (the dpi in the file's pHYs, savefig's metadata); savefig itself where the box leaves
+    the figure."""
+    from matplotlib import image
+
     from .artifacts import atomic_path
 
     p = Path(path)
     try:
         with atomic_path(p) as tmp:
-            fig.savefig(tmp, format="png", dpi=dpi, bbox_inches="tight")
+            rgba = tight_crop(fig, dpi)
+            if rgba is None:
+                fig.savefig(tmp, format="png", dpi=dpi, bbox_inches="tight")
+            else:
+                image.imsave(tmp, rgba, format="png", origin="upper", dpi=dpi)
     finally:
         plt.close(fig)
     return p

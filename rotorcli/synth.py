@@ -110,17 +110,52 @@ def config_unbalance(config_text: str) -> list[tuple[str, float, float]]:
 @functools.lru_cache(maxsize=8)
 def _config_unbalance(config_text: str) -> tuple[tuple[str, float, float], ...]:
     """:func:`config_unbalance`, remembered per text (a stage asks for it several times and
-    each parse validates the whole rig config)."""
-    from .config import parse_rig
-
+    each parse validates the whole rig config). A model's text was validated when the
+    model was built, so a plain ``unbalance`` list in it (:func:`_plain_unbalance`) is
+    taken as it stands, without the rig schema (whose import, pydantic's, costs ~80 ms
+    on this path); any other form goes through the validated rig."""
     if not config_text:
         return ()
+    plain = _plain_unbalance(config_text)
+    if plain is not None:
+        return plain
+    from .config import parse_rig
+
     try:
         rig = parse_rig(config_text)
     except Exception:  # noqa: BLE001 - the model's own text; fall back on the default
         return ()
     return tuple((u.node, float(u.mass) * float(u.radius),
                   float(getattr(u, "phase", 0.0) or 0.0)) for u in (rig.unbalance or []))
+
+
+def _plain_unbalance(config_text: str) -> tuple[tuple[str, float, float], ...] | None:
+    """The rig text's unbalance set [(node, m e kg m, phase deg)] when its YAML holds none
+    or a list of plain entries {node: text, mass: number, radius: number[, phase:
+    number]} (SI, as the bundled rigs write them: what the rig schema keeps unchanged);
+    None for anything else (units, other keys, an unreadable text), which the validated
+    rig then decides."""
+    from .yaml_safe import safe_load
+
+    try:
+        data = safe_load(config_text, "<model config>")
+    except Exception:  # noqa: BLE001 - the validated rig decides
+        return None
+    items = data.get("unbalance", []) if isinstance(data, dict) else None
+    if not isinstance(items, list):
+        return None
+    out = []
+    for u in items:
+        if not isinstance(u, dict) or not {"node", "mass", "radius"} <= set(u) <= {
+                "node", "mass", "radius", "phase"}:
+            return None
+        vals = (u["mass"], u["radius"], u.get("phase", 0.0))
+        if not isinstance(u["node"], str) or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for v in vals):
+            return None
+        out.append((u["node"], float(vals[0]) * float(vals[1]), float(vals[2])))
+    return tuple(out)
 
 
 def _unbalance(unbalance_node: str | None, config_text: str) -> list[tuple[str, float, float]]:
@@ -143,10 +178,12 @@ def _verify(ctrl: Controller, model: Model, speeds_hz: np.ndarray, max_zone: str
 
 def _finish(ctrl: Controller, model: Model, speeds_hz: np.ndarray, max_zone: str,
             unbalance_node: str | None, progress, config_text: str = "",
-            data: PlantData | None = None) -> Controller:
-    """Verify ``ctrl`` at ``speeds_hz``, then its loop curves, notes and reasons."""
+            data: PlantData | None = None, aside: bool = True) -> Controller:
+    """Verify ``ctrl`` at ``speeds_hz``, then its loop curves, notes and reasons.
+    ``aside``: start :func:`_aside` first (False: the caller already has, on ``data``)."""
     data = PlantData(model) if data is None else data
-    _aside(ctrl, model, speeds_hz, data)
+    if aside:
+        _aside(ctrl, model, speeds_hz, data)
     try:
         v = _verify(ctrl, model, speeds_hz, max_zone, unbalance_node, progress, config_text,
                     data)
@@ -297,9 +334,10 @@ def _rotor_mode_shift(model: Model, Kc: H.SS, speed_hz: float, data: PlantData) 
     cur = lam[k0]
     open_pole = cur
     gains = np.linspace(0.05, 1.0, 20)
+    x = None  # the last step's eigenvector: the next step's start
     for g in gains[:-1]:  # the path: the eigenvalue nearest the last, by shift-invert
         Acl = closed_loop_matrix(pl, Kc.A, g * Kc.B, Kc.C, g * Kc.D)
-        cur = nearest_eigenvalue(Acl, cur)
+        cur, x = nearest_eigenpair(Acl, cur, x)
     # the end point from the full spectrum (the eigenvalue nearest the path's last point)
     ev = data.closed_poles(speed_hz, (Kc.A, gains[-1] * Kc.B, Kc.C, gains[-1] * Kc.D))
     cur = ev[np.argmin(np.abs(ev - cur))]
@@ -317,6 +355,17 @@ def nearest_eigenvalue(A: np.ndarray, sigma: complex, rtol: float = 1e-12,
     converged when the estimate sigma + y^H x / y^H y changes by less than ``rtol`` of itself.
     Falls back on the full spectrum (``eigvals``, nearest) when it does not converge in
     ``max_iter`` iterations (two eigenvalues nearly as near), or sigma is one."""
+    return nearest_eigenpair(A, sigma, None, rtol, max_iter)[0]
+
+
+def nearest_eigenpair(A: np.ndarray, sigma: complex, x0: np.ndarray | None = None,
+                      rtol: float = 1e-12, max_iter: int = 40
+                      ) -> tuple[complex, np.ndarray | None]:
+    """:func:`nearest_eigenvalue` started from ``x0`` (n,) complex if given (e.g. the
+    eigenvector of a nearby matrix, as along a continuation: fewer iterations to the same
+    eigenvalue, since the dominant one of (A - sigma I)^-1 does not depend on the start
+    unless the start lacks it), else from the fixed pseudo-random vector. Returns
+    (eigenvalue, its unit eigenvector estimate; None from the full-spectrum fallback)."""
     import scipy.linalg as sla
 
     n = A.shape[0]
@@ -325,8 +374,11 @@ def nearest_eigenvalue(A: np.ndarray, sigma: complex, rtol: float = 1e-12,
     except (ValueError, np.linalg.LinAlgError):
         lu = None
     if lu is not None and np.all(np.abs(np.diag(lu[0])) > 0):
-        rng = np.random.default_rng(0)
-        x = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+        if x0 is None:
+            rng = np.random.default_rng(0)
+            x = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+        else:
+            x = np.array(x0, dtype=complex)
         x /= np.linalg.norm(x)
         mu = None
         for _ in range(max_iter):
@@ -337,10 +389,10 @@ def nearest_eigenvalue(A: np.ndarray, sigma: complex, rtol: float = 1e-12,
             new = sigma + np.vdot(y, x) / ny**2
             x = y / ny
             if mu is not None and abs(new - mu) <= rtol * abs(new):
-                return complex(new)
+                return complex(new), x
             mu = new
     ev = np.linalg.eigvals(A)
-    return complex(ev[np.argmin(np.abs(ev - sigma))])
+    return complex(ev[np.argmin(np.abs(ev - sigma))]), None
 
 
 #: derived weights (no --weights): the rotor target is relaxed by this factor per retry,
@@ -484,16 +536,33 @@ def _synth_hinf_once(model: Model, config_text: str, weights: Weights, speeds_hz
     post-processed (freqsep, eq. 7.13 high-pass), discretised (:func:`_design_hinf`),
     verified on the full model (:func:`_complete_hinf`). While the synthesis runs in its
     child process, the controller-independent parts of the verification are computed here
-    (:meth:`PlantData.warm`; ``data``: the model's PlantData, made if None)."""
+    (:meth:`PlantData.warm`; ``data``: the model's PlantData, made if None), but for those
+    of the loop curves and the rotor-mode shift (:meth:`PlantData.warm_loops`) and the
+    plant's discretisation at the upper half of the speeds, which the synthesis child
+    computes once its design is done (it would finish first) where it can fork (else
+    they are computed when asked for)."""
+    import multiprocessing as mp
+
+    from .control.verify import aside_entries
+
     data = PlantData(model) if data is None else data
+    forked = "fork" in mp.get_all_start_methods()
+    dt = _check_rate(sample_rate_hz)
+    sp = np.asarray(speeds_hz, float)
+    half = len(sp) // 2 + 1 if forked else len(sp)  # zoh here below, in the child above
 
     def warm() -> None:
-        data.warm(speeds_hz, _check_rate(sample_rate_hz), design_speed_hz,
-                  _unbalance(unbalance_node, config_text))
+        data.warm(sp, dt, design_speed_hz, _unbalance(unbalance_node, config_text),
+                  loops=not forked, zoh_speeds_hz=sp[:half])
+
+    def after() -> dict:  # in the synthesis child, on its forked copy of ``data``
+        return aside_entries(data, [lambda d: d.warm_loops(sp, design_speed_hz)]
+                             + [lambda d, s=s: d.zoh(s, dt) for s in sp[half:]])
 
     ctrl, aug = _design_hinf(model, config_text, weights, design_speed_hz, cutoff_hz,
                              sample_rate_hz, discretisation, gamma_backoff, gamma_rtol,
-                             timeout_s, model_path, progress, while_waiting=warm)
+                             timeout_s, model_path, progress, while_waiting=warm,
+                             after=after if forked else None, take=data.take)
     return _complete_hinf(ctrl, aug, weights, model, config_text, speeds_hz, sample_rate_hz,
                           max_zone, unbalance_node, progress, data)
 
@@ -503,7 +572,8 @@ def _design_hinf(model: Model, config_text: str, weights: Weights,
                  sample_rate_hz: float = 1e4, discretisation: str = "tustin",
                  gamma_backoff: float = 0.1, gamma_rtol: float = 1e-2,
                  timeout_s: float = 120.0, model_path: str | Path | None = None,
-                 progress=None, while_waiting=None) -> tuple[Controller, H.Augmented]:
+                 progress=None, while_waiting=None, after=None, take=None
+                 ) -> tuple[Controller, H.Augmented]:
     """The H-inf design of :func:`_synth_hinf_once`, not yet verified: (controller, the
     augmented design plant, SI): :func:`_prepare_hinf`, the synthesis in its child process
     (:func:`rotorcli.control.hinf.synthesise_design`), :func:`_post_hinf`.
@@ -512,12 +582,17 @@ def _design_hinf(model: Model, config_text: str, weights: Weights,
     the bisection achieved (a near-optimal H-inf controller is fragile: on this model the one
     within 1 % of the optimum has no downward gain margin at the 111 Hz shaft modes, so eq.
     7.13's gain of 0.7 destabilises it). ``while_waiting``: run while the synthesis child
-    works.
+    works; ``after``: run in the synthesis child once its design is done, and its result
+    given to ``take`` (:func:`rotorcli.control.hinf.synthesise_design`).
     """
     prep = _prepare_hinf(model, weights, design_speed_hz, cutoff_hz, sample_rate_hz,
                          gamma_backoff, gamma_rtol, progress)
     des = H.synthesise_design(prep.scaled, prep.aug, gamma_backoff, rtol=gamma_rtol,
-                              timeout_s=timeout_s, while_waiting=while_waiting)
+                              timeout_s=timeout_s, while_waiting=while_waiting, after=after)
+    if after is not None:
+        des, extra = des
+        if take is not None and extra is not None:
+            take(extra)
     return _post_hinf(model, config_text, weights, prep, des, design_speed_hz, cutoff_hz,
                       sample_rate_hz, discretisation, gamma_backoff, model_path, progress)
 
@@ -565,7 +640,9 @@ def _post_hinf(model: Model, config_text: str, weights: Weights, prep: _Prepared
                sample_rate_hz: float, discretisation: str, gamma_backoff: float,
                model_path: str | Path | None, progress=None) -> tuple[Controller, H.Augmented]:
     """The synthesised design ``des`` post-processed as the thesis (freqsep, eq. 7.13
-    high-pass), its norm on the design plant, discretised: (controller, augmented plant)."""
+    high-pass), discretised: (controller, augmented plant). Its norm on the design plant
+    (``gamma_post`` and its note) is :func:`_complete_hinf`'s, computed beside the
+    verification's child."""
     dt = _check_rate(sample_rate_hz)
     aug = prep.aug
     bis, K, gamma, gamma_opt = des.bisection, des.K, des.gamma, des.gamma_opt
@@ -573,7 +650,9 @@ def _post_hinf(model: Model, config_text: str, weights: Weights, prep: _Prepared
              f"{cutoff_hz:g} Hz) at {design_speed_hz:g} Hz; augmented plant {aug.P.n} states",
              f"gamma bisection over sb10fd: best achieved closed-loop H-inf norm "
              f"{gamma_opt:.5g} (sb10fd asked {bis.gamma_requested:.5g}; largest gamma failing "
-             f"{bis.lower:.5g}; {len(bis.history)} sb10fd calls, {bis.seconds:.2f} s)"]
+             f"{bis.lower:.5g}; {len(bis.history)} sb10fd calls"
+             + (f", {len(bis.skipped)} gammas below the lower bound {bis.floor:.5g} not tried"
+                if bis.skipped else "") + f", {bis.seconds:.2f} s)"]
     if gamma_backoff > 0:
         if des.backed_off:
             notes.append(f"controller computed at gamma = {des.target:.5g} "
@@ -597,18 +676,17 @@ def _post_hinf(model: Model, config_text: str, weights: Weights, prep: _Prepared
     if weights.highpass is not None:
         Kp = H.series_siso(Kp, weights.highpass)
         notes.append(f"multiplied by the high-pass {weights.highpass.describe()} (eq. 7.13)")
-    gamma_post = H.hinf_norm(H.lft(aug, Kp))
-    notes.append(f"H-inf norm with the post-processed controller on the design plant: "
-                 f"{gamma_post:.5g}")
     Kd = H.discretise(Kp, dt, discretisation)
     cfg, msha = _model_ids(model_path, config_text)
     ctrl = Controller("hinf", list(model.axes), Kp, Kd, discretisation,
                       model.current_limit.copy(), model.ki.copy(), 2 * model.n_dof, cfg, msha,
                       design_speed_hz=float(design_speed_hz), gamma=gamma,
-                      gamma_optimal=gamma_opt, gamma_post=gamma_post, order_before=order_before,
+                      gamma_optimal=gamma_opt, order_before=order_before,
                       weights_text=weights.text, notes=notes)
     ctrl.info["well_posedness"] = prep.well_posedness
     ctrl.info["bisection"] = [[float(g), float(n)] for g, n in bis.history]
+    ctrl.info["bisection_floor"] = float(getattr(bis, "floor", float("nan")))
+    ctrl.info["bisection_skipped"] = [float(g) for g in getattr(bis, "skipped", [])]
     return ctrl, aug
 
 
@@ -662,15 +740,25 @@ def _complete_hinf(ctrl: Controller, aug: H.Augmented, weights: Weights, model: 
                    config_text: str, speeds_hz: np.ndarray, sample_rate_hz: float,
                    max_zone: str, unbalance_node: str | None, progress,
                    data: PlantData | None = None) -> Controller:
-    """A designed H-inf controller's weighted-channel singular values (design plant),
-    verification at ``speeds_hz`` (:func:`_finish`) and rotor-mode shift (``data``: the
-    model's :class:`PlantData` to reuse)."""
+    """A designed H-inf controller's norm on the design plant (``gamma_post``, the last of
+    the design notes), weighted-channel singular values (design plant), verification at
+    ``speeds_hz`` (:func:`_finish`) and rotor-mode shift (``data``: the model's
+    :class:`PlantData` to reuse). The verification's child (:func:`_aside`) is started
+    first, so that it runs beside the norm and the singular values too."""
     data = PlantData(model) if data is None else data
-    f_sig = np.logspace(-1, np.log10(0.5 * sample_rate_hz), 500)
-    ctrl.sigma = H.channel_sigma(aug, ctrl.Kc, weights, ctrl.gamma_post, f_sig)
-    ctrl.sigma_freqs_hz = f_sig
+    _aside(ctrl, model, speeds_hz, data)
+    try:
+        ctrl.gamma_post = H.hinf_norm(H.lft(aug, ctrl.Kc))
+        ctrl.notes.append(f"H-inf norm with the post-processed controller on the design "
+                          f"plant: {ctrl.gamma_post:.5g}")
+        f_sig = np.logspace(-1, np.log10(0.5 * sample_rate_hz), 500)
+        ctrl.sigma = H.channel_sigma(aug, ctrl.Kc, weights, ctrl.gamma_post, f_sig)
+        ctrl.sigma_freqs_hz = f_sig
+    except BaseException:
+        data.drop_aside()
+        raise
     ctrl = _finish(ctrl, model, speeds_hz, max_zone, unbalance_node, progress, config_text,
-                   data)
+                   data, aside=False)
     ctrl.info["rotor_mode"] = rotor_mode_shift(model, ctrl.Kc, ctrl.design_speed_hz, data)
     return ctrl
 

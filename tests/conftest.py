@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -26,6 +28,45 @@ def thesis_rig():
 
     rig, _ = load_rig(CONFIGS / "thesis_rig.yaml")
     return rig, assemble(rig)
+
+
+@pytest.fixture(scope="session")
+def thesis_model_h5(tmp_path_factory) -> tuple[Path, dict]:
+    """configs/thesis_rig.yaml through `rotor build --json`, once per session (per xdist
+    worker): (the model artifact, the build's JSON summary). The file is shared: read it, or
+    :func:`thesis_model_copy` it to a folder a test writes into."""
+    from typer.testing import CliRunner
+
+    from rotorcli.cli import app
+
+    out = tmp_path_factory.mktemp("thesis_build") / "model.h5"
+    r = CliRunner().invoke(app, ["build", str(CONFIGS / "thesis_rig.yaml"), "-o", str(out),
+                                 "--json"])
+    assert r.exit_code == 0, r.output
+    return out, json.loads(r.output[r.output.index('{"states"'):].splitlines()[0])
+
+
+@pytest.fixture(scope="session")
+def thesis_pd_h5(tmp_path_factory, thesis_model_h5) -> tuple[Path, dict]:
+    """`rotor synth pd --json` (default options) on :func:`thesis_model_h5`, once per session:
+    (the controller artifact, the JSON summary). Shared: read it, do not write beside it."""
+    from typer.testing import CliRunner
+
+    from rotorcli.cli import app
+
+    out = tmp_path_factory.mktemp("thesis_pd") / "pd.h5"
+    r = CliRunner().invoke(app, ["synth", "pd", str(thesis_model_h5[0]), "-o", str(out),
+                                 "--json"])
+    assert r.exit_code == 0, r.output
+    return out, json.loads(r.output.strip().splitlines()[-1])
+
+
+def thesis_model_copy(thesis_model_h5: tuple[Path, dict], folder: Path) -> Path:
+    """The session's thesis-rig model artifact copied to ``folder``/model.h5 (byte for byte:
+    the same build); returns that path."""
+    dst = folder / "model.h5"
+    shutil.copyfile(thesis_model_h5[0], dst)
+    return dst
 
 
 @pytest.fixture(autouse=True)

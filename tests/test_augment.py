@@ -11,6 +11,7 @@ import json
 import numpy as np
 import pytest
 import yaml
+from conftest import thesis_model_copy
 from test_diagnose import CONFIGS, EXT, records
 from typer.testing import CliRunner
 
@@ -29,14 +30,13 @@ def run(args: list[str]):
 
 
 @pytest.fixture(scope="module")
-def diagnosed(tmp_path_factory):
-    from rotorcli.build import build_model, write_model
+def diagnosed(tmp_path_factory, thesis_model_h5):
     from rotorcli.config import load_rig
     from rotorcli.records import write_record
 
     d = tmp_path_factory.mktemp("augment")
-    rig, text = load_rig(CONFIGS / "thesis_rig.yaml")
-    write_model(build_model(rig, text), str(d / "model.h5"), {})
+    rig, _ = load_rig(CONFIGS / "thesis_rig.yaml")
+    thesis_model_copy(thesis_model_h5, d)  # conftest's session build of the same file
     paths = []
     truth = {"amplifier": {"delay_s": DELAY}, "sensors": {"external": {"scale": EXT}}}
     for i, rec in enumerate(records(rig, truth)):
@@ -76,15 +76,17 @@ def test_augmented_model_carries_the_effects(diagnosed):
 
 
 @pytest.mark.slow
-def test_synth_on_the_diagnosis_sees_the_delay(diagnosed):
+def test_synth_on_the_diagnosis_sees_the_delay(diagnosed, thesis_pd_h5):
     """PD designed on the diagnosis: its verification includes the diagnosed delay, so the
-    phase margin is lower than on the bare model (0.3 ms is 11 deg at 100 Hz)."""
+    phase margin is lower than on the bare model (0.3 ms is 11 deg at 100 Hz). The bare
+    model's PD is conftest's session `synth pd --json` of the same build (d / model.h5 is
+    a copy of it)."""
     d, _ = diagnosed
-    bare = run(["synth", "pd", str(d / "model.h5"), "-o", str(d / "pd_bare.h5"), "--json"])
+    pd_bare, bare = thesis_pd_h5
     aug = run(["synth", "pd", str(d / "diag.h5"), "-o", str(d / "pd_aug.h5"), "--json"])
     import h5py
 
-    with h5py.File(d / "pd_bare.h5") as f:
+    with h5py.File(pd_bare) as f:
         pm_b = np.abs(f["verification/phase_margin_deg"][()]).min()
     with h5py.File(d / "pd_aug.h5") as f:
         pm_a = np.abs(f["verification/phase_margin_deg"][()]).min()
@@ -150,7 +152,7 @@ def test_transplant_keeps_the_identified_changes():
 
 
 @pytest.mark.slow
-def test_reidentification_with_the_effects_in_place(tmp_path):
+def test_reidentification_with_the_effects_in_place(tmp_path, thesis_model_h5):
     """Identify (15 factors, truth up to 15 % off) on a rig that also has an undeclared
     loop delay (0.25 ms) and external sensor scale errors: the factors compensate (up to
     29 % off). Diagnose names the sensor/actuator effects and re-identifies the structure
@@ -170,7 +172,8 @@ def test_reidentification_with_the_effects_in_place(tmp_path):
     from rotorcli.sim.truth import parse_truth
 
     ext = {"x1": 1.3, "y1": 1.2, "x2": 0.8, "y2": 1.1}
-    run(["build", str(RIG), "-o", str(tmp_path / "model.h5"), "--json"])
+    assert RIG == CONFIGS / "thesis_rig.yaml"
+    thesis_model_copy(thesis_model_h5, tmp_path)  # conftest's `build RIG --json`
     (tmp_path / "p15.yaml").write_text(PARAMS_15)
     y = yaml.safe_load(truth_text(True))
     y["truth"]["amplifier"] = {"delay_s": 2.5e-4}

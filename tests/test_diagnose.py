@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import thesis_model_copy
 
 from rotorcli.config import load_rig
 from rotorcli.diagnose.stage import run, summary
@@ -113,17 +114,60 @@ ROTATING = {
 }
 
 
+@pytest.fixture(scope="module")
+def eccentric_cli(nominal, tmp_path_factory, thesis_model_h5):
+    """CASES["bearing_eccentricity"] diagnosed once through `rotor diagnose --json`: the
+    build's model artifact (conftest's session `rotor build` of thesis_rig.yaml) and the two
+    records written to HDF5 and read back by the CLI.
+    Returns (folder, model path, record paths, CLI result, the Diagnosis that the CLI's call
+    of :func:`rotorcli.diagnose.stage.run` returned). The same inputs as the in-process
+    ``run(model, records(rig, truth))`` (the artifact holds the assembled matrices, the
+    records round-trip exactly), so test_one_undeclared_effect_found checks that Diagnosis
+    and test_cli_writes_artifact_and_json the artifact and JSON of the same run."""
+    from typer.testing import CliRunner
+
+    from rotorcli.cli import app
+    from rotorcli.diagnose import stage
+    from rotorcli.records import write_record
+
+    rig, _, _ = nominal
+    tmp = tmp_path_factory.mktemp("diagnose_cli")
+    mpath = thesis_model_copy(thesis_model_h5, tmp)
+    paths = []
+    for i, rec in enumerate(records(rig, CASES["bearing_eccentricity"][0])):
+        p = tmp / f"rec{i}.h5"
+        write_record(p, rec, {})
+        paths.append(str(p))
+    out = tmp / "diag.h5"
+    seen = []
+
+    def spy(*args, **kwargs):
+        d = run(*args, **kwargs)
+        seen.append(d)
+        return d
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(stage, "run", spy)
+        res = CliRunner().invoke(app, ["diagnose", str(mpath), *paths, "-o", str(out),
+                                       "--json"])
+    assert res.exit_code == 0, res.output
+    assert len(seen) == 1
+    return tmp, mpath, paths, res, seen[0]
+
+
 @pytest.mark.parametrize("name", list(CASES) + list(ROTATING))
 @pytest.mark.slow
-def test_one_undeclared_effect_found(nominal, name):
+def test_one_undeclared_effect_found(nominal, name, request):
     rig, text, model = nominal
     if name in ROTATING:
         truth, expect = ROTATING[name]
-        recs = rotating_records(rig, truth)
+        d = run(model, rotating_records(rig, truth), rig_text=text)
+    elif name == "bearing_eccentricity":  # the same run as the CLI test's: computed once
+        expect = CASES[name][1]
+        d = request.getfixturevalue("eccentric_cli")[-1]
     else:
         truth, expect = CASES[name]
-        recs = records(rig, truth)
-    d = run(model, recs, rig_text=text)
+        d = run(model, records(rig, truth), rig_text=text)
     s = summary(d)
     assert s["candidates"][0]["name"] == name
     assert s["chosen"][0] == name
@@ -228,25 +272,14 @@ def test_effect_outside_library_is_unexplained(nominal):
 
 
 @pytest.mark.slow
-def test_cli_writes_artifact_and_json(nominal, tmp_path):
+def test_cli_writes_artifact_and_json(eccentric_cli):
     from typer.testing import CliRunner
 
     from rotorcli.artifacts import Artifact
-    from rotorcli.build import build_model, write_model
     from rotorcli.cli import app
-    from rotorcli.records import write_record
 
-    rig, text, _ = nominal
-    mpath = tmp_path / "model.h5"
-    write_model(build_model(rig, text), str(mpath), {})
-    paths = []
-    for i, rec in enumerate(records(rig, {"bearings": {"eccentricity": ECC}})):
-        p = tmp_path / f"rec{i}.h5"
-        write_record(p, rec, {})
-        paths.append(str(p))
+    tmp_path, mpath, paths, res, _ = eccentric_cli
     out = tmp_path / "diag.h5"
-    res = CliRunner().invoke(app, ["diagnose", str(mpath), *paths, "-o", str(out), "--json"])
-    assert res.exit_code == 0, res.output
     js = json.loads(res.output.strip().splitlines()[-1])
     for k in ("candidates", "chosen", "error_before", "error_after", "unexplained"):
         assert k in js

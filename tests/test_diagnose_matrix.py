@@ -33,8 +33,16 @@ PLAN = [(201, "case_study", "clean"), (202, "random", "clean"),
         (209, "case_study", "outside"), (210, "random", "outside")]
 
 
+#: the stated fraction of right answers per kind (module docstring): metrics' key, bound
+SHARES = {"clean": ("clean_nothing", 1.0), "single": ("single_top1", 0.75),
+          "pair": ("pair_both", 0.5), "outside": ("outside_unexplained", 0.5)}
+
+
+@pytest.mark.parametrize("kind", list(SHARES))
 @pytest.mark.slow
-def test_ten_case_smoke(monkeypatch):
+def test_ten_case_smoke(monkeypatch, kind):
+    """The ten cases, one kind per test (each share is a share of its own kind's cases, so
+    the four tests check what the one of all ten did, and run side by side on two workers)."""
     from diagnose_matrix import metrics
 
     from rotorcli.diagnose import cases
@@ -43,13 +51,16 @@ def test_ten_case_smoke(monkeypatch):
     monkeypatch.setattr(cases, "OUTSIDE_NEW", ())
     monkeypatch.setattr(cases, "OUTSIDE", cases.OUTSIDE_DRAWN)
 
-    rows = [run_case(make_case(s, g, k), duration=0.8) for s, g, k in PLAN]
+    plan = [(s, g, k) for s, g, k in PLAN if k == kind]
+    assert len(plan) == {"clean": 2, "single": 4, "pair": 2, "outside": 2}[kind]
+    rows = [run_case(make_case(s, g, k), duration=0.8) for s, g, k in plan]
     m = metrics(rows)
     assert m["crashed"] == 0
-    assert m["counts"] == {"clean": 2, "single": 4, "pair": 2, "outside": 2}
-    assert m["clean_nothing"] == 1.0
-    assert m["single_top1"] >= 0.75
-    assert m["pair_both"] >= 0.5
-    assert m["outside_unexplained"] >= 0.5
+    assert m["counts"] == {**dict.fromkeys(SHARES, 0), kind: len(plan)}
+    key, bound = SHARES[kind]
+    if kind == "clean":
+        assert m[key] == bound
+    else:
+        assert m[key] >= bound
     for r in rows:
         assert r["error_after"] <= r["error_before"] + 1e-12

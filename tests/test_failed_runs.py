@@ -18,6 +18,7 @@ from pathlib import Path
 
 import h5py
 import pytest
+from conftest import thesis_model_copy
 from test_reduce import toy_text
 from typer.testing import CliRunner
 
@@ -81,10 +82,10 @@ def _assert_no_temporaries(folder: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def work(tmp_path_factory) -> Path:
+def work(tmp_path_factory, thesis_model_h5) -> Path:
+    """A folder with the thesis rig's model.h5 (conftest's session build, copied)."""
     d = tmp_path_factory.mktemp("failed_runs")
-    r = _run(["build", CONFIGS / "thesis_rig.yaml", "-o", d / "model.h5"])
-    assert r.exit_code == 0, r.output
+    thesis_model_copy(thesis_model_h5, d)
     return d
 
 

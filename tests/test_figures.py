@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from rotorcli.cli import app
@@ -13,11 +14,16 @@ runner = CliRunner()
 CFG = Path(__file__).resolve().parents[1] / "configs" / "thesis_rig.yaml"
 
 
-def test_controller_figures(tmp_path):
-    assert runner.invoke(app, ["build", str(CFG), "-o", str(tmp_path / "m.h5")]).exit_code == 0
-    assert runner.invoke(app, ["synth", "pd", str(tmp_path / "m.h5"), "-o",
-                               str(tmp_path / "pd.h5")]).exit_code == 0
-    res = runner.invoke(app, ["figures", str(tmp_path / "pd.h5"), "-d", str(tmp_path)])
+@pytest.fixture(scope="module")
+def pd_rig(thesis_model_h5, thesis_pd_h5) -> tuple[Path, Path]:
+    """The thesis rig and its PD through the CLI (conftest's session `rotor build` and
+    `rotor synth pd`): (model.h5, pd.h5), in folders no test writes into."""
+    return thesis_model_h5[0], thesis_pd_h5[0]
+
+
+def test_controller_figures(pd_rig, tmp_path):
+    _, pd = pd_rig
+    res = runner.invoke(app, ["figures", str(pd), "-d", str(tmp_path)])
     assert res.exit_code == 0, res.output
     for name in ("pd.response.png", "pd.unbalance.png"):
         png = tmp_path / name
@@ -28,17 +34,15 @@ def test_controller_figures(tmp_path):
     assert res.exit_code == 2 and "not an HDF5" in res.output
 
 
-def test_compare_open_and_closed_loop_impulse(tmp_path):
+def test_compare_open_and_closed_loop_impulse(pd_rig, tmp_path):
     """`rotor compare` (Figures 7.18 / 7.25): with the PD in the loop the closed-loop impulse
     record is analysed from the end of the burst (not from the controller's own current)."""
     from rotorcli.records import read_record
     from rotorcli.sim.analysis import impulse_spectrum
 
     truth = CFG.parent / "thesis_rig_truth.yaml"
-    assert runner.invoke(app, ["build", str(CFG), "-o", str(tmp_path / "m.h5")]).exit_code == 0
-    assert runner.invoke(app, ["synth", "pd", str(tmp_path / "m.h5"), "-o",
-                               str(tmp_path / "pd.h5")]).exit_code == 0
-    for name, extra in (("open", []), ("pd", ["--controller", str(tmp_path / "pd.h5")])):
+    _, pd = pd_rig
+    for name, extra in (("open", []), ("pd", ["--controller", str(pd)])):
         res = runner.invoke(app, ["measure", str(truth), "--test", "impulse", "--duration", "1",
                                   "--seed", "2", *extra, "-o",
                                   str(tmp_path / f"impulse_{name}.h5")])

@@ -37,6 +37,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from conftest import thesis_model_copy
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
@@ -86,10 +87,10 @@ def _cli(args: list) -> object:
 
 
 @pytest.fixture(scope="module")
-def base(tmp_path_factory):
+def base(tmp_path_factory, thesis_model_h5):
     d = tmp_path_factory.mktemp("fuzz_base")
+    thesis_model_copy(thesis_model_h5, d)  # conftest's session build of thesis_rig.yaml
     cmds = [
-        ["build", CONFIGS / "thesis_rig.yaml", "-o", d / "model.h5"],
         ["reduce", d / "model.h5", "-o", d / "reduced.h5", "--cutoff-hz", "300"],
         ["synth", "pd", d / "model.h5", "-o", d / "pd.h5", "--speed-step", "200"],
         ["rundown", d / "model.h5", "--top-speed", "5", "-o",

@@ -1,5 +1,6 @@
 """The pieces of `rotor identify`'s speed-up (issue 21) that must not change a number: the
-threaded finite-difference columns, the lazy U of the thin SVD, the H-only Welch estimate."""
+threaded finite-difference columns, the stages' least-squares problem compressed to n + 1
+residuals, the H-only Welch estimate."""
 
 from __future__ import annotations
 
@@ -42,18 +43,65 @@ def test_threaded_differences_give_the_same_fit(monkeypatch):
     np.testing.assert_array_equal(out[0], out[1])
 
 
-def test_lazy_u_of_the_thin_svd():
-    """U.T.dot(f) of the lazy U is U^T f of the formed U (to rounding), and s, V are the
-    same: the trust-region step does not change."""
+def test_stacked_r_is_the_r_of_f_and_j():
+    """stacked_r: upper triangular with R[0, 0] = |f| and R^T R = [f J]^T [f J], from the
+    Gram matrix and, for a rank-deficient J (a repeated column) or an ill-conditioned one
+    (a column 1e-7 from another: the Gram's R would be 2 % off in its last rows), from
+    Householder QR: then it is that R."""
     rng = np.random.default_rng(0)
-    a = rng.standard_normal((4000, 12)) @ np.diag(np.logspace(0, 3, 12))
-    f = rng.standard_normal(4000)
-    U, s, Vt = fit.thin_svd(a)
-    L, s2, Vt2 = fit.thin_svd(a, lazy=True)
-    np.testing.assert_array_equal(s, s2)
-    np.testing.assert_array_equal(Vt, Vt2)
-    np.testing.assert_allclose(L.T.dot(f), U.T @ f, rtol=1e-10, atol=1e-12 * np.abs(f).sum())
-    np.testing.assert_allclose(np.asarray(L), U, rtol=0, atol=1e-14)
+    J = rng.standard_normal((3000, 6)) @ np.diag(np.logspace(0, 3, 6))
+    f = rng.standard_normal(3000)
+    near = np.column_stack([J, J[:, 2] * (1 + 1e-7 * rng.standard_normal(3000))])
+    for Jc in (J, np.column_stack([J, J[:, 2]]), near):
+        Jt = np.ascontiguousarray(Jc.T)  # fd_jacobian's layout: J is a transposed array
+        R = fit.stacked_r(f, Jt.T)
+        A = np.column_stack([f, Jc])
+        assert R.shape == (Jc.shape[1] + 1,) * 2
+        np.testing.assert_array_equal(R, np.triu(R))
+        assert np.all(np.diag(R) >= 0)
+        assert R[0, 0] == pytest.approx(np.linalg.norm(f), rel=1e-14)
+        np.testing.assert_allclose(R.T @ R, A.T @ A, rtol=0, atol=1e-12 * np.abs(A.T @ A).max())
+    # the ill-conditioned one's smallest singular values (the steps along them) are right
+    s_ref = np.linalg.svd(np.column_stack([f, near]), compute_uv=False)
+    s_r = np.linalg.svd(fit.stacked_r(f, np.ascontiguousarray(near.T).T), compute_uv=False)
+    np.testing.assert_allclose(s_r, s_ref, rtol=1e-6)
+
+
+def _bounded_problem():
+    """A bounded fit of 4 factors to 2000 residuals whose solution has one factor on a
+    bound: (fun, x0, lower, upper)."""
+    t = np.linspace(0, 1, 2000)
+    y = (2.0 * np.exp(-1.3 * t) * np.cos(7 * t) + 0.3 * t
+         + 0.01 * np.random.default_rng(1).standard_normal(t.size))
+
+    def fun(x):
+        return x[0] * np.exp(-x[1] * t) * np.cos(x[2] * t) + x[3] * t - y
+
+    return fun, np.array([1.0, 1.0, 6.0, 0.1]), np.array([0.0, 0.0, 1.0, 0.0]), \
+        np.array([5.0, 1.2, 7.5, 1.0])
+
+
+def test_compressed_fit_is_the_full_fit():
+    """The stage's least-squares problem compressed to n + 1 residuals (fit._Compressed):
+    the same iterates (nfev, status) and solution as the full m-residual problem with the
+    same Jacobian, the same cost, and the full residual and Jacobian at the solution."""
+    fun, x0, lo, hi = _bounded_problem()
+    kw = dict(bounds=(lo, hi), x_scale="jac", xtol=1e-10, ftol=1e-12, gtol=1e-10)
+    last, jac = fit.fd_jacobian(fun, lo, hi, 1e-4)
+    full = least_squares(last, x0, jac=jac, **kw)
+    cp = fit._Compressed(*fit.fd_jacobian(fun, lo, hi, 1e-4))
+    comp = least_squares(cp.fun, x0, jac=cp.jac, **kw)
+    assert comp.fun.shape == (5,) and comp.jac.shape == (5, 4)
+    assert comp.nfev == full.nfev and comp.njev == full.njev and comp.status == full.status
+    np.testing.assert_allclose(comp.x, full.x, rtol=1e-9, atol=0)
+    assert comp.cost == pytest.approx(full.cost, rel=1e-12)
+    assert full.x[1] == pytest.approx(1.2)  # it ends on a bound: the reflective steps too
+    f, J = cp.full(comp.x)
+    np.testing.assert_array_equal(f, fun(comp.x))
+    np.testing.assert_allclose(J, jac(comp.x), rtol=1e-6, atol=1e-9)
+    # the compressed problem's gradient is the full one's (what the solver steps along)
+    np.testing.assert_allclose(comp.jac.T @ comp.fun, J.T @ f, rtol=1e-9,
+                               atol=1e-12 * np.abs(J.T @ f).max())
 
 
 def test_welch_h_is_welch_frf_h():

@@ -14,18 +14,18 @@ runner = CliRunner()
 
 
 @pytest.fixture(scope="module")
-def artifacts(tmp_path_factory):
+def artifacts(tmp_path_factory, thesis_model_h5, thesis_pd_h5):
+    """One artifact of each kind: the model and the PD are conftest's session `rotor build`
+    and `rotor synth pd` of the thesis rig."""
     d = tmp_path_factory.mktemp("arts")
-    cfg = ROOT / "configs" / "thesis_rig.yaml"
+    model = thesis_model_h5[0]
     truth = ROOT / "configs" / "thesis_rig_truth.yaml"
     steps = {
-        "rotor-model": ["build", str(cfg), "-o", str(d / "model.h5")],
-        "rotor-reduced": ["reduce", str(d / "model.h5"), "-o", str(d / "reduced.h5")],
+        "rotor-reduced": ["reduce", str(model), "-o", str(d / "reduced.h5")],
         "rotor-record": ["measure", str(truth), "--test", "impulse", "--duration", "0.3",
                          "-o", str(d / "rec.h5")],
-        "rotor-controller": ["synth", "pd", str(d / "model.h5"), "-o", str(d / "pd.h5")],
     }
-    out = {}
+    out = {"rotor-model": model, "rotor-controller": thesis_pd_h5[0]}
     for fmt, args in steps.items():
         res = runner.invoke(app, args)
         assert res.exit_code == 0, (fmt, res.output)

@@ -58,14 +58,27 @@ def test_recorded_rows_are_the_rows_times_the_modal_state(plant):
         np.testing.assert_array_equal(only.contacts[k], plain.contacts[k], err_msg=k)
 
 
-def test_dense_rows_rebuild_the_csr_matrix():
-    """kernel.dense_rows of engine._csr gives back the matrix (zeros, empty rows included)."""
-    from rotorcli.sim.engine import _csr
-    from rotorcli.sim.kernel import dense_rows
+def test_band_of_is_the_block_diagonal_product():
+    """kernel.band_of's diagonals times x (the kernel's loop) give the block-diagonal part of
+    M times x: blocks of 1 to 6 (the plant's) and one dense block; entries outside the
+    blocks are not read."""
+    from rotorcli.sim.kernel import band_of
 
     rng = np.random.default_rng(1)
-    A = rng.standard_normal((5, 7)) * (rng.random((5, 7)) < 0.4)
-    A[2] = 0.0
-    out = dense_rows(*_csr(A), 7)
-    np.testing.assert_array_equal(out, A)
-    assert out.flags["C_CONTIGUOUS"]
+    for blk in ([0, 6, 10, 11, 14, 20], [0, 7]):
+        blk = np.array(blk, dtype=np.int64)
+        n = int(blk[-1])
+        M = rng.standard_normal((n, n))
+        x = rng.standard_normal(n)
+        want = np.zeros(n)
+        for b0, b1 in zip(blk[:-1], blk[1:], strict=True):
+            want[b0:b1] = M[b0:b1, b0:b1] @ x[b0:b1]
+        B = band_of(M, blk)
+        w = (B.shape[0] - 1) // 2
+        assert w == int(np.diff(blk).max()) - 1 and B.flags["C_CONTIGUOUS"]
+        got = B[w] * x
+        for o in range(1, w + 1):
+            got[:n - o] += B[w + o, :n - o] * x[o:]
+            got[o:] += B[w - o, o:] * x[:n - o]
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)
+    assert band_of(M, blk, max_block=6).shape == (0, 7)  # a block of 7: multiplied as blocks

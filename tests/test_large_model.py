@@ -12,7 +12,6 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from rotorcli.build import build_model, summary
 from rotorcli.cli import app
 from rotorcli.config import Rig, load_rig
 
@@ -54,9 +53,9 @@ def _rel(a: list[float], b: list[float]) -> float:
 
 
 @pytest.mark.slow
-def test_1000_element_rotor_builds(tmp_path):
-    rig, text = load_rig(CONFIGS / "thesis_rig.yaml")
-    coarse = summary(build_model(rig, text))
+def test_1000_element_rotor_builds(tmp_path, thesis_model_h5):
+    rig, _ = load_rig(CONFIGS / "thesis_rig.yaml")
+    coarse = thesis_model_h5[1]  # summary(build_model(rig)): conftest's `build --json`
     big = refine(rig, K)
     assert big.members[0].n_elements == 12 * K
     cfg = tmp_path / "big.yaml"

@@ -15,15 +15,25 @@ runner = CliRunner()
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
-@pytest.mark.slow
-def test_report_embeds_figures_tables_and_provenance(tmp_path: Path):
-    rig = tmp_path / "results" / "case_study"
+@pytest.fixture(scope="module")
+def case_study_report(tmp_path_factory) -> tuple[Path, Path]:
+    """configs/case_study.yaml built, its figures drawn and reported through the CLI, once
+    for the tests that read the page: (rig folder, report.html). Neither test writes into
+    the folder."""
+    tmp = tmp_path_factory.mktemp("report")
+    rig = tmp / "results" / "case_study"
     assert runner.invoke(app, ["build", str(CONFIGS / "case_study.yaml"), "-o",
                                str(rig / "model.h5")]).exit_code == 0
     assert runner.invoke(app, ["figures", str(rig / "model.h5"), "-d", str(rig)]).exit_code == 0
-    out = tmp_path / "report.html"
-    res = runner.invoke(app, ["report", str(tmp_path / "results"), "-o", str(out)])
+    out = tmp / "report.html"
+    res = runner.invoke(app, ["report", str(tmp / "results"), "-o", str(out)])
     assert res.exit_code == 0, res.output
+    return rig, out
+
+
+@pytest.mark.slow
+def test_report_embeds_figures_tables_and_provenance(case_study_report):
+    rig, out = case_study_report
     page = out.read_text()
     for needle in ("Table 3.2 rotor", "Table 3.3 shaft", "Figure 3.8", "Figure 3.7",
                    "Provenance", "config sha256"):
@@ -41,7 +51,7 @@ def test_report_refuses_an_empty_folder(tmp_path: Path):
     assert not (tmp_path / "r.html").exists()
 
 
-def test_report_renders_in_headless_chromium(tmp_path: Path):
+def test_report_renders_in_headless_chromium(case_study_report, tmp_path: Path):
     """Issue 10: the report shows its figures in a browser. Skipped where no Chromium is
     installed (Debian's `chromium` package)."""
     import shutil
@@ -52,13 +62,7 @@ def test_report_renders_in_headless_chromium(tmp_path: Path):
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
     if browser is None:
         pytest.skip("no chromium on this machine")
-    rig = tmp_path / "results" / "case_study"
-    assert runner.invoke(app, ["build", str(CONFIGS / "case_study.yaml"), "-o",
-                               str(rig / "model.h5")]).exit_code == 0
-    assert runner.invoke(app, ["figures", str(rig / "model.h5"), "-d", str(rig)]).exit_code == 0
-    page = tmp_path / "report.html"
-    assert runner.invoke(app, ["report", str(tmp_path / "results"), "-o", str(page)]
-                         ).exit_code == 0
+    _, page = case_study_report
     shot = tmp_path / "shot.png"
     subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
                     "--no-first-run", "--disable-background-networking",

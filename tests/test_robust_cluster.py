@@ -64,14 +64,17 @@ def cluster(tmp_path_factory):
                 time.sleep(0.5)
         yield addr, workers
     finally:
+        # SIGTERM to all at once; one still exiting after 3 s is killed (nothing of it is
+        # needed any more; waiting up to 10 s each made this teardown take 10-12 s at times)
         for p in reversed(procs):
             if p.poll() is None:
                 p.terminate()
         for p in procs:
             try:
-                p.wait(10)
+                p.wait(3)
             except subprocess.TimeoutExpired:
                 p.kill()
+                p.wait(10)
 
 
 def test_job_through_scheduler(cluster, rig_files, reference, tmp_path):  # noqa: F811

@@ -586,8 +586,9 @@ def test_bisection_by_ab13dd_is_the_swept_one(design_plant, monkeypatch):
     true = H._ab13dd
     monkeypatch.setattr(H, "_ab13dd", lambda sys: 0.5 * true(sys))
     short = H.bisect_and_back_off(scaled, aug, backoff=0.0)
-    unconfirmed = H.bisect_gamma(scaled, swept=False)  # would accept what ab13dd says
-    swept_short = H.bisect_gamma(scaled, swept=True)  # the sweep sets the norms now
+    floor = H.parrott_bound(scaled)  # bisect_and_back_off's floor (tested below)
+    unconfirmed = H.bisect_gamma(scaled, swept=False, floor=floor)  # takes ab13dd's word
+    swept_short = H.bisect_gamma(scaled, swept=True, floor=floor)  # the sweep sets them now
     assert str(unconfirmed.history) != str(swept_short.history)
     assert unconfirmed.gamma < 0.75 * swept_short.gamma  # ab13dd's halved norm kept
     assert str(short.bisection.history) == str(swept_short.history)
@@ -638,3 +639,171 @@ def test_synchronous_frf_does_not_depend_on_the_chunk(model):
     a, b = (synchronous_frf(model, sp, Fu, chunk=c) for c in (5, 128))
     for x, y in ((a.abs_w, b.abs_w), (a.rel_u, b.rel_u), (a.abs_d, b.abs_d)):
         np.testing.assert_array_equal(x, y)
+
+
+# ------------------------------------------------------------------------------------------
+# issue 21 (session 29): the bisection's floor, the synthesis child's extra work, the split
+# unbalance refinement, the warm-started rotor-mode continuation
+
+
+def test_parrott_bound_analytic():
+    """A static plant whose free part is the (1, 1) entry of the closed loop: no controller
+    takes ||[[x, b], [c, d]]|| below max(||[c, d]||, ||[b, d]||) (Parrott), and the bound
+    is that value; a plant whose every entry the controller reaches has bound 0."""
+    from rotorcli.control import hinf as H
+
+    def static(D11, D12, D21):
+        nz, nw = D11.shape
+        D = np.block([[D11, D12], [D21, np.zeros((D21.shape[0], D12.shape[1]))]])
+        P = H.SS(np.zeros((0, 0)), np.zeros((0, D.shape[1])), np.zeros((D.shape[0], 0)), D)
+        return H.Augmented(P, nw, nz, D12.shape[1], D21.shape[0], [], [])
+
+    b, c, d = 3.0, 4.0, 0.5
+    aug = static(np.array([[5.0, b], [c, d]]), np.array([[1.0], [0.0]]),
+                 np.array([[1.0, 0.0]]))
+    want = max(np.hypot(c, d), np.hypot(b, d))
+    assert H.parrott_bound(aug) == pytest.approx(want, rel=1e-12)
+    full = static(np.array([[5.0]]), np.array([[2.0]]), np.array([[1.0]]))
+    assert H.parrott_bound(full) == pytest.approx(0.0, abs=1e-12)
+    bad = static(np.array([[np.nan, b], [c, d]]), np.array([[1.0], [0.0]]),
+                 np.array([[1.0, 0.0]]))
+    assert H._floor(bad) is None and H._floor(aug) == H.parrott_bound(aug)  # no floor
+
+
+def test_bisection_floor_skips_only_refused_gammas(design_plant):
+    """The Parrott floor is below every norm a controller achieved in the plain bisection,
+    and the bisection with it tries the same gammas less the ones below it, all of which
+    the plain one refused: the same controller, norm and bracket, fewer sb10fd calls."""
+    from rotorcli.control import hinf as H
+
+    scaled, _ = design_plant
+    accept = 1e-3
+    plain = H.bisect_gamma(scaled, swept=False)
+    floor = H.parrott_bound(scaled)
+    fast = H.bisect_gamma(scaled, swept=False, floor=floor)
+    achieved = [n for _, n in plain.history if np.isfinite(n)]
+    assert floor <= min(achieved) and floor <= plain.gamma
+    cut = floor * (1 - H.FLOOR_SLACK) / (1 + accept)
+    assert str(fast.history) == str([h for h in plain.history if h[0] >= cut])
+    assert fast.skipped == [g for g, _ in plain.history if g < cut] and fast.skipped
+    for g in fast.skipped:  # each one the plain bisection refused
+        n = dict(plain.history)[g]
+        assert not (np.isfinite(n) and n <= g * (1 + accept))
+    assert (fast.gamma, fast.gamma_requested, fast.lower) == (plain.gamma,
+                                                             plain.gamma_requested,
+                                                             plain.lower)
+    np.testing.assert_array_equal(fast.K.A, plain.K.A)
+    np.testing.assert_array_equal(fast.K.C, plain.K.C)
+    assert fast.floor == floor and np.isnan(plain.floor)
+
+
+def test_synthesise_design_after_runs_in_the_child(monkeypatch):
+    """``after`` runs in the synthesis child once the design is done; its result comes
+    back beside the design (None if it raised: the design stands)."""
+    import os
+
+    from rotorcli.control import hinf as H
+
+    monkeypatch.setattr(H, "bisect_and_back_off", lambda *a, **k: "design")
+    here = os.getpid()
+    des, pid = H.synthesise_design(None, None, 0.1, timeout_s=30, after=os.getpid)
+    assert des == "design" and pid != here
+    assert H.synthesise_design(None, None, 0.1, timeout_s=30) == "design"
+    assert H.synthesise_design(None, None, 0.1, timeout_s=30,
+                               after=lambda: 1 / 0) == ("design", None)
+
+
+def test_unbalance_sweep_refinement_split_is_the_same(model):
+    """The open loop's refinement computed ahead (PlantData.warm) and the closed loop's
+    computed here give the sweep computed in one piece without cached data, bit for bit."""
+    from rotorcli.control import hinf as H
+    from rotorcli.control.pd import PDGains, pd_state_space
+    from rotorcli.control.verify import (
+        PlantData,
+        unbalance_pattern,
+        unbalance_speeds,
+        unbalance_sweep,
+    )
+
+    Kd = H.discretise(H.SS(*pd_state_space(PDGains(1e4, 12.0, 1650.0), model.ki)), 1e-4)
+    Fu, _ = unbalance_pattern(model, None)
+    sp = np.array([0.0, 50.0, 100.0, 150.0])
+    us = unbalance_speeds(sp)
+    data = PlantData(model)
+    data.warm(sp, 1e-4)
+    assert sum(k[0] == "sync" for k in data._cache) == 2  # base speeds, open-loop peaks
+    got = unbalance_sweep(model, Fu, 1.0, Kd.A, Kd.B, Kd.C, Kd.D, 1e-4, us, data=data)
+    want = unbalance_sweep(model, Fu, 1.0, Kd.A, Kd.B, Kd.C, Kd.D, 1e-4, us)
+    assert len(got[0]) > len(us)  # refined
+    for a, b in zip(got, want, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_nearest_eigenpair_warm_start():
+    """From an eigenvector of a nearby matrix the inverse iteration reaches the same
+    eigenvalue as from the fixed random start (the nearest one), in fewer solves."""
+    import scipy.linalg as sla
+
+    import rotorcli.synth as S
+
+    rng = np.random.default_rng(3)
+    n = 40
+    T = rng.standard_normal((n, n))
+    lam = np.concatenate([-0.01 * np.arange(1, n // 2 + 1) + 1j * np.arange(1, n // 2 + 1),
+                          -0.01 * np.arange(1, n // 2 + 1) - 1j * np.arange(1, n // 2 + 1)])
+    A = T @ np.diag(lam) @ np.linalg.inv(T)
+    sigma = 0.1 + 5.2j
+    calls = {"n": 0}
+    real = sla.lu_solve
+
+    def counted(*a, **k):
+        calls["n"] += 1
+        return real(*a, **k)
+
+    sla.lu_solve = counted
+    try:
+        cold, x = S.nearest_eigenpair(A, sigma)
+        n_cold = calls["n"]
+        calls["n"] = 0
+        warm, _ = S.nearest_eigenpair(A + 1e-6 * rng.standard_normal((n, n)), sigma, x)
+        n_warm = calls["n"]
+    finally:
+        sla.lu_solve = real
+    assert cold == pytest.approx(-0.05 + 5.0j, abs=1e-9)
+    assert warm == pytest.approx(cold, abs=1e-4)
+    assert S.nearest_eigenvalue(A, sigma) == cold
+    assert n_warm < n_cold
+
+
+def test_plain_unbalance_is_the_validated_rigs():
+    """The unbalance set read from a rig text's plain YAML list is the validated rig's on
+    every bundled rig; a list with units or other keys goes through the rig schema (the
+    same numbers); the plain path does not import the schema."""
+    import subprocess
+    import sys
+
+    import rotorcli.synth as S
+    from rotorcli.config import parse_rig
+
+    for path in sorted(CONFIGS.glob("*.yaml")):
+        text = path.read_text()
+        try:
+            rig = parse_rig(text)
+        except Exception:  # noqa: BLE001 - not a rig file (weights, params)
+            continue
+        want = tuple((u.node, float(u.mass) * float(u.radius), float(u.phase))
+                     for u in rig.unbalance)
+        assert S._plain_unbalance(text) == want, path.name
+    text = (CONFIGS / "thesis_rig.yaml").read_text()
+    node, me, _ = S._plain_unbalance(text)[0]
+    i = text.index("unbalance:")
+    j = text.index("\n", text.index("- {", i))
+    units = text[:i] + f"unbalance:\n  - {{node: {node}, mass: '2 g', radius: 0.1}}" + text[j:]
+    assert S._plain_unbalance(units) is None
+    assert S.config_unbalance(units) == [(node, pytest.approx(2e-4, rel=1e-12), 0.0)]
+    code = ("import sys; from pathlib import Path; import rotorcli.synth as S; "
+            f"S.config_unbalance(Path({str(CONFIGS / 'thesis_rig.yaml')!r}).read_text()); "
+            "print('rotorcli.config' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"

@@ -77,9 +77,7 @@ def identify(
     )
     from ..identify.artifact import parameter_line
     from ..identify.defaults import default_params
-    from ..identify.figures import fit_figure
     from ..identify.params import check_against, load_params
-    from ..plots import save_png
     from ..records import read_record
     from ..reduce import reduce, write_reduced
 
@@ -133,9 +131,16 @@ def identify(
         # the identified model's build (modes, Campbell, unbalance, SVs: LAPACK, which
         # releases the GIL) on a second thread while this one reduces it and draws the
         # fit figure (matplotlib): the same results, the two side by side on two cores
+        # (rotor build's modules loaded here, not beside an import on this thread; matplotlib,
+        # 0.6 s of imports, only now: beside the build, not before the fit)
+        from .. import build as _build  # noqa: F401
+
         pool = ThreadPoolExecutor(1, thread_name_prefix="identify-build")
         built = pool.submit(build_identified, rig, config_text, m_id)
         try:
+            from ..identify.figures import fit_figure
+            from ..plots import save_png
+
             red = reduce(m_id, "second-order", cutoff_hz)
             freqs = natural_frequencies(m_id)
             rec0 = recs[0][1]

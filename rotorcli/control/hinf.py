@@ -17,13 +17,15 @@ full row rank, no imaginary-axis invariant zeros of P12 / P21, stabilisability a
 detectability), so an ill-posed weight set fails in milliseconds instead of hanging inside
 SLICOT. Then a gamma bisection over SLICOT ``sb10fd`` (:func:`bisect_gamma`) in which a
 gamma counts as achieved only if the *computed* closed-loop H-inf norm (SLICOT ``ab13dd``,
-cross-checked by a frequency sweep: at every step, or, as `synth hinf` runs it, on the
-best controller and the backed-off one, :func:`bisect_and_back_off`) is within ``accept``
-of it: the gamma a solver reports is not trusted. Run in a child process with a time
-limit (:func:`synthesise`; with the back-off of :func:`design_at_backoff`,
-:func:`synthesise_design`), while the parent does the work that does not need the
-controller. Signals are
-scaled (y in mm, state balancing ``tb01id``) for conditioning; the controller is scaled back.
+cross-checked by a frequency sweep: at every step, or, as `synth hinf` runs it, on the best
+controller and the backed-off one, :func:`bisect_and_back_off`) is within ``accept`` of it:
+the gamma a solver reports is not trusted; a gamma below a lower bound of every achievable
+norm (Parrott's, pointwise on the plant's frequency response, :func:`parrott_bound`) is
+counted failed without the sb10fd call (so the controller kept is the same; 7 of 11 calls
+saved on the thesis design). Run in a child process with a time limit (:func:`synthesise`;
+with the back-off of :func:`design_at_backoff`, :func:`synthesise_design`), while the parent
+does the work that does not need the controller. Signals are scaled (y in mm, state
+balancing ``tb01id``) for conditioning; the controller is scaled back.
 
 Post-processing as the thesis: removal of the dynamics faster than 1e4 rad/s by a
 slow/fast decomposition keeping the steady-state gain (:func:`freqsep`, MATLAB ``freqsep``
@@ -323,6 +325,62 @@ def _checked_norm(sys: SS, lam: np.ndarray, val: float, sweep: int) -> float:
     return float(max(val, sv, sv0))
 
 
+def confirmed_norm(sys: SS, known: float, sweep: int = 400) -> float:
+    """:func:`hinf_norm` of the stable ``sys`` when SLICOT ab13dd's norm ``known`` of it,
+    or of a similar realisation (the same loop on the scaled plant, :func:`scale_plant`:
+    equal norms, to rounding), was already computed: max(``known``, the sweep); inf if
+    unstable. One ab13dd call fewer than :func:`hinf_norm` (the sweep's cross-check is
+    the same)."""
+    lam = sys.poles()
+    if sys.n and np.max(lam.real) >= 0:
+        return float("inf")
+    return _checked_norm(sys, lam, known, sweep)
+
+
+#: relative margin by which a gamma must lie below :func:`parrott_bound` to be counted as
+#: failed without an sb10fd call (far above the bound's rounding error, ~1e-14 here)
+FLOOR_SLACK = 1e-6
+
+
+def parrott_bound(aug: Augmented, points: int = 60, refine: int = 41, top: int = 3
+                  ) -> float:
+    """A lower bound on the closed-loop H-inf norm that any controller achieves on
+    ``aug``: at every frequency the closed loop is P11 + P12 Q P21 for some matrix Q
+    (Q = K (I - P22 K)^-1 at s = j w), and by Parrott's theorem no Q takes its largest
+    singular value below max(sigma(U^H P11), sigma(P11 V)), U (V) an orthonormal basis
+    of the complement of the range of P12 (of the row space of P21). Evaluated at the
+    plant's pole frequencies and ``points`` log-spaced ones (1e-2 to 10 x the largest
+    |pole| rad/s), then on ``refine`` points within +-5 % of the ``top`` largest values;
+    the sup over any set of frequencies is a lower bound of the norm. Cost: one
+    frequency response of P (a few ms on the 54-state design plant)."""
+    from .verify import ss_frf
+
+    P = aug.P
+    lam = np.linalg.eigvals(P.A) if P.n else np.zeros(0, complex)
+    wmax = max(10 * float(np.abs(lam).max()) if P.n else 1.0, 1.0)
+    w = np.unique(np.concatenate([np.logspace(-2, np.log10(wmax), points),
+                                  np.abs(lam.imag[lam.imag > 0])]))
+    nz, nw = aug.nz, aug.nw
+
+    def values(ws: np.ndarray) -> np.ndarray:
+        Hf = ss_frf(P.A, P.B, P.C, P.D, 1j * ws)
+        P11, P12, P21 = Hf[:, :nz, :nw], Hf[:, :nz, nw:], Hf[:, nz:, :nw]
+        U = np.linalg.svd(P12)[0][:, :, aug.nu:]  # (f, nz, nz - nu), orthogonal to P12
+        Vh = np.linalg.svd(P21)[2][:, aug.ny:, :]  # (f, nw - ny, nw), orthogonal to P21'
+        out = np.zeros(len(ws))
+        if U.shape[2]:
+            out = np.linalg.svd(np.conj(np.swapaxes(U, 1, 2)) @ P11, compute_uv=False)[:, 0]
+        if Vh.shape[1]:
+            out = np.maximum(out, np.linalg.svd(P11 @ np.conj(np.swapaxes(Vh, 1, 2)),
+                                                compute_uv=False)[:, 0])
+        return out
+
+    v = values(w)
+    near = w[np.argsort(v)[-top:]]
+    w2 = (near[:, None] * (1 + 0.05 * np.linspace(-1, 1, refine))[None]).ravel()
+    return float(max(v.max(), values(w2).max()))
+
+
 def _sb10fd(aug: Augmented, gamma: float) -> SS | None:
     import slycot
     from slycot.exceptions import SlycotArithmeticError, SlycotParameterError
@@ -344,23 +402,35 @@ class Bisection:
     K: SS
     gamma: float  # achieved closed-loop H-inf norm
     gamma_requested: float
-    lower: float  # largest gamma found infeasible (or not met)
+    lower: float  # largest gamma found infeasible (or not met, or below ``floor``)
     history: list[tuple[float, float]] = field(default_factory=list)  # (requested, achieved)
     seconds: float = 0.0
+    floor: float = float("nan")  # the lower bound given (:func:`parrott_bound`), nan if none
+    skipped: list[float] = field(default_factory=list)  # gammas counted failed by ``floor``
 
 
 def bisect_gamma(aug: Augmented, rtol: float = 1e-2, accept: float = 1e-3,
-                 gamma0: float = 1.0, max_iter: int = 60, swept: bool = True) -> Bisection:
+                 gamma0: float = 1.0, max_iter: int = 60, swept: bool = True,
+                 floor: float | None = None) -> Bisection:
     """Gamma bisection over sb10fd; a gamma is kept only when the achieved closed-loop norm
     is <= gamma (1 + accept). Stops when upper/lower < 1 + rtol. Raises CheckFailed if no
     gamma up to 1e12 works. ``swept``: each achieved norm by :func:`hinf_norm` (ab13dd and
     the sweep), else by :func:`ab13dd_norm` (then the caller confirms the result with
-    :func:`hinf_norm`, as :func:`bisect_and_back_off` does)."""
+    :func:`hinf_norm`, as :func:`bisect_and_back_off` does). ``floor``: a lower bound of
+    every achievable norm (:func:`parrott_bound`); a gamma with gamma (1 + accept) below it
+    (by :data:`FLOOR_SLACK`) would be refused whatever sb10fd returned, so it is counted
+    as failed without the call (``Bisection.skipped``): the same gammas are tried, the
+    same controllers kept, as without it."""
     t0 = time.perf_counter()
     hist: list[tuple[float, float]] = []
+    skipped: list[float] = []
     norm = hinf_norm if swept else ab13dd_norm
+    cut = float("-inf") if floor is None else float(floor) * (1 - FLOOR_SLACK)
 
     def attempt(g: float) -> tuple[SS | None, float]:
+        if g * (1 + accept) < cut:
+            skipped.append(float(g))
+            return None, float("inf")
         K = _sb10fd(aug, g)
         if K is None:
             hist.append((g, float("nan")))
@@ -407,7 +477,8 @@ def bisect_gamma(aug: Augmented, rtol: float = 1e-2, accept: float = 1e-3,
             hi = min(hi, nrm)
         else:
             lo = g
-    return Bisection(best[0], best[1], best[2], lo, hist, time.perf_counter() - t0)
+    return Bisection(best[0], best[1], best[2], lo, hist, time.perf_counter() - t0,
+                     float("nan") if floor is None else float(floor), skipped)
 
 
 @dataclass
@@ -437,7 +508,7 @@ def design_at_backoff(bis: Bisection, scaled: Augmented, aug: Augmented, backoff
     computed), then, if ``backoff`` > 0, sb10fd at gamma = (1 + backoff) x that norm, kept
     when its achieved norm on the scaled plant is within 1e-3 of the target (a near-optimal
     H-inf controller is fragile). That norm is ab13dd's (:func:`ab13dd_norm`), confirmed by
-    the controller's :func:`hinf_norm` on ``aug`` (its reported norm, which the sweep may
+    the sweep on ``aug`` (:func:`confirmed_norm`: the reported norm, which the sweep may
     only raise): kept only if that is within the same bound too (to 1e-9: the scaled and
     unscaled loops' norms differ by rounding)."""
     K = unscale_controller(bis.K, y_scale)
@@ -450,7 +521,7 @@ def design_at_backoff(bis: Bisection, scaled: Augmented, aug: Augmented, backoff
         out.backoff_norm = ab13dd_norm(lft(scaled, Kb)) if Kb is not None else float("inf")
         if Kb is not None and out.backoff_norm <= bound:
             Ku = unscale_controller(Kb, y_scale)
-            g_b = hinf_norm(lft(aug, Ku))
+            g_b = confirmed_norm(lft(aug, Ku), out.backoff_norm)
             if g_b <= bound * (1 + CONFIRM_RTOL):
                 out.K, out.gamma, out.backed_off = Ku, g_b, True
             else:  # the sweep found more than ab13dd: not kept
@@ -465,27 +536,52 @@ CONFIRM_RTOL = 1e-9
 
 def bisect_and_back_off(scaled: Augmented, aug: Augmented, rtol: float = 1e-2,
                         accept: float = 1e-3, backoff: float = 0.1) -> Design:
-    """:func:`bisect_gamma` on ``scaled`` with ab13dd's norms (``swept=False``), its best
-    controller's norm on ``aug`` by :func:`hinf_norm` (the reported ``gamma_opt``), then
+    """:func:`bisect_gamma` on ``scaled`` with ab13dd's norms (``swept=False``) and the
+    floor :func:`parrott_bound` (the gammas below it are not asked of sb10fd), its best
+    controller's norm on ``aug`` by :func:`hinf_norm` (the reported ``gamma_opt``, which
+    sets the back-off's target: computed on ``aug`` itself, since a rounding-level change of
+    the target changes the backed-off controller at the 1e-11 level), then
     :func:`design_at_backoff`. If the sweep raised that norm above ab13dd's (ab13dd fell
     short on the best controller), the bisection is repeated with the swept norm at every
     step (``swept=True``, the slower original). The sweep only guards ab13dd: where ab13dd
     is right, the gammas tried, the controllers and the norms are the same as with
     ``swept=True`` (a shortfall on a controller the bisection later improved on is not
     looked for: it could change the gammas tried, not the validity of the result)."""
-    bis = bisect_gamma(scaled, rtol, accept, swept=False)
+    floor = _floor(scaled)
+    bis = bisect_gamma(scaled, rtol, accept, swept=False, floor=floor)
     gamma = hinf_norm(lft(aug, unscale_controller(bis.K)))
     if gamma > bis.gamma * (1 + CONFIRM_RTOL):
         t = bis.seconds
-        bis = bisect_gamma(scaled, rtol, accept, swept=True)
+        bis = bisect_gamma(scaled, rtol, accept, swept=True, floor=floor)
         bis.seconds += t
         gamma = None
     return design_at_backoff(bis, scaled, aug, backoff, gamma_opt=gamma)
 
 
+def _floor(aug: Augmented) -> float | None:
+    """:func:`parrott_bound` of ``aug`` if it is a finite number, else None (no floor: the
+    bound only saves sb10fd calls, so a failed evaluation costs only them)."""
+    try:
+        with np.errstate(all="ignore"):
+            val = parrott_bound(aug)
+    except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+        return None
+    return val if np.isfinite(val) else None
+
+
 def _bisect_and_back_off(scaled: Augmented, aug: Augmented, rtol: float, accept: float,
-                         backoff: float) -> Design:
-    return bisect_and_back_off(scaled, aug, rtol, accept, backoff)
+                         backoff: float, after=None):
+    """:func:`bisect_and_back_off`; with ``after`` (a callable, run in the same process once
+    the design is done), (the design, ``after()``, None if that raised: optional work
+    does not fail the design)."""
+    des = bisect_and_back_off(scaled, aug, rtol, accept, backoff)
+    if after is None:
+        return des
+    try:
+        extra = after()
+    except Exception:  # noqa: BLE001 - the caller does that work itself then
+        extra = None
+    return des, extra
 
 
 def _child(conn, fn, args: tuple) -> None:
@@ -513,10 +609,14 @@ def synthesise(aug: Augmented, rtol: float = 1e-2, accept: float = 1e-3,
 
 def synthesise_design(scaled: Augmented, aug: Augmented, backoff: float,
                       rtol: float = 1e-2, accept: float = 1e-3, timeout_s: float = 120.0,
-                      while_waiting=None) -> Design:
+                      while_waiting=None, after=None):
     """:func:`bisect_gamma` on ``scaled`` and :func:`design_at_backoff` in a child process
-    (:func:`run_limited`: the time limit covers the back-off's sb10fd call too)."""
-    return start_design(scaled, aug, backoff, rtol, accept, timeout_s).wait(while_waiting)
+    (:func:`run_limited`: the time limit covers the back-off's sb10fd call too): the
+    :class:`Design`. ``after``: a callable the child runs once the design is done (other
+    work for the core the synthesis leaves free while this process still works; a forked
+    child only, it is not pickled); then (the design, its result or None if it raised)."""
+    return start_design(scaled, aug, backoff, rtol, accept, timeout_s,
+                        after).wait(while_waiting)
 
 
 def run_limited(fn, args: tuple, timeout_s: float = 120.0, while_waiting=None):
@@ -591,9 +691,10 @@ class LimitedJob:
 
 
 def start_design(scaled: Augmented, aug: Augmented, backoff: float, rtol: float = 1e-2,
-                 accept: float = 1e-3, timeout_s: float = 120.0) -> LimitedJob:
+                 accept: float = 1e-3, timeout_s: float = 120.0, after=None) -> LimitedJob:
     """:func:`synthesise_design` started, not waited for: its :class:`LimitedJob`."""
-    return LimitedJob(_bisect_and_back_off, (scaled, aug, rtol, accept, backoff), timeout_s)
+    return LimitedJob(_bisect_and_back_off, (scaled, aug, rtol, accept, backoff, after),
+                      timeout_s)
 
 
 def scale_plant(aug: Augmented, y_scale: float = Y_SCALE) -> tuple[Augmented, np.ndarray]:

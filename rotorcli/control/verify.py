@@ -443,7 +443,7 @@ class PlantData:
 
     def _get(self, key: tuple, fn):
         if key not in self._cache:
-            pending = getattr(self, "_aside", None)
+            pending = self._aside
             if pending is not None and key[0] in pending[1]:
                 self._collect()
         if key not in self._cache:
@@ -518,26 +518,41 @@ class PlantData:
             return
         from .hinf import LimitedJob
 
-        self._aside = (LimitedJob(_aside_entries, (self, list(calls)), timeout_s),
+        self._aside = (LimitedJob(aside_entries, (self, list(calls)), timeout_s),
                        tuple(kinds))
 
     def drop_aside(self) -> None:
         """Stop the :meth:`aside` child, if any, without taking its results."""
-        pending, self._aside = getattr(self, "_aside", None), None
+        pending, self._aside = self._aside, None
         if pending is not None:
             pending[0].cancel()
 
     def _collect(self) -> None:
         """Take the :meth:`aside` child's entries (waiting for it), if there is one."""
-        pending, self._aside = getattr(self, "_aside", None), None
+        pending, self._aside = self._aside, None
         if pending is None:
             return
         try:
             new = pending[0].wait()
         except Exception:  # noqa: BLE001 - computed here instead when asked for
             return
-        for key, value in new.items():
+        self.take(new)
+
+    def take(self, entries: dict) -> None:
+        """Entries of this model computed in another process (:func:`aside_entries`: the
+        same functions on the same data, so the same values), kept where this data has
+        none yet."""
+        for key, value in entries.items():
             self._cache.setdefault(key, value)
+
+    def warm_loops(self, speeds_hz: np.ndarray, design_speed_hz: float = 0.0) -> None:
+        """The controller-independent entries of :func:`loop_curves` at the design speed
+        and the ends of ``speeds_hz`` (the open-loop poles) and of the rotor-mode shift at
+        the design speed (the plant's eigenvectors)."""
+        self.eig(design_speed_hz)
+        for sp in np.unique([float(design_speed_hz), float(np.min(speeds_hz)),
+                             float(np.max(speeds_hz))]):
+            self.poles(sp)
 
     def synchronous(self, speeds_hz: np.ndarray, extra_forces: np.ndarray) -> FRF:
         sp = np.asarray(speeds_hz, float)
@@ -547,29 +562,39 @@ class PlantData:
 
     def warm(self, speeds_hz: np.ndarray, dt: float, design_speed_hz: float = 0.0,
              unbalance: list[tuple[str, float, float]] | None = None,
-             unb_points: int = 151) -> None:
+             unb_points: int = 151, loops: bool = True,
+             zoh_speeds_hz: np.ndarray | None = None) -> None:
         """Compute ahead what :func:`verify_controller` (at ``speeds_hz``, sample time
         ``dt``), :func:`loop_curves` (at the design speed and the range's ends) and the
-        rotor-mode shift will ask for, and import the modules the margins need."""
+        rotor-mode shift will ask for, and import the modules the margins need.
+        ``loops``: the last two's entries too (:meth:`warm_loops`; False: the caller has
+        them computed elsewhere, e.g. in the synthesis child, and gives them to
+        :meth:`take`); ``zoh_speeds_hz``: the speeds whose plant discretisation
+        (:meth:`zoh`) to compute (default all of ``speeds_hz``; the others likewise)."""
         import scipy.interpolate  # noqa: F401 - frd_margins: splprep/splev
         import scipy.optimize  # noqa: F401 - frd_margins: brentq/minimize_scalar
 
         speeds_hz = np.asarray(speeds_hz, float)
-        for sp in speeds_hz:
+        for sp in speeds_hz if zoh_speeds_hz is None else np.asarray(zoh_speeds_hz, float):
             self.zoh(sp, dt)
+        for sp in speeds_hz:
             self.modal(sp)
         self.modal(design_speed_hz)
-        self.eig(design_speed_hz)
-        for sp in np.unique([float(design_speed_hz), float(np.min(speeds_hz)),
-                             float(np.max(speeds_hz))]):
-            self.poles(sp)
+        if loops:
+            self.warm_loops(speeds_hz, design_speed_hz)
         Fu, _ = unbalance_pattern(self.model, unbalance)
-        self.synchronous(unbalance_speeds(speeds_hz, unb_points), Fu)
+        us = unbalance_speeds(speeds_hz, unb_points)
+        fr = self.synchronous(us, Fu)
+        # the open loop's peaks are refined whatever the controller (unbalance_sweep, me = 1)
+        ex = peak_refinement(us, unbalance_amplitude(fr.abs_w, us, 1.0).max(axis=1))
+        if len(ex):
+            self.synchronous(ex, Fu)
 
 
-def _aside_entries(data: PlantData, calls: list) -> dict:
-    """The entries that ``calls`` (each ``fn(data)``) add to ``data`` (run in the child
-    process of :meth:`PlantData.aside`)."""
+def aside_entries(data: PlantData, calls: list) -> dict:
+    """The entries that ``calls`` (each ``fn(data)``) add to ``data`` (run in a child
+    process: :meth:`PlantData.aside`'s, or the synthesis child's; the parent
+    gives them to :meth:`PlantData.take`)."""
     before = set(data._cache)
     for fn in calls:
         fn(data)
@@ -910,7 +935,24 @@ def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: 
             gm[i, j], gml[i, j], pm[i, j] = mg["gm_db"], mg["gm_lower_db"], mg["pm_deg"]
             k = int(np.argmax(Sd[:, j]))
             peak[i, j], peak_f[i, j] = Sd[k, j], f[k]
-    for i, sp in enumerate(speeds_hz):  # the sampled loop (perhaps computed aside)
+    zones = "ABCD"
+    if max_zone not in zones:
+        raise ValueError(f"max_zone {max_zone!r}")
+    # design speed: modes and response curves
+    pl = data.plant(design_speed_hz)
+    mod = data.modal(design_speed_hz)
+    fo, zo = _modes(mod.lam if mod is not None else np.linalg.eigvals(pl.A))
+    fc, zc = _modes(data.closed_poles(design_speed_hz, (Ak, Bk, Ck, Dk)))
+    f = np.unique(np.concatenate([np.linspace(1.0, 200.0, 800), fo[fo < 200], fc[fc < 200]]))
+    fr = full_frf(model, f, float(design_speed_hz), basis=basis, modal=mod)
+    cl = closed_loop_responses(fr, digital_frf(Ad, Bd, Cd, Dd, dt, f))
+    diag = np.arange(min(a, e))
+    # unbalance over speed
+    Fu, unb_desc = unbalance_pattern(model, unbalance)
+    us, uo, uc, ucur = unbalance_sweep(model, Fu, 1.0, Ad, Bd, Cd, Dd, dt,
+                                       unbalance_speeds(speeds_hz, unb_points), data=data)
+    # the sampled loop last: perhaps computed aside (PlantData.aside), meanwhile the rest
+    for i, sp in enumerate(speeds_hz):
         zd = data.digital_poles(sp, dt, (Ad, Bd, Cd, Dd))
         rho[i] = np.abs(zd).max()
         z_all.append(complex(zd[np.argmax(np.abs(zd))]))
@@ -938,28 +980,12 @@ def verify_controller(model: Model, Kc: tuple, Kd: tuple, dt: float, speeds_hz: 
                        f"{abs(z_worst):.6f} at {np.degrees(np.angle(z_worst)):.2f} deg, a "
                        f"{fz:.1f} Hz mode growing at {np.log(abs(z_worst)) / dt:.4g} 1/s "
                        f"(Nyquist {fnyq:g} Hz); {why}")
-    zones = "ABCD"
-    if max_zone not in zones:
-        raise ValueError(f"max_zone {max_zone!r}")
     for j, ax in enumerate(model.axes):
         z = iso_zone(float(peak[:, j].max()))
         if zones.index(z) > zones.index(max_zone):
             reasons.append(f"axis {ax}: sensitivity peak {peak[:, j].max():.3g} "
                            f"({20 * np.log10(peak[:, j].max()):.1f} dB) is ISO 14839-3 zone "
                            f"{z}, worse than the accepted zone {max_zone}")
-    # design speed: modes and response curves
-    pl = data.plant(design_speed_hz)
-    mod = data.modal(design_speed_hz)
-    fo, zo = _modes(mod.lam if mod is not None else np.linalg.eigvals(pl.A))
-    fc, zc = _modes(data.closed_poles(design_speed_hz, (Ak, Bk, Ck, Dk)))
-    f = np.unique(np.concatenate([np.linspace(1.0, 200.0, 800), fo[fo < 200], fc[fc < 200]]))
-    fr = full_frf(model, f, float(design_speed_hz), basis=basis, modal=mod)
-    cl = closed_loop_responses(fr, digital_frf(Ad, Bd, Cd, Dd, dt, f))
-    diag = np.arange(min(a, e))
-    # unbalance over speed
-    Fu, unb_desc = unbalance_pattern(model, unbalance)
-    us, uo, uc, ucur = unbalance_sweep(model, Fu, 1.0, Ad, Bd, Cd, Dd, dt,
-                                       unbalance_speeds(speeds_hz, unb_points), data=data)
     if progress:
         progress("verify", s_n, s_n)
     uo_pk, uc_pk = float(uo.max()), float(uc.max())
@@ -993,7 +1019,10 @@ def unbalance_sweep(model: Model, Fu: np.ndarray, me: float, Ad: np.ndarray, Bd:
     (digital controller), on ``speeds_hz`` refined around every local maximum (the peaks
     are sharp: ~1 % damping). Returns (speeds (k,), open (k, e), closed (k, e), current
     demand amplitude (k, a) A). ``data``: a :class:`PlantData` of ``model`` whose
-    synchronous responses at ``speeds_hz`` are reused (the refinement's are not cached)."""
+    synchronous responses at ``speeds_hz`` and at the open loop's refinement speeds are
+    reused (:meth:`PlantData.warm` computes them ahead; the closed loop's are computed
+    here). Every response is pointwise in the speed, so computing the two refinements
+    apart gives the same values as computing them together."""
 
     def at(sp: np.ndarray, cached: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(open (k, e), closed (k, e), current (k, a)) at the speeds ``sp`` (k,);
@@ -1006,22 +1035,36 @@ def unbalance_sweep(model: Model, Fu: np.ndarray, me: float, Ad: np.ndarray, Bd:
         c1 = closed_loop_responses(fr1, K1)
         amp = (me * (TWO_PI * sp) ** 2)[:, None]
         cur = amp * np.abs((K1 @ c1["rel_w"])[:, :, 0])
-        return (amp * np.abs(fr1.abs_w[:, :, 0]), amp * np.abs(c1["abs_w"][:, :, 0]), cur)
+        return (unbalance_amplitude(fr1.abs_w, sp, me), amp * np.abs(c1["abs_w"][:, :, 0]),
+                cur)
 
     sp = np.asarray(speeds_hz, float)
-    res = at(sp, cached=data is not None)
-    extra = []
-    for curve in (0, 1):
-        y = res[curve].max(axis=1)
-        for k in range(1, len(sp) - 1):
-            if y[k] >= y[k - 1] and y[k] >= y[k + 1]:
-                extra.extend(np.linspace(sp[k - 1], sp[k + 1], refine + 2)[1:-1])
-    ex = np.asarray(extra, float)
-    res2 = at(ex)
+    cached = data is not None
+    res = at(sp, cached=cached)
+    ex0, ex1 = (peak_refinement(sp, res[curve].max(axis=1), refine) for curve in (0, 1))
+    ex = np.concatenate([ex0, ex1])
+    res2 = tuple(np.concatenate([x, y]) for x, y in zip(at(ex0, cached=cached), at(ex1),
+                                                         strict=True))
     sp = np.concatenate([sp, ex])
     order = np.argsort(sp)
     return (sp[order],) + tuple(np.concatenate([x, y])[order] for x, y in zip(res, res2,
                                                                               strict=True))
+
+
+def unbalance_amplitude(abs_w: np.ndarray, speeds_hz: np.ndarray, me: float) -> np.ndarray:
+    """(k, e) amplitude, m, of the synchronous response ``abs_w`` (k, e, >= 1) (m per kg m
+    per (rad/s)^2, first pattern) to the unbalance ``me`` kg m at ``speeds_hz`` (k,)."""
+    return (me * (TWO_PI * speeds_hz) ** 2)[:, None] * np.abs(abs_w[:, :, 0])
+
+
+def peak_refinement(speeds_hz: np.ndarray, y: np.ndarray, refine: int = 24) -> np.ndarray:
+    """The speeds :func:`unbalance_sweep` adds to ``speeds_hz`` (k,) around every local
+    maximum of ``y`` (k,): ``refine`` interior points between its two neighbours, Hz."""
+    extra: list[float] = []
+    for k in range(1, len(speeds_hz) - 1):
+        if y[k] >= y[k - 1] and y[k] >= y[k + 1]:
+            extra.extend(np.linspace(speeds_hz[k - 1], speeds_hz[k + 1], refine + 2)[1:-1])
+    return np.asarray(extra, float)
 
 
 @dataclass

@@ -15,7 +15,9 @@ Library:
 - ``loop_delay``: pure delay of the current, s; phase lag growing linearly with frequency at
   constant gain.
 - ``bearing_eccentricity``: bearing-centre offset per axis, m: static force kn(ib) e (kn ~ ib^2),
-  so a DC offset that grows with bias squared.
+  so a DC offset that grows with bias squared, and the law linearised at the offset point
+  (kn, ki raised by (e / g0)^2 terms: :func:`offset_point_gains`), taken at the fixed point
+  of the fit of e through its static force (:meth:`Eccentricity.stiffness_point`).
 - ``sensor_offset`` (records at rest): a constant reading per channel from the first sample,
   the same at every bias: a sensor zero error or the stopped rotor's run-out.
 - ``base_plate``: the supports stand on a flexible plate (Section 7.3.2): one lightly damped
@@ -238,9 +240,110 @@ class LoopDelay(Effect):
         return {"amplifier": {"delay_s": float(p[0])}}
 
 
+def offset_point_gains(kn: np.ndarray | float, ki: np.ndarray | float,
+                       e: np.ndarray | float, g0: np.ndarray | float
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """(kn N/m, ki N/A) of eq. 5.9 linearised at the gap offset ``e`` m instead of at the
+    magnetic centre; ``kn``, ``ki`` the centre's values (eq. 5.12, any bias), ``g0`` m the
+    nominal gap; arguments broadcast, |e| < g0.
+
+    F = k0/4 [(ib + ic)^2 / (g0 - d)^2 - (ib - ic)^2 / (g0 + d)^2]; at d = e, ic = 0:
+    dF/dd = k0 ib^2 / 2 [(g0 - e)^-3 + (g0 + e)^-3] and dF/dic = k0 ib / 2 [(g0 - e)^-2
+    + (g0 + e)^-2], i.e. with u = e / g0, kn(e) = kn [(1 - u)^-3 + (1 + u)^-3] / 2
+    (= kn (1 + 6 u^2 + ...)) and ki(e) = ki [(1 - u)^-2 + (1 + u)^-2] / 2 (= ki (1 + 3 u^2
+    + ...)): even in e, the same ratios at every bias."""
+    u = np.asarray(e, float) / np.asarray(g0, float)
+    rn = 0.5 * ((1.0 - u) ** -3 + (1.0 + u) ** -3)
+    ri = 0.5 * ((1.0 - u) ** -2 + (1.0 + u) ** -2)
+    return np.asarray(kn, float) * rn, np.asarray(ki, float) * ri
+
+
+def offset_force_ratio(e: np.ndarray | float, g0: np.ndarray | float) -> np.ndarray:
+    """The static force of eq. 5.9 at d = e, ic = 0 over its linear part kn e (eq. 5.12):
+    k0 ib^2 g0 e / (g0^2 - e^2)^2 / (k0 ib^2 e / g0^3) = 1 / (1 - u^2)^2, u = e / g0."""
+    u = np.asarray(e, float) / np.asarray(g0, float)
+    return 1.0 / (1.0 - u**2) ** 2
+
+
+def static_gap_offset(red: Reduced, e: np.ndarray) -> np.ndarray:
+    """(a,) m: the gap displacement the static force kn e (``e`` (a,) m, kn at the reduced
+    model's nominal bias) causes in the open-loop records, Bf^T (K0 - Bf diag(kn) Bf^T)^-1
+    Bf (kn e): the bearings' negative stiffness pulls the rotor further off centre (thesis
+    rig 6-13 % of e at 3 A, 3-6 % at 2 A; generated rig of :mod:`.cases` <= 2.6 %). The
+    first-order solution of the nonlinear static equilibrium (error O((e / g0)^2)). Zero for
+    a first-order reduced model (no stiffness matrix)."""
+    e = np.asarray(e, float)
+    if red.kind != "second-order" or red.K0 is None or red.Bf is None:
+        return np.zeros_like(e)
+    K = red.K0 - red.Bf @ np.diag(red.kn) @ red.Bf.T
+    return red.Bf.T @ np.linalg.solve(K, red.Bf @ (red.kn * e))
+
+
+def operating_offset(red: Reduced, e: np.ndarray) -> np.ndarray:
+    """(a,) m: the gap offset the bearings are linearised at, e plus the static deflection
+    at the model's nominal bias (:func:`static_gap_offset`; a record at another bias
+    deflects a little differently, which this point leaves out)."""
+    e = np.asarray(e, float)
+    return e + static_gap_offset(red, e)
+
+
+def _ecc_reduced(ctx: Context, red: Reduced, params: tuple) -> Reduced:
+    """``red`` with each axis's kn and ki linearised at its operating offset (the stiffness
+    point ``params`` (a,) m plus its static deflection: :func:`operating_offset`,
+    :func:`offset_point_gains`); axes without a gap row keep theirs."""
+    g0 = np.where(red.gap > 0, red.gap, np.inf)
+    kn, ki = offset_point_gains(red.kn, red.ki, operating_offset(red, np.asarray(params)), g0)
+    return dataclasses.replace(red, kn=kn, ki=ki)
+
+
+POINT_PASSES = 2  # fixed-point passes of the stiffness point (the second moves e < 0.3 %)
+
+
 @dataclass(frozen=True)
 class Eccentricity(Effect):
-    """Bearing-centre offset per axis; internal x in um; static force kn(ib) e."""
+    """Bearing-centre offset per axis; internal x in um. The rig's law sees d + e (eq. 5.9):
+    a static force (k0 ib^2 g0 e / (g0^2 - e^2)^2, kn(ib) e to first order: a DC offset
+    growing with ib^2) and, at the offset point, each axis's kn and ki raised by (e /
+    g0)^2 terms (:func:`offset_point_gains`): the dynamics change too, the same ratio at
+    every bias, which no sensor offset (a constant reading) or amplifier lag does.
+
+    The bearings are linearised at the stiffness point (:meth:`stiffness_point`), a fixed
+    point of the fit of e through its static force, not at each trial e of the fit: the
+    stiffness change is (e / g0)^2 small, a weak lever on e that the model's own dynamic
+    errors (on the generated rig, a missing modal damping that is half the clean residual)
+    pull on; through it the fitted e came out 4-9 % low, at the fixed point 0.2-1.7 %.
+    ``point`` (a,) m: a given stiffness point (None: the context's)."""
+
+    point: tuple[float, ...] | None = None
+
+    def _register(self, ctx: Context) -> None:
+        ctx.reduced_builders.setdefault(self.name, _ecc_reduced)
+
+    def stiffness_point(self, ctx: Context) -> np.ndarray:
+        """(a,) m: the offset the bearings are linearised at. Unless ``point`` is given, the
+        fixed point of e = fit(records | bearings linearised at e), the eccentricity alone on
+        the context's records, from e = 0 (:data:`POINT_PASSES` passes); once per context."""
+        if self.point is not None:
+            return np.asarray(self.point, float)
+        key = f"{self.name}:point"
+        if key not in ctx.extra:
+            from . import rank
+
+            base = rank.baseline(ctx)
+            n_eff = rank.n_effective(ctx, base)
+            q = np.zeros(len(ctx.model.axes))
+            for _ in range(POINT_PASSES):
+                f = rank.fit(ctx, [dataclasses.replace(self, point=tuple(q))], [[q * 1e6]],
+                             n_eff)
+                if not np.all(np.isfinite(f.params[0])):
+                    break
+                q = np.asarray(f.params[0], float)
+            ctx.extra[key] = q
+        return ctx.extra[key]
+
+    def available(self, ctx: Context) -> bool:
+        self._register(ctx)
+        return True
 
     def param_names(self, ctx: Context) -> list[str]:
         return [f"eccentricity_{a}" for a in ctx.model.axes]
@@ -249,7 +352,9 @@ class Eccentricity(Effect):
         return ["m"] * len(ctx.model.axes)
 
     def initial(self, ctx: Context, sig: dict[str, Any]) -> list[np.ndarray]:
-        return [np.zeros(len(ctx.model.axes))]
+        self._register(ctx)
+        lo, hi = self.bounds(ctx)
+        return [np.clip(self.stiffness_point(ctx) * 1e6, 0.99 * lo, 0.99 * hi)]
 
     def bounds(self, ctx: Context) -> tuple[np.ndarray, np.ndarray]:
         # a quarter of the nominal gap (um): beyond it the offset is a gross assembly error
@@ -264,15 +369,31 @@ class Eccentricity(Effect):
         return np.zeros(len(self.param_names(ctx)))
 
     def apply(self, ctx: Context, spec: Spec, p: np.ndarray) -> None:
+        self._register(ctx)
+        p = np.asarray(p, float)
+        q = self.stiffness_point(ctx)
+        g0 = np.where(ctx.model.gap > 0, ctx.model.gap, np.inf)
+        # the prediction's static force is (the struct's kn, at the stiffness point) x
+        # force_offset_m: the offset that makes it the law's static force at d = e
+        key = (f"{self.name}:kn_ratio", tuple(q), spec.struct)
+        if key not in ctx.extra:
+            ctx.extra[key] = offset_point_gains(
+                1.0, 1.0, operating_offset(ctx.reduced(spec.struct), q), g0)[0]
+        rn = ctx.extra[key]
         e = spec.force_offset_m.copy() if spec.force_offset_m is not None else np.zeros(len(p))
-        spec.force_offset_m = e + p
+        spec.force_offset_m = e + p * offset_force_ratio(p, g0) / rn
+        if np.any(q != 0):
+            spec.struct = spec.struct + ((self.name, tuple(float(v) for v in q)),)
 
     def evidence(self, ctx: Context, sig: dict[str, Any], p: np.ndarray) -> str:
         dc = np.max([np.max(np.abs(r["dc_offset_m"])) for r in sig["records"]])
         txt = f"DC offsets up to {dc * 1e6:.3g} um not coherent with the input"
         if "dc_vs_bias2_m_per_a2" in sig:
             txt += " growing with bias current squared"
-        return txt + "; a static bearing force kn(ib) e (kn ~ ib^2)"
+        g0 = np.where(ctx.model.gap > 0, ctx.model.gap, np.inf)
+        rn = offset_point_gains(1.0, 1.0, operating_offset(ctx.reduced(()), p), g0)[0]
+        return (txt + "; a static bearing force kn(ib) e (kn ~ ib^2) and the bearings' "
+                f"stiffness at the offset point (kn up to {100 * (rn.max() - 1):.2g} % higher)")
 
     def truth(self, ctx: Context, p: np.ndarray) -> dict[str, Any]:
         return {"bearings": {"eccentricity": {a: float(v) for a, v in

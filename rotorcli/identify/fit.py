@@ -12,13 +12,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
 from scipy.optimize import least_squares
 
-try:  # scipy's private trust-region-reflective module: see _fast_trf_svd
-    from scipy.optimize._lsq import trf as _trf
-except ImportError:  # pragma: no cover - a scipy that moved it: keep its own SVD
-    _trf = None
 try:  # scipy's own step rules of its '2-point' differences: see fd_jacobian
     from scipy.optimize._numdiff import _adjust_scheme_to_bounds, _compute_absolute_step
 except ImportError:  # pragma: no cover - a scipy that moved them: its own differences
@@ -147,87 +142,75 @@ class Identification:
 
 
 
-#: largest condition number of the tall matrix for which :func:`thin_svd` uses Cholesky-QR2
-#: (orthogonality O(eps) up to about eps^-1/2 = 6.7e7); above it, LAPACK's gesdd
-CHOLQR_MAX_COND = 1e6
+#: largest condition number of [f J] with its columns scaled to unit norm for which
+#: :func:`stacked_r` takes R from the Gram matrix (relative error about eps cond^2, 2e-4 at
+#: 1e6; the thesis rig's stages reach 2.8e3); above it, Householder QR (eps cond)
+GRAM_MAX_COND = 1e6
 
 
-def thin_svd(a: np.ndarray, full_matrices: bool = False, lazy: bool = False, **kw: object
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(U (m, n), s (n,), Vt (n, n)) of a tall ``a`` (m, n), m >= 4 n, the same as
-    ``scipy.linalg.svd(a, full_matrices=False)`` to rounding, by Cholesky-QR2: R1 from
-    a^T a, Q1 = a R1^-1, R2 from Q1^T Q1, a = Q R with R = R2 R1 and Q = Q1 R2^-1, then the
-    small SVD R = Ur s Vt and U = a (R^-1 Ur) (one m x n x n product each step, not
-    LAPACK's bidiagonalisation of the whole of a: 128000 x 23 in about a quarter of
-    gesdd's time). Falls back to gesdd for a wide, rank-deficient or ill-conditioned a
-    (Cholesky fails or cond(R) > :data:`CHOLQR_MAX_COND`) and for ``full_matrices``.
-    ``lazy``: U as a :class:`_LazyU` (U.T.dot(f) only, one m x n x n product fewer)."""
-    m, n = a.shape
-    if full_matrices or m < 4 * n or n == 0:
-        return sla.svd(a, full_matrices=full_matrices, **kw)
+def stacked_r(f: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """R (n + 1, n + 1), upper triangular with R[0, 0] = |f| >= 0, such that
+    R^T R = [f J]^T [f J] for the residual ``f`` (m,) and its Jacobian ``J`` (m, n): the R
+    of a QR factorisation of [f J] without its Q. From the Cholesky factor of the Gram
+    matrix (one m x (n + 1)^2 product, no copy of J); where that fails or is inaccurate
+    (a rank-deficient or ill-conditioned J: :data:`GRAM_MAX_COND`), from LAPACK's
+    Householder QR of [f J], rows signed so the diagonal is >= 0."""
+    Jt = J.T  # (n, m): the finite differences' own layout (fd_jacobian), C-contiguous
+    n = Jt.shape[0]
+    G = np.empty((n + 1, n + 1))
+    G[0, 0] = f @ f
+    G[1:, 0] = G[0, 1:] = Jt @ f
+    G[1:, 1:] = Jt @ Jt.T
     try:
-        R1 = np.linalg.cholesky(a.T @ a).T
-        Q1 = a @ sla.solve_triangular(R1, np.eye(n))
-        R2 = np.linalg.cholesky(Q1.T @ Q1).T
+        R = np.linalg.cholesky(G).T
+        d = np.sqrt(np.diag(G))
+        if np.all(d > 0) and np.linalg.cond(R / d) < GRAM_MAX_COND:
+            return R
     except np.linalg.LinAlgError:
-        return sla.svd(a, full_matrices=False, **kw)
-    R = R2 @ R1
-    Ur, s, Vt = np.linalg.svd(R)
-    if not (np.all(np.isfinite(s)) and s[-1] > 0 and s[0] / s[-1] < CHOLQR_MAX_COND):
-        return sla.svd(a, full_matrices=False, **kw)
-    M = sla.solve_triangular(R, Ur)  # U = a M
-    return (_LazyU(a, M) if lazy else a @ M), s, Vt
+        pass
+    R = np.linalg.qr(np.column_stack([f, J]), mode="r")
+    sign = np.where(np.diag(R) < 0, -1.0, 1.0)
+    return R * sign[:, None]
 
 
-class _LazyU:
-    """U = a M (m, n) of :func:`thin_svd` not formed: what the trust-region solver does
-    with it, ``U.T.dot(f)`` = M^T (a^T f), costs two matrix-vector products instead of the
-    m x n x n product."""
+class _Compressed:
+    """A stage's least-squares problem, m residuals (128000 on the thesis rig) as n + 1,
+    for scipy's trust-region-reflective solver: the same iterates to rounding, without its
+    O(m n^2) SVD and O(m n) scalings and copies of the m x n Jacobian each iteration.
 
-    def __init__(self, a: np.ndarray, M: np.ndarray) -> None:
-        self.a, self.M = a, M
-        self.shape = a.shape
+    At the point x of the latest Jacobian, [f J] = Q R (:func:`stacked_r`) and the solver
+    is given f~ = R[:, 0] = |f| e_1 and J~ = R[:, 1:]: then J~^T J~ = J^T J,
+    J~^T f~ = J^T f and |J~ p + f~| = |J p + f| for every step p, which is all the solver
+    uses of them (its model, gradient, column scales and SVD's s, V and U^T f). At a trial
+    point it uses only the cost, so :meth:`fun` returns |f(x)| e_1 (same norm); an accepted
+    point's f~ is that, and :meth:`jac` there forms the R whose first column it is (R[0, 0]
+    = |f|). ``fun``, ``jac``: those of :func:`fd_jacobian` (full m-vectors and m x n).
+    After the fit, :meth:`full` gives the full residual and Jacobian at its solution."""
 
-    @property
-    def T(self) -> _LazyUT:  # noqa: N802 - numpy's name
-        return _LazyUT(self)
+    def __init__(self, fun: _LastEval, jac: Callable[[np.ndarray], np.ndarray]) -> None:
+        self.last, self.full_jac = fun, jac
+        self.x: np.ndarray | None = None
+        self.J: np.ndarray | None = None
 
-    def __array__(self, dtype=None, copy=None) -> np.ndarray:
-        out = self.a @ self.M
-        return out if dtype is None else out.astype(dtype)
+    def fun(self, x: np.ndarray) -> np.ndarray:
+        """|f(x)| e_1 (n + 1,)."""
+        f = self.last(x)
+        out = np.zeros(np.size(x) + 1)
+        out[0] = np.sqrt(f @ f)
+        return out
 
+    def jac(self, x: np.ndarray) -> np.ndarray:
+        """R[:, 1:] (n + 1, n) of [f J] at ``x`` (:func:`stacked_r`)."""
+        J = self.full_jac(x)
+        self.x, self.J = np.array(x, copy=True), J
+        return stacked_r(self.last.at(x), J)[:, 1:]
 
-class _LazyUT:
-    """The transpose of a :class:`_LazyU`: ``dot(f)`` (n,) or (n, k) = M^T (a^T f)."""
-
-    def __init__(self, u: _LazyU) -> None:
-        self.u = u
-
-    def dot(self, f: np.ndarray) -> np.ndarray:
-        return self.u.M.T @ (self.u.a.T @ f)
-
-
-def _trf_svd(a: np.ndarray, full_matrices: bool = False, **kw: object
-             ) -> tuple[object, np.ndarray, np.ndarray]:
-    """:func:`thin_svd` with a lazy U: the trust-region solver uses U only as U.T.dot(f)."""
-    return thin_svd(a, full_matrices=full_matrices, lazy=True, **kw)
-
-
-@contextmanager
-def _fast_trf_svd() -> Iterator[None]:
-    """Within the block, scipy's trust-region-reflective solver takes the SVD of its
-    (scaled, augmented) Jacobian each iteration with :func:`thin_svd` instead of gesdd (the
-    same factors to rounding; gesdd of the 128000 x 23 time-domain Jacobian of the thesis
-    rig was a third of `rotor identify`'s time)."""
-    if _trf is None or not callable(getattr(_trf, "svd", None)):
-        yield  # a scipy whose solver is laid out differently: its own SVD, same results
-        return
-    old = _trf.svd
-    _trf.svd = _trf_svd
-    try:
-        yield
-    finally:
-        _trf.svd = old
+    def full(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(f (m,), J (m, n)) at ``x``: the latest Jacobian's if it was taken there."""
+        if self.J is None or self.x is None or not np.array_equal(x, self.x):
+            self.jac(x)
+        assert self.J is not None
+        return self.last.at(x), self.J
 
 
 #: relative change of a stage's cost 0.5 |r|^2 per iteration below which it stops (scipy's
@@ -503,15 +486,18 @@ def identify(model: Model, rig: Rig, params: ParamsFile, records: list[tuple[str
         budget = params.max_nfev * (1 + len(fi) // 10) * (len(fi) + 1)
         fun = _reporting(fun, progress, f"stage {k + 1} ({st.domain})", budget)
         try:
-            with _fast_trf_svd(), _fd_map() as workers:
+            with _fd_map() as workers:
                 fd = fd_jacobian(fun, lower[fi], upper[fi], DIFF_STEP,
                                  workers.get("workers", map))
-                how = (dict(jac="2-point", diff_step=DIFF_STEP, **workers) if fd is None
-                       else dict(jac=fd[1]))
-                res = least_squares(fun if fd is None else fd[0], x0,
+                cp = None if fd is None else _Compressed(*fd)
+                how = (dict(jac="2-point", diff_step=DIFF_STEP, **workers) if cp is None
+                       else dict(jac=cp.jac))
+                res = least_squares(fun if cp is None else cp.fun, x0,
                                     bounds=(lower[fi], upper[fi]), x_scale="jac",
                                     max_nfev=params.max_nfev * (1 + len(fi) // 10),
                                     xtol=1e-6, ftol=STAGE_FTOL[st.domain], gtol=1e-8, **how)
+                if cp is not None:  # the full residual and Jacobian, not the compressed
+                    res.fun, res.jac = cp.full(res.x)
         except (np.linalg.LinAlgError, ValueError) as exc:
             raise CheckFailed(f"stage {k + 1} ({st.domain}) failed: {exc}") from None
         theta_start = theta.copy()

@@ -221,15 +221,6 @@ class SimResult:
         return float(self.contacts["time_s"][0]) if self.touchdown else None
 
 
-def _csr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """CSR of A (m, r): indptr (m + 1,), column indices, values (int64, int64, float64)."""
-    A = np.asarray(A, dtype=float)
-    mask = A != 0
-    rows, cols = np.nonzero(mask)
-    indptr = np.concatenate([[0], np.cumsum(mask.sum(axis=1))]).astype(np.int64)
-    return indptr, cols.astype(np.int64), np.ascontiguousarray(A[rows, cols])
-
-
 def modal_controller(Ad: np.ndarray, Bd: np.ndarray, Cd: np.ndarray, max_cond: float = 1e6
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The discrete controller (nc, nc), (nc, ai), (a, nc) in real modal coordinates z = V^-1 x
@@ -447,7 +438,8 @@ def simulate(
     mats = [drop_roundoff(x) for x in (b.Kr, b.Cr, b.Gr)]
     perm, blk = mode_blocks(*mats)
     kdiag, KoT, CT, GT = _dense_plant(*(x[np.ix_(perm, perm)] for x in mats))
-    bcsr, icsr, ecsr = (_csr(P[:, perm]) for P in (plant.Pb, plant.Pi, plant.Pe))
+    Pb, Pi, Pe = (np.ascontiguousarray(P[:, perm], dtype=float)  # dense rows, kernel order
+                  for P in (plant.Pb, plant.Pi, plant.Pe))
     phi = b.phi[:, perm]
     nu = len(unbalance)
     urows = np.zeros((2 * nu, r))
@@ -551,7 +543,7 @@ def simulate(
     status = kernel.run(
         n, nsub, nsub_c, dtc, rec_every, rec_start,
         kdiag, KoT, CT, GT, blk,
-        *bcsr, *icsr, *ecsr,
+        Pb, Pi, Pe,
         np.ascontiguousarray(urows), ume, upsi, np.ascontiguousarray(f0),
         np.ascontiguousarray(f2),
         omega, itest,

@@ -2,8 +2,8 @@
 
 State: modal displacements ``eta`` and velocities ``deta`` (r,) of
     eta'' + D(Omega) eta' + Kr eta = Pb^T F(d, d', i) + Phi^T (f_unbalance + f0 + Omega^2 f2),
-with d = Pb eta the bearing-axis relative displacements (a,), D = Cr - Omega Gr (sparse, CSR,
-evaluated once per control period at its mid-time), Kr (CSR). F holds the magnetic-bearing
+with d = Pb eta the bearing-axis relative displacements (a,), D = Cr - Omega Gr (evaluated
+once per control period at its mid-time) and Kr block diagonal. F holds the magnetic-bearing
 force law (eq. 5.9) on the coil currents and the touchdown contact forces; springs that act
 only beyond a gap (a support clearance, force -k (|u| - gap) sign(u) on u = row . eta) add
 theirs. The rotor angle and speed are exact within each control period (speed linear in
@@ -19,12 +19,17 @@ clipped to [0, limit], follow a first-order amplifier lag exactly (exponential w
 period); then ``nsub`` RK4 steps of dtc/nsub, or ``nsub_c`` steps when a bearing end is in
 or may reach its touchdown clearance within the period (the stiff contact needs a finer step).
 
-The plant and controller matrices are dense and laid out so that the inner loops run over
-contiguous memory (column-by-column ``axpy`` of transposed matrices), which the compiler turns
-into SIMD instructions; so are the bearing and sensor projections Pb, Pi, Pe
-(:func:`dense_rows`: on the thesis rig's 28 modes the dense loops cost less than the CSR's
-gathers of their 40 of 112 entries); the rotor-angle sines and cosines are taken once per
-RK4 stage time and combined with the fixed phases of the unbalances and run-outs by the
+The block-diagonal plant and controller matrices (D on the modes' blocks, the controller's Ad
+on its 1 x 1 and 2 x 2 blocks) are stored by diagonals (:func:`band_of`), so that their
+products are loops over contiguous memory, which the compiler turns into SIMD instructions
+(the blocks' own loops run 1 to 6 long); the bearing and sensor projections Pb, Pi, Pe are
+dense rows (on the thesis rig's 28 modes dense loops cost less than a sparse layout's gathers
+of their 40 of 112 entries). The bearing-axis displacements and velocities d = Pb eta, d' =
+Pb eta' are projected once per control period; at the RK4 stages they follow by linearity
+(Pb of a stage's state is Pb of the start plus the increments' projections, one projection of
+the acceleration per stage instead of two of the state), and so do those at a sub-step's end
+that the contact bookkeeping reads. The rotor-angle sines and cosines are taken once per RK4
+stage time and combined with the fixed phases of the unbalances and run-outs by the
 angle-sum formulas.
 
 A run can be *cut* at its first contact (:func:`run` ``stop_k``, ``on_cut``): the state is
@@ -53,11 +58,14 @@ N_EV = 7
 FASTMATH = {"reassoc", "contract"}
 #: control periods per call of the compiled loop (0.2 s at 10 kHz; tens of ms of CPU)
 BLOCK = 2000
+#: diagonal blocks up to this size are multiplied by diagonals (:func:`band_of`: the blocks'
+#: own loops are too short for SIMD); larger blocks block by block (their loops vectorise)
+BAND_MAX_BLOCK = 8
 
 
 def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
         kdiag, KoT, CT, GT, blk,
-        bp, bix, bv, ip_, iix, iv, ep, eix, evv,
+        Pb, Pi, Pe,
         urows, ume, upsi, f0, f2,
         omega, itest,
         law, bias, bpar, ilim, wc, delay,
@@ -88,8 +96,9 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     off-diagonal part transposed, or (0, r) if Kr is diagonal; CT, GT (r, r) Cr^T, Gr^T
     (D = Cr - Omega Gr); blk (nblk + 1,) offsets of the modes' diagonal blocks: Kr, Cr and Gr
     couple no two modes of different blocks (entries outside the blocks are not read);
-    bp/bix/bv, ip_/iix/iv, ep/eix/evv: CSR (indptr, indices, values) of Pb (a, r) = Bf^T Phi,
-    Pi (ai, r) and Pe (e, r);
+    Pb (a, r) = Bf^T Phi, Pi (ai, r) and Pe (e, r) dense (on the thesis rig's 28 modes the
+    dense, contiguous loops cost less than a sparse layout's gathers of their 40 of 112
+    entries);
     urows (2 nu, r) modal rows of the unbalance nodes' x then y DOFs, ume (nu,) kg m, upsi
     (nu,) rad; f0, f2 (r,) generalised static and per-(rad/s)^2 loads; omega (n_ctrl + 1,)
     rad/s at the control instants; itest (n_ctrl, a) A, bias (n_ctrl, a) A per period (or
@@ -109,7 +118,7 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     (e.g. the bearing gaps and rotor displacements, instead of the whole modal state).
     """
     r = eta0.shape[0]
-    a = bp.shape[0] - 1
+    a = Pb.shape[0]
     nb = pairs.shape[0]
     eta = eta0.copy()
     deta = deta0.copy()
@@ -125,12 +134,14 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     resume = np.zeros(1, dtype=np.int64)
     snap = np.zeros((2, r))
     AdT = np.ascontiguousarray(Ad.T)
+    AB = band_of(np.asarray(Ad, dtype=np.float64), cblk, BAND_MAX_BLOCK)
     BdT = np.ascontiguousarray(Bd.T)
     CdT = np.ascontiguousarray(Cd.T)
+    CB = band_of(np.asarray(CT, dtype=np.float64).T, blk, BAND_MAX_BLOCK)
+    GB = band_of(np.asarray(GT, dtype=np.float64).T, blk, BAND_MAX_BLOCK)
     U = unbalance_modes(urows, ume, upsi)
-    PbD = dense_rows(bp, bix, bv, r)
-    PiD = dense_rows(ip_, iix, iv, r)
-    PeD = dense_rows(ep, eix, evv, r)
+    PbD, PiD, PeD = (np.ascontiguousarray(x, dtype=np.float64).reshape(-1, r)
+                     for x in (Pb, Pi, Pe))
     if dead_band is None:
         dead_band = (np.zeros((0, r)), np.zeros(0), np.zeros(0))
     dbr, dbk, dbg = (np.ascontiguousarray(x, dtype=np.float64) for x in dead_band)
@@ -146,10 +157,11 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     while k < n_ctrl:
         k1 = min(k + block, n_ctrl)
         status = _periods(k, k1, nsub, nsub_c, dtc, rec_every, rec_start,
-                          kdiag, KoT, CT, GT, blk, PbD, PiD, PeD,
+                          kdiag, KoT, CT, GT, CB, GB, blk, PbD, PiD, PeD,
                           U, len(ume) > 0, f0, f2, omega, itest,
                           law, bias, bpar, ilim, wc, delay, td, pairs, clr, tdpar,
-                          has_ctrl, AdT, BdT, CdT, Dd, cblk, gi, ge, ni, ne, lsb, rci, rce, seed,
+                          has_ctrl, AdT, cblk, AB, BdT, CdT, Dd, gi, ge, ni, ne, lsb, rci, rce,
+                          seed,
                           out_cur, out_int, out_ext, out_eta, out_deta, rec_state, ev, ev_n,
                           perm, eta, deta, xc, buf, ip0, im0, in_contact, cur_ev, theta,
                           int(stop_k), held, resume, snap, dbr, dbk, dbg, rows, out_rows)
@@ -197,17 +209,25 @@ def _lag_table(wc, dtc, ns):
     return out
 
 
-def dense_rows(indptr: np.ndarray, indices: np.ndarray, values: np.ndarray, r: int
-               ) -> np.ndarray:
-    """The dense (m, r) C-contiguous matrix of the CSR rows (indptr (m + 1,), indices,
-    values): the RK4 stages project on Pb and scatter the bearing forces back with dense,
-    contiguous loops (SIMD over the r modes), cheaper than the CSR's gathers at the thesis
-    rig's 40 of 112 entries."""
-    m = indptr.shape[0] - 1
-    out = np.zeros((m, r))
-    for j in range(m):
-        out[j, indices[indptr[j]:indptr[j + 1]]] = values[indptr[j]:indptr[j + 1]]
-    return np.ascontiguousarray(out)
+def band_of(M: np.ndarray, blk: np.ndarray, max_block: int = BAND_MAX_BLOCK) -> np.ndarray:
+    """The block-diagonal part of M (n, n) as diagonals: B (2 w + 1, n) with B[w + o, i] =
+    M[i, i + o] when rows i and i + o lie in the same diagonal block of the offsets ``blk``
+    (nblk + 1,) and 0 otherwise, w the largest block size - 1. The product y = M x over the
+    blocks is then y[i] = sum_o B[w + o, i] x[i + o]: loops over contiguous i (SIMD), where
+    the blocks' own loops run 1 to 6 long on the thesis rig's plant and controller. Blocks
+    larger than ``max_block`` (the case study's 20-mode block): B (0, n), the caller
+    multiplies block by block (the band would hold 2 w + 1 diagonals of mostly zeros)."""
+    n = M.shape[0]
+    sizes = np.diff(np.asarray(blk, dtype=np.int64))
+    w = int(sizes.max()) - 1 if sizes.size and n else 0
+    if w + 1 > max_block:
+        return np.zeros((0, n))
+    B = np.zeros((2 * w + 1, n))
+    for b0, b1 in zip(blk[:-1], blk[1:], strict=True):
+        for i in range(b0, b1):
+            for p in range(b0, b1):
+                B[w + p - i, i] = M[i, p]
+    return np.ascontiguousarray(B)
 
 
 def unbalance_modes(urows: np.ndarray, ume: np.ndarray, upsi: np.ndarray) -> np.ndarray:
@@ -228,12 +248,12 @@ def unbalance_modes(urows: np.ndarray, ume: np.ndarray, upsi: np.ndarray) -> np.
 
 @njit(cache=True, fastmath=FASTMATH)
 def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
-             kdiag, KoT, CT, GT, blk, Pb, Pi, Pe,
+             kdiag, KoT, CT, GT, CB, GB, blk, Pb, Pi, Pe,
              U, has_unb, f0, f2,
              omega, itest,
              law, bias, bpar, ilim, wc, delay,
              td, pairs, clr, tdpar,
-             has_ctrl, AdT, BdT, CdT, Dd, cblk,
+             has_ctrl, AdT, cblk, AB, BdT, CdT, Dd,
              gi, ge, ni, ne, lsb, rci, rce, seed,
              out_cur, out_int, out_ext, out_eta, out_deta, rec_state,
              ev, ev_n, perm,
@@ -242,8 +262,10 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
     """Periods ``k0 .. k1 - 1`` of :func:`run`; the state arrays (eta, deta, xc, buf, ip0,
     im0, in_contact, cur_ev, theta_s (1,), held (3, a), resume (1,)) carry over from the
     previous block and are updated in place. Pb (a, r), Pi (ai, r), Pe (e, r):
-    :func:`dense_rows` of the CSR bp/bix/bv, ip_/iix/iv, ep/eix/evv of :func:`run`. AdT,
-    BdT, CdT: the controller's Ad, Bd, Cd transposed; U (2, r), has_unb:
+    dense, as given to :func:`run`. CB, GB (2 w + 1, r): :func:`band_of` Cr, Gr on the
+    blocks ``blk`` (or (0, r): D block by block from CT, GT); AB: :func:`band_of` the
+    controller's Ad on its blocks ``cblk`` (or (0, nc): AdT block by block); BdT, CdT: its
+    Bd, Cd transposed; U (2, r), has_unb:
     :func:`unbalance_modes`; rci, rce (., 2) run-out amplitude x (cos, sin) of its phase;
     dbr, dbk, dbg: the dead band, rows, out_rows: the recorded projections (:func:`run`).
     Returns -1, the period where the state diverged (>= 0), or -2 - k: the first contact in
@@ -256,6 +278,10 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
     ne_ = Pe.shape[0]
     nb = pairs.shape[0]
     nc = AdT.shape[0]
+    band_d = CB.shape[0] > 0
+    band_a = AB.shape[0] > 0
+    wd = (CB.shape[0] - 1) // 2
+    wa = (AB.shape[0] - 1) // 2
     n_rec = out_cur.shape[0]
     k_full = KoT.shape[0] > 0
     nblk = blk.shape[0] - 1
@@ -263,10 +289,15 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
     vs_ = np.empty(r)
     VS = np.empty((4, r))
     AS = np.empty((4, r))
-    DM = np.empty((r, r))  # D^T = (Cr - Omega Gr)^T: row p is column p of D
+    DB = np.empty(CB.shape)  # D = Cr - Omega Gr on its diagonals (band_of)
+    DM = np.empty((0 if band_d else r, r))  # or D^T by blocks: row p is column p of D
     acc = np.empty(r)
     d = np.empty(a)
     dd = np.empty(a)
+    d0 = np.empty(a)  # Pb eta, Pb deta at the sub-step's start
+    v0 = np.empty(a)
+    DS = np.empty((4, a))  # Pb VS[st] (= dd of stage st) and Pb AS[st] of the RK4 stages
+    PA = np.empty((4, a))
     Fa = np.empty(a)
     yint = np.empty(ai)
     yext = np.empty(ne_)
@@ -286,10 +317,14 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
         om_k = omega[k]
         alpha = (omega[k + 1] - om_k) / dtc
         om_mid = om_k + 0.5 * alpha * dtc
-        for bl in range(nblk):
-            for p in range(blk[bl], blk[bl + 1]):
-                for i in range(blk[bl], blk[bl + 1]):
-                    DM[p, i] = CT[p, i] - om_mid * GT[p, i]
+        for o in range(DB.shape[0]):
+            for i in range(r):
+                DB[o, i] = CB[o, i] - om_mid * GB[o, i]
+        if not band_d:
+            for bl in range(nblk):
+                for p in range(blk[bl], blk[bl + 1]):
+                    for i in range(blk[bl], blk[bl + 1]):
+                        DM[p, i] = CT[p, i] - om_mid * GT[p, i]
         cth = math.cos(theta)  # the rotor angle at t_k (sensors' run-out, unbalance)
         sth = math.sin(theta)
         if resume[0] == 1 and k == k0:
@@ -330,11 +365,20 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                     u[j] += s
                 for m in range(nc):
                     xn[m] = 0.0
-                for bl in range(cblk.shape[0] - 1):  # Ad's diagonal blocks
-                    for q in range(cblk[bl], cblk[bl + 1]):
-                        xq = xc[q]
-                        for m in range(cblk[bl], cblk[bl + 1]):
-                            xn[m] += AdT[q, m] * xq
+                if band_a:  # Ad's diagonal blocks, by diagonals
+                    for m in range(nc):
+                        xn[m] += AB[wa, m] * xc[m]
+                    for o in range(1, wa + 1):
+                        for m in range(nc - o):
+                            xn[m] += AB[wa + o, m] * xc[m + o]
+                        for m in range(o, nc):
+                            xn[m] += AB[wa - o, m] * xc[m - o]
+                else:  # block by block
+                    for bl in range(cblk.shape[0] - 1):
+                        for q in range(cblk[bl], cblk[bl + 1]):
+                            xq = xc[q]
+                            for m in range(cblk[bl], cblk[bl + 1]):
+                                xn[m] += AdT[q, m] * xq
                 for q in range(ai):
                     yq = yint[q]
                     for m in range(nc):
@@ -371,19 +415,22 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
         # -- RK4 sub-steps; the four stages share one copy of the force code
         lag_on = wc > 0.0
         ns = nsub
+        # bearing-axis displacements and velocities at t_k, projected afresh every period;
+        # within the period the RK4 stages' follow by linearity (Pb of the stage increments)
+        for j in range(a):
+            sx = 0.0
+            sv = 0.0
+            for i in range(r):
+                sx += Pb[j, i] * eta[i]
+                sv += Pb[j, i] * deta[i]
+            d0[j] = sx
+            v0[j] = sv
         if td and nsub_c > nsub:
             for bb in range(nb):
-                jx = pairs[bb, 0]
-                jy = pairs[bb, 1]
-                sx = 0.0
-                sy = 0.0
-                vx = 0.0
-                vy = 0.0
-                for i in range(r):
-                    sx += Pb[jx, i] * eta[i]
-                    vx += Pb[jx, i] * deta[i]
-                    sy += Pb[jy, i] * eta[i]
-                    vy += Pb[jy, i] * deta[i]
+                sx = d0[pairs[bb, 0]]
+                sy = d0[pairs[bb, 1]]
+                vx = v0[pairs[bb, 0]]
+                vy = v0[pairs[bb, 1]]
                 reach = math.sqrt(sx * sx + sy * sy) + 2.0 * math.sqrt(vx * vx + vy * vy) * dtc
                 if reach > 0.98 * clr[bb]:
                     ns = nsub_c
@@ -406,24 +453,24 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                     for i in range(r):
                         xs[i] = eta[i]
                         vs_[i] = deta[i]
+                    for j in range(a):
+                        d[j] = d0[j]
+                        dd[j] = v0[j]
                 else:
                     c = h if st == 3 else 0.5 * h
                     ts = tau0 + c
                     for i in range(r):
                         xs[i] = eta[i] + c * VS[st - 1, i]
                         vs_[i] = deta[i] + c * AS[st - 1, i]
+                    for j in range(a):  # Pb xs, Pb vs by linearity: Pb VS[st-1] = DS[st-1]
+                        d[j] = d0[j] + c * DS[st - 1, j]
+                        dd[j] = v0[j] + c * PA[st - 1, j]
                 for i in range(r):
                     VS[st, i] = vs_[i]
+                for j in range(a):
+                    DS[st, j] = dd[j]
                 fresh = st != 2  # stages 1 and 2 are at the same time
                 om = om_k + alpha * ts
-                for j in range(a):
-                    sx = 0.0
-                    sv = 0.0
-                    for i in range(r):
-                        sx += Pb[j, i] * xs[i]
-                        sv += Pb[j, i] * vs_[i]
-                    d[j] = sx
-                    dd[j] = sv
                 for j in range(a):
                     Fa[j] = 0.0
                 # magnetic bearings (eq. 5.9) or their linearisation (eq. 5.12)
@@ -478,18 +525,28 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                     uy = om2 * sph - alpha * cph
                 for i in range(r):
                     acc[i] = f0[i] + om2 * f2[i] - kdiag[i] * xs[i] + ux * U[0, i] + uy * U[1, i]
-                for bl in range(nblk):
-                    b0 = blk[bl]
-                    b1 = blk[bl + 1]
-                    if k_full:
+                if k_full:
+                    for bl in range(nblk):
+                        b0 = blk[bl]
+                        b1 = blk[bl + 1]
                         for p in range(b0, b1):
                             xp = xs[p]
                             for i in range(b0, b1):
                                 acc[i] -= KoT[p, i] * xp
-                    for p in range(b0, b1):
-                        vp = vs_[p]
-                        for i in range(b0, b1):
-                            acc[i] -= DM[p, i] * vp
+                if band_d:
+                    for i in range(r):
+                        acc[i] -= DB[wd, i] * vs_[i]
+                    for o in range(1, wd + 1):
+                        for i in range(r - o):
+                            acc[i] -= DB[wd + o, i] * vs_[i + o]
+                        for i in range(o, r):
+                            acc[i] -= DB[wd - o, i] * vs_[i - o]
+                else:
+                    for bl in range(nblk):
+                        for p in range(blk[bl], blk[bl + 1]):
+                            vp = vs_[p]
+                            for i in range(blk[bl], blk[bl + 1]):
+                                acc[i] -= DM[p, i] * vp
                 for j in range(a):
                     fj = Fa[j]
                     for i in range(r):
@@ -509,26 +566,27 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                         acc[i] += dbr[q, i] * fq
                 for i in range(r):
                     AS[st, i] = acc[i]
+                for j in range(a):
+                    s = 0.0
+                    for i in range(r):
+                        s += Pb[j, i] * acc[i]
+                    PA[st, j] = s
             h6 = h / 6.0
             for i in range(r):
                 eta[i] += h6 * (VS[0, i] + 2.0 * VS[1, i] + 2.0 * VS[2, i] + VS[3, i])
                 deta[i] += h6 * (AS[0, i] + 2.0 * AS[1, i] + 2.0 * AS[2, i] + AS[3, i])
+            for j in range(a):  # Pb eta, Pb deta at the sub-step's end, by the same sums
+                d0[j] += h6 * (DS[0, j] + 2.0 * DS[1, j] + 2.0 * DS[2, j] + DS[3, j])
+                v0[j] += h6 * (PA[0, j] + 2.0 * PA[1, j] + 2.0 * PA[2, j] + PA[3, j])
             # -- contact bookkeeping at the end of the sub-step
             if td:
                 t_end = t_k + tau0 + h
                 om_end = om_k + alpha * (tau0 + h)
                 for b in range(nb):
-                    jx = pairs[b, 0]
-                    jy = pairs[b, 1]
-                    sx = 0.0
-                    sy = 0.0
-                    vx = 0.0
-                    vy = 0.0
-                    for i in range(r):
-                        sx += Pb[jx, i] * eta[i]
-                        vx += Pb[jx, i] * deta[i]
-                        sy += Pb[jy, i] * eta[i]
-                        vy += Pb[jy, i] * deta[i]
+                    sx = d0[pairs[b, 0]]
+                    sy = d0[pairs[b, 1]]
+                    vx = v0[pairs[b, 0]]
+                    vy = v0[pairs[b, 1]]
                     rr = math.sqrt(sx * sx + sy * sy)
                     if rr > clr[b]:
                         pen = rr - clr[b]
