@@ -4,23 +4,16 @@ stages by linearity must give the same trajectory to round-off."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from rotorcli.config import load_rig
-from rotorcli.fe.assembly import assemble
 from rotorcli.sim.engine import Bearings, Touchdown, drop_roundoff, make_plant, simulate
-
-ROOT = Path(__file__).resolve().parents[1]
-NOMINAL = ROOT / "configs" / "thesis_rig.yaml"
 
 
 @pytest.fixture(scope="module")
-def plant():
-    rig, _ = load_rig(NOMINAL)
-    return make_plant(assemble(rig))
+def plant(thesis_rig):
+    """The nominal thesis rig's engine plant (conftest's session-built model)."""
+    return make_plant(thesis_rig[1])
 
 
 def _dense_rk4(plant, speed_hz, kn, cb, eta, deta, h, n):

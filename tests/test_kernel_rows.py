@@ -3,23 +3,16 @@ instead of the whole modal state."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from rotorcli.config import load_rig
-from rotorcli.fe.assembly import assemble
 from rotorcli.sim.engine import Sensors, make_plant, simulate
-
-ROOT = Path(__file__).resolve().parents[1]
-NOMINAL = ROOT / "configs" / "thesis_rig.yaml"
 
 
 @pytest.fixture(scope="module")
-def plant():
-    rig, _ = load_rig(NOMINAL)
-    return make_plant(assemble(rig))
+def plant(thesis_rig):
+    """The nominal thesis rig's engine plant (conftest's session-built model)."""
+    return make_plant(thesis_rig[1])
 
 
 def test_recorded_rows_are_the_rows_times_the_modal_state(plant):
