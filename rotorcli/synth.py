@@ -110,52 +110,17 @@ def config_unbalance(config_text: str) -> list[tuple[str, float, float]]:
 @functools.lru_cache(maxsize=8)
 def _config_unbalance(config_text: str) -> tuple[tuple[str, float, float], ...]:
     """:func:`config_unbalance`, remembered per text (a stage asks for it several times and
-    each parse validates the whole rig config). A model's text was validated when the
-    model was built, so a plain ``unbalance`` list in it (:func:`_plain_unbalance`) is
-    taken as it stands, without the rig schema (whose import, pydantic's, costs ~80 ms
-    on this path); any other form goes through the validated rig."""
-    if not config_text:
-        return ()
-    plain = _plain_unbalance(config_text)
-    if plain is not None:
-        return plain
+    each parse validates the whole rig config)."""
     from .config import parse_rig
 
+    if not config_text:
+        return ()
     try:
         rig = parse_rig(config_text)
     except Exception:  # noqa: BLE001 - the model's own text; fall back on the default
         return ()
     return tuple((u.node, float(u.mass) * float(u.radius),
                   float(getattr(u, "phase", 0.0) or 0.0)) for u in (rig.unbalance or []))
-
-
-def _plain_unbalance(config_text: str) -> tuple[tuple[str, float, float], ...] | None:
-    """The rig text's unbalance set [(node, m e kg m, phase deg)] when its YAML holds none
-    or a list of plain entries {node: text, mass: number, radius: number[, phase:
-    number]} (SI, as the bundled rigs write them: what the rig schema keeps unchanged);
-    None for anything else (units, other keys, an unreadable text), which the validated
-    rig then decides."""
-    from .yaml_safe import safe_load
-
-    try:
-        data = safe_load(config_text, "<model config>")
-    except Exception:  # noqa: BLE001 - the validated rig decides
-        return None
-    items = data.get("unbalance", []) if isinstance(data, dict) else None
-    if not isinstance(items, list):
-        return None
-    out = []
-    for u in items:
-        if not isinstance(u, dict) or not {"node", "mass", "radius"} <= set(u) <= {
-                "node", "mass", "radius", "phase"}:
-            return None
-        vals = (u["mass"], u["radius"], u.get("phase", 0.0))
-        if not isinstance(u["node"], str) or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                for v in vals):
-            return None
-        out.append((u["node"], float(vals[0]) * float(vals[1]), float(vals[2])))
-    return tuple(out)
 
 
 def _unbalance(unbalance_node: str | None, config_text: str) -> list[tuple[str, float, float]]:
@@ -685,8 +650,8 @@ def _post_hinf(model: Model, config_text: str, weights: Weights, prep: _Prepared
                       weights_text=weights.text, notes=notes)
     ctrl.info["well_posedness"] = prep.well_posedness
     ctrl.info["bisection"] = [[float(g), float(n)] for g, n in bis.history]
-    ctrl.info["bisection_floor"] = float(getattr(bis, "floor", float("nan")))
-    ctrl.info["bisection_skipped"] = [float(g) for g in getattr(bis, "skipped", [])]
+    ctrl.info["bisection_floor"] = float(bis.floor)
+    ctrl.info["bisection_skipped"] = [float(g) for g in bis.skipped]
     return ctrl, aug
 
 

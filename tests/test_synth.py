@@ -773,37 +773,3 @@ def test_nearest_eigenpair_warm_start():
     assert warm == pytest.approx(cold, abs=1e-4)
     assert S.nearest_eigenvalue(A, sigma) == cold
     assert n_warm < n_cold
-
-
-def test_plain_unbalance_is_the_validated_rigs():
-    """The unbalance set read from a rig text's plain YAML list is the validated rig's on
-    every bundled rig; a list with units or other keys goes through the rig schema (the
-    same numbers); the plain path does not import the schema."""
-    import subprocess
-    import sys
-
-    import rotorcli.synth as S
-    from rotorcli.config import parse_rig
-
-    for path in sorted(CONFIGS.glob("*.yaml")):
-        text = path.read_text()
-        try:
-            rig = parse_rig(text)
-        except Exception:  # noqa: BLE001 - not a rig file (weights, params)
-            continue
-        want = tuple((u.node, float(u.mass) * float(u.radius), float(u.phase))
-                     for u in rig.unbalance)
-        assert S._plain_unbalance(text) == want, path.name
-    text = (CONFIGS / "thesis_rig.yaml").read_text()
-    node, me, _ = S._plain_unbalance(text)[0]
-    i = text.index("unbalance:")
-    j = text.index("\n", text.index("- {", i))
-    units = text[:i] + f"unbalance:\n  - {{node: {node}, mass: '2 g', radius: 0.1}}" + text[j:]
-    assert S._plain_unbalance(units) is None
-    assert S.config_unbalance(units) == [(node, pytest.approx(2e-4, rel=1e-12), 0.0)]
-    code = ("import sys; from pathlib import Path; import rotorcli.synth as S; "
-            f"S.config_unbalance(Path({str(CONFIGS / 'thesis_rig.yaml')!r}).read_text()); "
-            "print('rotorcli.config' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
-    assert out.stdout.strip() == "False"

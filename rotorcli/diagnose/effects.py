@@ -287,11 +287,18 @@ def operating_offset(red: Reduced, e: np.ndarray) -> np.ndarray:
     return e + static_gap_offset(red, e)
 
 
+def _linearised_gap(gap: np.ndarray) -> np.ndarray:
+    """(a,) m: each axis's nominal gap, inf where it has none (gap <= 0): there u = e / g0 = 0,
+    so the offset-point functions leave that axis's kn, ki and force as they are."""
+    gap = np.asarray(gap, float)
+    return np.where(gap > 0, gap, np.inf)
+
+
 def _ecc_reduced(ctx: Context, red: Reduced, params: tuple) -> Reduced:
     """``red`` with each axis's kn and ki linearised at its operating offset (the stiffness
     point ``params`` (a,) m plus its static deflection: :func:`operating_offset`,
     :func:`offset_point_gains`); axes without a gap row keep theirs."""
-    g0 = np.where(red.gap > 0, red.gap, np.inf)
+    g0 = _linearised_gap(red.gap)
     kn, ki = offset_point_gains(red.kn, red.ki, operating_offset(red, np.asarray(params)), g0)
     return dataclasses.replace(red, kn=kn, ki=ki)
 
@@ -372,7 +379,7 @@ class Eccentricity(Effect):
         self._register(ctx)
         p = np.asarray(p, float)
         q = self.stiffness_point(ctx)
-        g0 = np.where(ctx.model.gap > 0, ctx.model.gap, np.inf)
+        g0 = _linearised_gap(ctx.model.gap)
         # the prediction's static force is (the struct's kn, at the stiffness point) x
         # force_offset_m: the offset that makes it the law's static force at d = e
         key = (f"{self.name}:kn_ratio", tuple(q), spec.struct)
@@ -390,7 +397,7 @@ class Eccentricity(Effect):
         txt = f"DC offsets up to {dc * 1e6:.3g} um not coherent with the input"
         if "dc_vs_bias2_m_per_a2" in sig:
             txt += " growing with bias current squared"
-        g0 = np.where(ctx.model.gap > 0, ctx.model.gap, np.inf)
+        g0 = _linearised_gap(ctx.model.gap)
         rn = offset_point_gains(1.0, 1.0, operating_offset(ctx.reduced(()), p), g0)[0]
         return (txt + "; a static bearing force kn(ib) e (kn ~ ib^2) and the bearings' "
                 f"stiffness at the offset point (kn up to {100 * (rn.max() - 1):.2g} % higher)")
