@@ -372,7 +372,9 @@ def row_rundown(runs: int, env: dict, work: Path) -> Row:
     return judge(row, profile_s / engine_wall)
 
 
-#: `rotor` as its script runs it (``python -c PROBE ARGS``), plus, on stderr before it exits,
+#: `rotor` as its script runs it (``python -c PROBE ARGS``; the app through
+#: ``rotorcli.cli.run``, then the interpreter's normal exit instead of the script's
+#: ``leave``, so that the statistics are written after it), plus, on stderr before it exits,
 #: "PERF_PROBE {json}": the numba compilations (dispatchers' cache misses) and cache loads
 #: of the process, and the simulated seconds of every rotorcli.sim.engine.simulate call (its
 #: result's info["simulated_s"] where the engine reports it, e.g. a run cut short, else the
@@ -389,13 +391,9 @@ def _counted(plant, duration_s, *args, **kwargs):
     _calls.append(float(info.get("simulated_s", duration_s)))
     return res
 _engine.simulate = _counted
-from rotorcli.cli import main
+from rotorcli.cli import run
 sys.argv = ["rotor", *sys.argv[1:]]
-code = 0
-try:
-    main()
-except SystemExit as e:
-    code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+code = run()
 stats = {"numba_loaded": "numba" in sys.modules, "compiled": 0, "loaded": 0, "functions": [],
          "engine_s": _calls, "engine_wall_s": _walls}
 if stats["numba_loaded"]:

@@ -215,7 +215,7 @@ def test_numba_stats_parsing():
 
 FAKE_MAIN = """
 from numba import njit
-def main():
+def run():
     global f, _simulate
     f = njit(lambda x: x + 1)
     f(1)
@@ -224,6 +224,7 @@ def main():
     _simulate = lambda plant, duration_s, *a, **k: None if duration_s > 1 else Res()
     _engine.simulate(None, 2.5)
     _engine.simulate(None, duration_s=0.5)
+    return 0
 """
 
 
@@ -231,7 +232,7 @@ def test_probe_counts_a_compile_and_the_engine_calls(tmp_path):
     """The probe's counting, run on a tiny njit function and two fake engine calls instead
     of a `rotor` command."""
     pytest.importorskip("numba")
-    code = perf.PROBE.replace("from rotorcli.cli import main", FAKE_MAIN)
+    code = perf.PROBE.replace("from rotorcli.cli import run", FAKE_MAIN)
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        cwd=tmp_path, timeout=60)
     assert r.returncode == 0, r.stderr

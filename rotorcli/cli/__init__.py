@@ -5,6 +5,9 @@ Heavy imports happen inside the commands so that `rotor --help` stays instant.
 
 from __future__ import annotations
 
+import sys
+from typing import NoReturn
+
 import typer
 from typer.core import TyperGroup
 
@@ -95,5 +98,64 @@ from . import rundown as _rundown  # noqa: E402,F401
 from . import synth as _synth  # noqa: E402,F401
 
 
-def main() -> None:
-    app()
+def run(argv: list[str] | None = None) -> int:
+    """Run the `rotor` app on ``argv`` (default: ``sys.argv[1:]``) and return its exit code
+    (0 success, 1 a failed check, 2 bad input, 128 + N a signal), as the app's own
+    ``SystemExit`` gives it (a message instead of a code is printed and gives 1)."""
+    try:
+        app(args=argv)
+    except SystemExit as exc:
+        return _exit_code(exc.code)
+    return 0
+
+
+def _exit_code(code: object) -> int:
+    """``SystemExit.code`` as the exit status the interpreter would give it."""
+    if code is None:
+        return 0
+    if isinstance(code, int):
+        return code
+    print(code, file=sys.stderr)
+    return 1
+
+
+def leave(code: int) -> NoReturn:
+    """End the process with ``code`` without the interpreter's teardown, when that is safe.
+
+    After a stage, the teardown frees every module and object one by one (numpy, scipy,
+    h5py, the stage's arrays): 0.1-0.2 s of the `rotor synth hinf` command's 1.5 s on the
+    thesis rig, with nothing left to do. Here the exit handlers run first (:mod:`atexit`:
+    multiprocessing's children, temporary folders, logging), stdout and stderr are flushed,
+    then the process ends (``os._exit``). The normal exit (``sys.exit``) is kept when a
+    thread other than the main one is still running (its work is waited for) or an HDF5
+    file is still open (the HDF5 library flushes it in its own exit handler, which
+    ``os._exit`` would skip), and when flushing stdout fails (a closed pipe: the
+    interpreter's own message and status)."""
+    import atexit
+    import os
+    import threading
+
+    alive = [t for t in threading.enumerate()
+             if t is not threading.main_thread() and t.is_alive() and not t.daemon]
+    if alive or _open_hdf5_files():
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        sys.exit(code)
+    os._exit(code)
+
+
+def _open_hdf5_files() -> int:
+    """The number of HDF5 files this process still has open (0 if h5py is not loaded)."""
+    h5py = sys.modules.get("h5py")
+    if h5py is None:
+        return 0
+    return int(h5py.h5f.get_obj_count(h5py.h5f.OBJ_ALL, h5py.h5f.OBJ_FILE))
+
+
+def main() -> NoReturn:
+    """The `rotor` console script: :func:`run`, then :func:`leave` with its exit code."""
+    leave(run())
