@@ -18,24 +18,22 @@ WHIRL_STYLE = {"forward": ("tab:red", "^"), "backward": ("tab:blue", "v"),
                "planar": ("tab:gray", "o"), "none": ("tab:green", ".")}
 
 
-#: savefig's margin around the tight bounding box (rcParams savefig.pad_inches), inches
-PAD_INCHES = 0.1
-
-
 def tight_crop(fig: Figure, dpi: float) -> np.ndarray | None:
     """``fig`` drawn once on an Agg canvas at ``dpi`` and cut to its tight bounding box plus
-    :data:`PAD_INCHES`: the RGBA pixels (h, w, 4) uint8 of what ``savefig(bbox_inches=
-    "tight")`` writes (which draws the figure twice: once for the box, once cropped), or
-    None when the padded box leaves the figure (an artist drawn outside it: the caller
-    falls back to savefig, which grows the canvas). Sizes as savefig's: int(box size x dpi)
-    pixels; the box's corner is rounded to whole pixels (savefig shifts the drawing by the
-    fraction instead: anti-aliased edges differ by that sub-pixel shift)."""
+    savefig's margin (rcParams ``savefig.pad_inches``, inches): the RGBA pixels (h, w, 4)
+    uint8 of what ``savefig(bbox_inches="tight")`` writes (which draws the figure twice:
+    once for the box, once cropped), or None when the padded box leaves the figure (an
+    artist drawn outside it: the caller falls back to savefig, which grows the canvas).
+    Sizes as savefig's: int(box size x dpi) pixels; the box's corner is rounded to whole
+    pixels (savefig shifts the drawing by the fraction instead: anti-aliased edges differ by
+    that sub-pixel shift)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     fig.set_dpi(dpi)
     canvas.draw()
-    box = fig.get_tightbbox(canvas.get_renderer()).padded(PAD_INCHES)
+    pad = float(matplotlib.rcParams["savefig.pad_inches"])
+    box = fig.get_tightbbox(canvas.get_renderer()).padded(pad)
     W, H = canvas.get_width_height()
     w, h = int(box.width * dpi), int(box.height * dpi)
     x0 = int(round(box.x0 * dpi))

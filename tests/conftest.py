@@ -8,6 +8,12 @@ from pathlib import Path
 
 import pytest
 
+from rotorcli.threads import DEFAULT_THREADS, apply
+
+# `make test`'s thread policy (its OPENBLAS_NUM_THREADS=1) for a bare `pytest` run too: one
+# BLAS thread per process (rotorcli/threads.py), set before the tests load numpy
+apply(DEFAULT_THREADS)
+
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
 
