@@ -37,7 +37,16 @@ $(STAMP): pyproject.toml $(LOCK)
 	$(VENV)/bin/pip install --quiet --no-cache-dir --no-deps --no-build-isolation -e .
 	touch $@
 
-install: $(STAMP)
+# the package's bytecode: the editable install leaves it to the first import, which does not
+# write it where PYTHONDONTWRITEBYTECODE is set; every `rotor` command then compiles its modules
+# again (0.1 s of `rotor synth hinf`'s 1.3 s). compileall rewrites only what changed; a source
+# newer than its bytecode is compiled again at import, as always
+PYC := $(VENV)/.bytecode-stamp
+$(PYC): $(STAMP) $(wildcard rotorcli/*.py rotorcli/*/*.py)
+	$(PY) -m compileall -q rotorcli
+	touch $@
+
+install: $(PYC)
 
 include pipelines/case_study.mk
 include pipelines/thesis_rig.mk
@@ -45,19 +54,19 @@ include pipelines/overhung_rig.mk
 
 # the three rigs' chains are independent: run them on every core (JOBS), each job's output kept together
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
-reproduce: $(STAMP)
+reproduce: $(PYC)
 	$(MAKE) --no-print-directory -j$(JOBS) --output-sync=target chain
 	@echo "reproduction complete: see $(RESULTS)/"
 chain: case_study thesis_rig overhung_rig $(RESULTS)/report.html
 
 # tests run on every core (pytest-xdist); `-m "not slow"` leaves out the end-to-end ones
 PYTEST_WORKERS ?= auto
-test: $(STAMP)
+test: $(PYC)
 	$(PY) -m pytest -n $(PYTEST_WORKERS) --dist worksteal
 
 # the fuzz suites with many more examples than `make test` runs (counts in results/fuzz_*.json)
 FUZZ_EXAMPLES ?= 200
-fuzz: $(STAMP)
+fuzz: $(PYC)
 	@mkdir -p $(RESULTS)
 	ROTOR_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) ROTOR_FUZZ_STATS=$(RESULTS)/fuzz_config.json \
 	  $(PY) -m pytest -p no:xdist -s tests/test_fuzz_config.py
@@ -65,7 +74,7 @@ fuzz: $(STAMP)
 	  ROTOR_FUZZ_STATS=$(RESULTS)/fuzz_records.json \
 	  $(PY) -m pytest -p no:xdist -s tests/test_fuzz_records.py
 
-test-fast: $(STAMP)
+test-fast: $(PYC)
 	$(PY) -m pytest -n $(PYTEST_WORKERS) -m "not slow"
 
 # the lock: exact versions with hashes, for Python 3.11+ on any platform (uv's resolver),
@@ -123,7 +132,7 @@ $(BENCH_STAMP): $(STAMP) $(BENCH_LOCK) $(PIP_LOCK)
 	$(VENV)/bin/python -m pip install --quiet --no-cache-dir --require-hashes -r $(PIP_LOCK)
 	$(VENV)/bin/pip install --quiet --no-cache-dir --require-hashes -r $(BENCH_LOCK)
 	touch $@
-bench: $(STAMP) $(if $(filter 1,$(BENCH_ROSS)),$(BENCH_STAMP))
+bench: $(PYC) $(if $(filter 1,$(BENCH_ROSS)),$(BENCH_STAMP))
 	$(PY) benchmarks/perf.py $(PERF_ARGS)
 	@for b in $(filter-out $(STAGE_BENCHES),$(wildcard benchmarks/bench_*.py)); do \
 	  echo "== $$b"; $(PY) $$b || exit 1; done
@@ -131,11 +140,11 @@ bench: $(STAMP) $(if $(filter 1,$(BENCH_ROSS)),$(BENCH_STAMP))
 # the randomised benchmarks of single stages (each writes results/bench/<stage>.json; long,
 # so `make bench` leaves them to their own targets)
 STAGE_BENCHES := benchmarks/bench_identify.py benchmarks/bench_robust.py
-bench-diagnose: $(STAMP)
+bench-diagnose: $(PYC)
 	$(PY) benchmarks/diagnose_matrix.py
-bench-identify: $(STAMP)
+bench-identify: $(PYC)
 	$(PY) benchmarks/bench_identify.py
-bench-robust: $(STAMP)
+bench-robust: $(PYC)
 	$(PY) benchmarks/bench_robust.py
 
 lint: $(STAMP)
