@@ -62,6 +62,7 @@ def main() -> None:
                     "substeps_in_contact": res.substeps_contact,
                     "step_s": res.step_s, "simulated_s": dur, "wall_s": round(wall, 3),
                     "x_real_time": round(dur / wall, 1),
+                    "us_per_control_period": round(wall / (dur * 1e4) * 1e6, 3),
                     "touchdown_events": len(res.contacts["time_s"]) + res.contacts_dropped,
                     "first_touchdown_speed_hz": (round(float(res.contacts["speed_hz"][0]), 2)
                                                  if res.touchdown else None)}

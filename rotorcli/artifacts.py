@@ -738,6 +738,8 @@ def read_attr(obj: h5py.HLObject, name: str, kind: type | str = float, *, file: 
 #: dataset values it reads (the small datasets; the rest are read by the readers)
 PROBE_TIMEOUT_S = 60.0
 PROBE_DATA_BYTES = 32 << 20
+#: walks started ahead (:func:`probe_ahead`) at most, pending at once
+PROBE_AHEAD_MAX = 4
 
 
 def _walk(file: str) -> None:
@@ -759,30 +761,30 @@ def _walk(file: str) -> None:
 
 
 _PROBED: dict[tuple, str | None] = {}
+#: probes started ahead (:func:`probe_ahead`) and not yet collected: file version ->
+#: (child pid, read end of its pipe, time.monotonic() at its start)
+_PENDING: dict[tuple, tuple[int, int, float]] = {}
+_DROP_AT_EXIT: list[bool] = []  # [True] once :func:`_drop_pending` is registered with atexit
 
 
-def probe_hdf5(file: str) -> str | None:
-    """Why the HDF5 file cannot be read safely, or None.
-
-    The HDF5 C library can crash the process (SIGSEGV) on corrupted metadata, which no
-    Python code can catch: a byte-flipped file must be refused, not kill the stage. So a
-    forked child walks the file first (:func:`_walk`); if it dies of a crash signal or does
-    not finish within :data:`PROBE_TIMEOUT_S`, the file is corrupted. A Python error in the
-    child is left to the reader (which reports it in-process); without fork, no probe. The
-    verdict is kept per file version (device, inode, size, mtime) for the process."""
-    import faulthandler
-    import select
-    import warnings
-
-    if not hasattr(os, "fork"):
-        return None
+def _version_key(file: str) -> tuple | None:
+    """(device, inode, size, mtime) of ``file``, None if it cannot be stat'ed."""
     try:
         st = os.stat(file)
     except OSError:
         return None
-    key = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
-    if key in _PROBED:
-        return _PROBED[key]
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+
+
+def _start_probe(file: str) -> tuple[int, int, float] | None:
+    """Fork the child that walks ``file`` (:func:`_walk`): (its pid, the read end of a pipe
+    whose write end closes when it exits, its start time), or None where it cannot fork."""
+    import faulthandler
+    import time
+    import warnings
+
+    if not hasattr(os, "fork"):
+        return None
     r, w = os.pipe()  # the child's end closes when it exits: the parent waits on that
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)  # fork of a threaded process
@@ -804,30 +806,104 @@ def probe_hdf5(file: str) -> str | None:
         finally:
             os._exit(code)
     os.close(w)
+    return pid, r, time.monotonic()
 
-    def reap() -> None:
-        with contextlib.suppress(OSError):
-            os.kill(pid, signal.SIGKILL)
-            os.waitpid(pid, 0)
+
+def _reap(pid: int) -> None:
+    with contextlib.suppress(OSError):
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+
+
+def _verdict(pid: int, r: int, t0: float) -> str | None:
+    """Wait (until :data:`PROBE_TIMEOUT_S` after ``t0``) for the probe child ``pid``: why
+    the file cannot be read safely, or None."""
+    import select
+    import time
 
     try:
-        ready, _, _ = select.select([r], [], [], PROBE_TIMEOUT_S)
+        left = max(PROBE_TIMEOUT_S - (time.monotonic() - t0), 0.0)
+        ready, _, _ = select.select([r], [], [], left)
         if not ready:
-            reap()
+            _reap(pid)
             return f"reading its metadata did not finish within {PROBE_TIMEOUT_S:g} s"
         _, status = os.waitpid(pid, 0)
     except BaseException:  # an interrupt while waiting: no child left behind
-        reap()
+        _reap(pid)
         raise
     finally:
         os.close(r)
     crashes = (signal.SIGSEGV, signal.SIGBUS, signal.SIGABRT, signal.SIGFPE, signal.SIGILL)
-    why = None
     if os.WIFSIGNALED(status) and os.WTERMSIG(status) in crashes:
-        why = (f"the HDF5 library crashed ({signal.Signals(os.WTERMSIG(status)).name}) "
-               "reading it")
+        return (f"the HDF5 library crashed ({signal.Signals(os.WTERMSIG(status)).name}) "
+                "reading it")
+    return None
+
+
+def probe_hdf5(file: str) -> str | None:
+    """Why the HDF5 file cannot be read safely, or None.
+
+    The HDF5 C library can crash the process (SIGSEGV) on corrupted metadata, which no
+    Python code can catch: a byte-flipped file must be refused, not kill the stage. So a
+    forked child walks the file first (:func:`_walk`); if it dies of a crash signal or does
+    not finish within :data:`PROBE_TIMEOUT_S`, the file is corrupted. A Python error in the
+    child is left to the reader (which reports it in-process); without fork, no probe. The
+    verdict is kept per file version (device, inode, size, mtime) for the process; a walk
+    started ahead for that version (:func:`probe_ahead`) is collected, not started again."""
+    key = _version_key(file)
+    if key is None:
+        return None
+    if key in _PROBED:
+        return _PROBED[key]
+    job = _PENDING.pop(key, None) or _start_probe(file)
+    if job is None:
+        return None
+    why = _verdict(*job)
     _PROBED[key] = why
     return why
+
+
+def probe_ahead(paths: Sequence[str | Path | None]) -> None:
+    """Start :func:`probe_hdf5`'s walks of the HDF5 files among ``paths`` without waiting
+    for them (a stage's inputs, named before it loads its modules): the children walk the
+    files, side by side, while the stage imports and reads its other inputs, and
+    :func:`probe_hdf5` then only collects each verdict (30-100 ms per bundled artifact that
+    were spent one after the other). At most :data:`PROBE_AHEAD_MAX` walks are pending at
+    a time (the other files are probed when read, as always). Paths that are not regular
+    HDF5 files, or were probed already, are left to the readers' own checks."""
+    for path in paths:
+        if len(_PENDING) >= PROBE_AHEAD_MAX:
+            return
+        if path is None:
+            continue
+        file = str(path)
+        key = _version_key(file)
+        if key is None or key in _PROBED or key in _PENDING or not os.path.isfile(file):
+            continue
+        try:
+            if not h5py.is_hdf5(file):
+                continue
+        except READ_ERRORS:
+            continue
+        job = _start_probe(file)
+        if job is None:
+            return
+        if not _DROP_AT_EXIT:
+            import atexit
+
+            atexit.register(_drop_pending)
+            _DROP_AT_EXIT.append(True)
+        _PENDING[key] = job
+
+
+def _drop_pending() -> None:
+    """Stop and reap the probes started ahead and never collected (a stage that ended
+    before reading that input)."""
+    while _PENDING:
+        pid, r, _ = _PENDING.popitem()[1]
+        _reap(pid)
+        with contextlib.suppress(OSError):
+            os.close(r)
 
 
 def open_hdf5(path: str | Path, expected: str = "a rotor artifact") -> h5py.File:

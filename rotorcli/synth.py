@@ -179,25 +179,83 @@ def _loops(ctrl: Controller, model: Model, speeds_hz: np.ndarray, data: PlantDat
            ) -> LoopCurves:
     """:func:`loop_curves` of ``ctrl`` at the design speed and the ends of ``speeds_hz``
     (remembered in ``data`` per controller)."""
-    sp = np.unique([float(ctrl.design_speed_hz), float(np.min(speeds_hz)),
+    return _loops_of(ctrl.Kd, ctrl.dt, ctrl.design_speed_hz, model, speeds_hz, data)
+
+
+def _loops_of(Kd: H.SS, dt: float, design_speed_hz: float, model: Model,
+              speeds_hz: np.ndarray, data: PlantData) -> LoopCurves:
+    """:func:`_loops` of the discrete controller ``Kd`` (period ``dt`` s) designed at
+    ``design_speed_hz`` Hz."""
+    sp = np.unique([float(design_speed_hz), float(np.min(speeds_hz)),
                     float(np.max(speeds_hz))])
-    Kd = (ctrl.Kd.A, ctrl.Kd.B, ctrl.Kd.C, ctrl.Kd.D)
-    key = ("loops", sp.tobytes(), float(ctrl.dt)) + matrices_key(Kd)
-    return data.memo(key, lambda: loop_curves(model, Kd, ctrl.dt, sp, data=data))
+    K = (Kd.A, Kd.B, Kd.C, Kd.D)
+    key = ("loops", sp.tobytes(), float(dt)) + matrices_key(K)
+    return data.memo(key, lambda: loop_curves(model, K, dt, sp, data=data))
+
+
+#: the kinds of :class:`PlantData` entries the verification's aside work makes
+#: (:func:`_aside_calls`): the sampled loop's poles, the rotor-mode continuation, the loop
+#: curves
+ASIDE_KINDS = ("digital", "rotor_mode_path", "loops")
+
+
+#: the kinds of entries the synthesis child computes after its design: the sampled loop's
+#: poles, the rotor-mode continuation, the norm on the design plant and the open-loop poles
+#: the loop curves need (the verification, the loop curves, :func:`_loops`, and the
+#: weighted-channel singular values are this process's share of the work)
+CHILD_KINDS = ("digital", "rotor_mode_path", "gamma_post", "poles")
+
+
+def _sigma_freqs(sample_rate_hz: float) -> np.ndarray:
+    """(500,) Hz: the frequencies of the weighted-channel singular values, 0.1 Hz to
+    Nyquist."""
+    return np.logspace(-1, np.log10(0.5 * sample_rate_hz), 500)
+
+
+def _sigma_parts(aug: H.Augmented, Kc: H.SS, weights: Weights, freqs_hz: np.ndarray,
+                 data: PlantData) -> dict:
+    """:func:`rotorcli.control.hinf.channel_sigma_parts` of ``Kc`` on ``aug`` (remembered
+    in ``data`` per plant and controller, so the synthesis child can compute it)."""
+    P = aug.P
+    key = (("sigma", np.asarray(freqs_hz, float).tobytes())
+           + matrices_key((P.A, P.B, P.C, P.D)) + matrices_key((Kc.A, Kc.B, Kc.C, Kc.D)))
+    return data.memo(key, lambda: H.channel_sigma_parts(aug, Kc, weights, freqs_hz))
+
+
+def _gamma_post(aug: H.Augmented, Kc: H.SS, data: PlantData) -> float:
+    """The closed-loop H-inf norm of ``Kc`` on the design plant ``aug``
+    (:func:`rotorcli.control.hinf.hinf_norm`; remembered in ``data`` per plant and
+    controller, so the synthesis child can compute it)."""
+    P = aug.P
+    key = (("gamma_post",) + matrices_key((P.A, P.B, P.C, P.D))
+           + matrices_key((Kc.A, Kc.B, Kc.C, Kc.D)))
+    return data.memo(key, lambda: H.hinf_norm(H.lft(aug, Kc)))
+
+
+def _aside_calls(model: Model, Kc: H.SS, Kd: H.SS, dt: float, design_speed_hz: float,
+                 speeds_hz: np.ndarray, loops: bool = True) -> list:
+    """The calls (each ``fn(data)``) of the verification's aside work for the continuous
+    controller ``Kc`` and its discrete form ``Kd`` (period ``dt`` s): the sampled loop's
+    poles at ``speeds_hz``, the rotor-mode continuation (:func:`rotor_mode_path`; its end
+    point, from the closed-loop spectrum the verification computes anyway, is taken by
+    :func:`rotor_mode_shift`) and, if ``loops``, the loop curves (:func:`_loops_of`)."""
+    K = (Kd.A, Kd.B, Kd.C, Kd.D)
+    sp0 = float(design_speed_hz)
+    calls = [lambda d, sp=float(sp): d.digital_poles(sp, dt, K) for sp in speeds_hz]
+    calls.append(lambda d: rotor_mode_path(model, Kc, sp0, d))
+    if loops:
+        calls.append(lambda d: _loops_of(Kd, dt, sp0, model, speeds_hz, d))
+    return calls
 
 
 def _aside(ctrl: Controller, model: Model, speeds_hz: np.ndarray, data: PlantData) -> None:
-    """Start the sampled loop's poles at ``speeds_hz``, the rotor-mode shift
-    (:func:`rotor_mode_shift` at the design speed) and the loop curves (:func:`_loops`) of
+    """Start the sampled loop's poles at ``speeds_hz``, the rotor-mode continuation
+    (:func:`rotor_mode_path` at the design speed) and the loop curves (:func:`_loops`) of
     ``ctrl`` in a child process (:meth:`PlantData.aside`): the work that the rest of the
     verification (its frequency grids need the continuous loop's poles, computed here)
     does not wait for."""
-    Kd = (ctrl.Kd.A, ctrl.Kd.B, ctrl.Kd.C, ctrl.Kd.D)
-    dt, Kc, sp0 = ctrl.dt, ctrl.Kc, ctrl.design_speed_hz
-    calls = [lambda d, sp=float(sp): d.digital_poles(sp, dt, Kd) for sp in speeds_hz]
-    calls.append(lambda d: rotor_mode_shift(model, Kc, sp0, d))
-    calls.append(lambda d: _loops(ctrl, model, speeds_hz, d))
-    data.aside(calls, ("digital", "rotor_mode", "loops"))
+    data.aside(_aside_calls(model, ctrl.Kc, ctrl.Kd, ctrl.dt, ctrl.design_speed_hz,
+                            speeds_hz), ASIDE_KINDS)
 
 
 def _reference(config_text: str) -> str:
@@ -276,7 +334,30 @@ def rotor_mode_shift(model: Model, Kc: H.SS, speed_hz: float = 0.0,
 
 
 def _rotor_mode_shift(model: Model, Kc: H.SS, speed_hz: float, data: PlantData) -> dict:
-    """:func:`rotor_mode_shift`, computed."""
+    """:func:`rotor_mode_shift`, computed: the path (:func:`rotor_mode_path`), then the end
+    point from the full spectrum (the eigenvalue nearest the path's last point)."""
+    open_pole, cur = rotor_mode_path(model, Kc, speed_hz, data)
+    g1 = np.linspace(0.05, 1.0, 20)[-1]  # the last gain of the path's, 1
+    ev = data.closed_poles(speed_hz, (Kc.A, g1 * Kc.B, Kc.C, g1 * Kc.D))
+    cur = ev[np.argmin(np.abs(ev - cur))]
+    return {"open_hz": float(abs(open_pole) / TWO_PI),
+            "open_zeta": float(-open_pole.real / abs(open_pole)),
+            "closed_hz": float(abs(cur) / TWO_PI), "closed_zeta": float(-cur.real / abs(cur)),
+            "closed_pole_rad_s": [float(cur.real), float(cur.imag)]}
+
+
+def rotor_mode_path(model: Model, Kc: H.SS, speed_hz: float = 0.0,
+                    data: PlantData | None = None) -> tuple[complex, complex]:
+    """(the open-loop rotor pole, the continuation's pole at gain 0.95), rad/s, of
+    :func:`rotor_mode_shift` (remembered in ``data`` per controller)."""
+    data = PlantData(model) if data is None else data
+    key = ("rotor_mode_path", float(speed_hz)) + matrices_key((Kc.A, Kc.B, Kc.C, Kc.D))
+    return data.memo(key, lambda: _rotor_mode_path(model, Kc, speed_hz, data))
+
+
+def _rotor_mode_path(model: Model, Kc: H.SS, speed_hz: float, data: PlantData
+                     ) -> tuple[complex, complex]:
+    """:func:`rotor_mode_path`, computed."""
     from .control.verify import closed_loop_matrix
 
     pl = data.plant(speed_hz)
@@ -303,13 +384,7 @@ def _rotor_mode_shift(model: Model, Kc: H.SS, speed_hz: float, data: PlantData) 
     for g in gains[:-1]:  # the path: the eigenvalue nearest the last, by shift-invert
         Acl = closed_loop_matrix(pl, Kc.A, g * Kc.B, Kc.C, g * Kc.D)
         cur, x = nearest_eigenpair(Acl, cur, x)
-    # the end point from the full spectrum (the eigenvalue nearest the path's last point)
-    ev = data.closed_poles(speed_hz, (Kc.A, gains[-1] * Kc.B, Kc.C, gains[-1] * Kc.D))
-    cur = ev[np.argmin(np.abs(ev - cur))]
-    return {"open_hz": float(abs(open_pole) / TWO_PI),
-            "open_zeta": float(-open_pole.real / abs(open_pole)),
-            "closed_hz": float(abs(cur) / TWO_PI), "closed_zeta": float(-cur.real / abs(cur)),
-            "closed_pole_rad_s": [float(cur.real), float(cur.imag)]}
+    return open_pole, cur
 
 
 def nearest_eigenvalue(A: np.ndarray, sigma: complex, rtol: float = 1e-12,
@@ -318,8 +393,10 @@ def nearest_eigenvalue(A: np.ndarray, sigma: complex, rtol: float = 1e-12,
     shift ``sigma`` (one complex LU, O(n^2) per iteration) from a fixed pseudo-random start,
     i.e. the dominant eigenvalue of (A - sigma I)^-1, which is the nearest one by definition;
     converged when the estimate sigma + y^H x / y^H y changes by less than ``rtol`` of itself.
-    Falls back on the full spectrum (``eigvals``, nearest) when it does not converge in
-    ``max_iter`` iterations (two eigenvalues nearly as near), or sigma is one."""
+    When it does not converge in ``max_iter`` iterations (two eigenvalues nearly as near),
+    a two-vector subspace iteration with the same factorisation (:func:`_nearest_of_two`);
+    falls back on the full spectrum (``eigvals``, nearest) when that does not converge
+    either, or sigma is an eigenvalue."""
     return nearest_eigenpair(A, sigma, None, rtol, max_iter)[0]
 
 
@@ -356,8 +433,44 @@ def nearest_eigenpair(A: np.ndarray, sigma: complex, x0: np.ndarray | None = Non
             if mu is not None and abs(new - mu) <= rtol * abs(new):
                 return complex(new), x
             mu = new
+        pair = _nearest_of_two(lu, sigma, x, rtol, max_iter)
+        if pair is not None:
+            return pair
     ev = np.linalg.eigvals(A)
     return complex(ev[np.argmin(np.abs(ev - sigma))]), None
+
+
+def _nearest_of_two(lu, sigma: complex, x: np.ndarray, rtol: float = 1e-12,
+                    max_iter: int = 40) -> tuple[complex, np.ndarray] | None:
+    """:func:`nearest_eigenpair`'s second try, where the single-vector iteration does not
+    converge (two eigenvalues nearly as near ``sigma``, e.g. the x and y modes of a nearly
+    axisymmetric rotor): inverse subspace iteration on span{x, a fixed pseudo-random
+    vector} with the same factorisation ``lu`` of A - sigma I, the eigenvalue estimates
+    sigma + 1/theta from the Ritz values theta of (A - sigma I)^-1 on that subspace (the
+    two nearest eigenvalues are then separated by the subspace, and each converges as
+    fast as the third is far). Returns (the nearest, its unit eigenvector estimate) once
+    it changes by less than ``rtol`` of itself, else None (then the full spectrum)."""
+    import scipy.linalg as sla
+
+    rng = np.random.default_rng(1)
+    r = rng.standard_normal(len(x)) + 1j * rng.standard_normal(len(x))
+    Q = np.linalg.qr(np.column_stack([x, r]))[0]
+    mu = None
+    for _ in range(max_iter):
+        Y = sla.lu_solve(lu, Q, check_finite=False)
+        if not np.all(np.isfinite(Y)):
+            return None
+        theta, W = np.linalg.eig(Q.conj().T @ Y)
+        j = int(np.argmax(np.abs(theta)))
+        if theta[j] == 0:
+            return None
+        new = sigma + 1.0 / theta[j]
+        if mu is not None and abs(new - mu) <= rtol * abs(new):
+            v = Q @ W[:, j]
+            return complex(new), v / np.linalg.norm(v)
+        mu = new
+        Q = np.linalg.qr(Y)[0]
+    return None
 
 
 #: derived weights (no --weights): the rotor target is relaxed by this factor per retry,
@@ -502,10 +615,15 @@ def _synth_hinf_once(model: Model, config_text: str, weights: Weights, speeds_hz
     verified on the full model (:func:`_complete_hinf`). While the synthesis runs in its
     child process, the controller-independent parts of the verification are computed here
     (:meth:`PlantData.warm`; ``data``: the model's PlantData, made if None), but for those
-    of the loop curves and the rotor-mode shift (:meth:`PlantData.warm_loops`) and the
-    plant's discretisation at the upper half of the speeds, which the synthesis child
-    computes once its design is done (it would finish first) where it can fork (else
-    they are computed when asked for)."""
+    of the sampled loop, the loop curves and the rotor-mode shift. Where it can fork, the
+    synthesis child sends the design as soon as it is done, post-processes it itself (the
+    same matrices) and goes on with its share of the rest (:data:`CHILD_KINDS`: the
+    sampled loop's poles with the plant's discretisations, the rotor-mode continuation,
+    the norm on the design plant, the loop curves' open-loop poles), which ``data`` adopts
+    (:meth:`PlantData.adopt`) while this process computes the singular values, the
+    verification and the loop curves: one child for both, no second fork, the two
+    processes' shares after the design about equal. Elsewhere everything is computed
+    here."""
     import multiprocessing as mp
 
     from .control.verify import aside_entries
@@ -514,22 +632,25 @@ def _synth_hinf_once(model: Model, config_text: str, weights: Weights, speeds_hz
     forked = "fork" in mp.get_all_start_methods()
     dt = _check_rate(sample_rate_hz)
     sp = np.asarray(speeds_hz, float)
-    half = len(sp) // 2 + 1 if forked else len(sp)  # zoh here below, in the child above
 
     def warm() -> None:
         data.warm(sp, dt, design_speed_hz, _unbalance(unbalance_node, config_text),
-                  loops=not forked, zoh_speeds_hz=sp[:half])
+                  loops=not forked, zoh_speeds_hz=None if not forked else sp[:0])
 
-    def after() -> dict:  # in the synthesis child, on its forked copy of ``data``
-        return aside_entries(data, [lambda d: d.warm_loops(sp, design_speed_hz)]
-                             + [lambda d, s=s: d.zoh(s, dt) for s in sp[half:]])
+    def then(des: H.Design, aug: H.Augmented) -> dict:  # in the synthesis child, on its
+        Kp, Kd, _ = _postprocess(des.K, weights, dt, discretisation)  # forked copy of data
+        calls = _aside_calls(model, Kp, Kd, dt, design_speed_hz, sp, loops=False)
+        calls.append(lambda d: _gamma_post(aug, Kp, d))
+        calls.append(lambda d: d.warm_loops(sp, design_speed_hz, eig=False))  # for _loops
+        return aside_entries(data, calls, keep=CHILD_KINDS)
 
     ctrl, aug = _design_hinf(model, config_text, weights, design_speed_hz, cutoff_hz,
                              sample_rate_hz, discretisation, gamma_backoff, gamma_rtol,
                              timeout_s, model_path, progress, while_waiting=warm,
-                             after=after if forked else None, take=data.take)
+                             then=then if forked else None,
+                             adopt=lambda job: data.adopt(job, CHILD_KINDS))
     return _complete_hinf(ctrl, aug, weights, model, config_text, speeds_hz, sample_rate_hz,
-                          max_zone, unbalance_node, progress, data)
+                          max_zone, unbalance_node, progress, data, aside=not forked)
 
 
 def _design_hinf(model: Model, config_text: str, weights: Weights,
@@ -537,29 +658,38 @@ def _design_hinf(model: Model, config_text: str, weights: Weights,
                  sample_rate_hz: float = 1e4, discretisation: str = "tustin",
                  gamma_backoff: float = 0.1, gamma_rtol: float = 1e-2,
                  timeout_s: float = 120.0, model_path: str | Path | None = None,
-                 progress=None, while_waiting=None, after=None, take=None
+                 progress=None, while_waiting=None, then=None, adopt=None
                  ) -> tuple[Controller, H.Augmented]:
     """The H-inf design of :func:`_synth_hinf_once`, not yet verified: (controller, the
     augmented design plant, SI): :func:`_prepare_hinf`, the synthesis in its child process
-    (:func:`rotorcli.control.hinf.synthesise_design`), :func:`_post_hinf`.
+    (:func:`rotorcli.control.hinf.start_design`), :func:`_post_hinf`.
 
     ``gamma_backoff``: the controller is computed at gamma = (1 + backoff) x the best gamma
     the bisection achieved (a near-optimal H-inf controller is fragile: on this model the one
     within 1 % of the optimum has no downward gain margin at the 111 Hz shaft modes, so eq.
     7.13's gain of 0.7 destabilises it). ``while_waiting``: run while the synthesis child
-    works; ``after``: run in the synthesis child once its design is done, and its result
-    given to ``take`` (:func:`rotorcli.control.hinf.synthesise_design`).
+    works; ``then``: run in the synthesis child on the design and the augmented plant
+    once the design is done and sent (a forked child only); the child's job, whose next
+    result is ``then``'s, is then given to ``adopt`` (which must end it in the end, e.g.
+    :meth:`PlantData.adopt`); if the post-processing here fails, the job is stopped.
     """
     prep = _prepare_hinf(model, weights, design_speed_hz, cutoff_hz, sample_rate_hz,
                          gamma_backoff, gamma_rtol, progress)
-    des = H.synthesise_design(prep.scaled, prep.aug, gamma_backoff, rtol=gamma_rtol,
-                              timeout_s=timeout_s, while_waiting=while_waiting, after=after)
-    if after is not None:
-        des, extra = des
-        if take is not None and extra is not None:
-            take(extra)
-    return _post_hinf(model, config_text, weights, prep, des, design_speed_hz, cutoff_hz,
-                      sample_rate_hz, discretisation, gamma_backoff, model_path, progress)
+    job = H.start_design(prep.scaled, prep.aug, gamma_backoff, rtol=gamma_rtol,
+                         timeout_s=timeout_s,
+                         then=None if then is None else lambda des: then(des, prep.aug))
+    des = job.wait(while_waiting)
+    if then is not None and adopt is not None:
+        adopt(job)
+    elif then is not None:
+        job.cancel()
+    try:
+        return _post_hinf(model, config_text, weights, prep, des, design_speed_hz,
+                          cutoff_hz, sample_rate_hz, discretisation, gamma_backoff,
+                          model_path, progress)
+    except BaseException:
+        job.cancel()
+        raise
 
 
 @dataclass
@@ -629,9 +759,8 @@ def _post_hinf(model: Model, config_text: str, weights: Weights, prep: _Prepared
     if progress:
         progress("synthesis", 1, 1)
     order_before = K.n
-    Kp = K
-    if weights.freqsep_rad_s is not None:
-        Kp, _, fs = H.freqsep(K, weights.freqsep_rad_s)
+    Kp, Kd, fs = _postprocess(K, weights, dt, discretisation)
+    if fs is not None:
         notes.append(f"freqsep at {weights.freqsep_rad_s:g} rad/s: removed {fs['removed']} "
                      "states (|pole| " + (", ".join(f"{x:.3g}" for x in sorted(
                          set(np.round(np.abs(fs['fast_poles_rad_s']), -1)))) or "-")
@@ -639,9 +768,7 @@ def _post_hinf(model: Model, config_text: str, weights: Weights, prep: _Prepared
                      + (f"; {fs['fast_unstable']} removed poles were unstable"
                         if fs["fast_unstable"] else ""))
     if weights.highpass is not None:
-        Kp = H.series_siso(Kp, weights.highpass)
         notes.append(f"multiplied by the high-pass {weights.highpass.describe()} (eq. 7.13)")
-    Kd = H.discretise(Kp, dt, discretisation)
     cfg, msha = _model_ids(model_path, config_text)
     ctrl = Controller("hinf", list(model.axes), Kp, Kd, discretisation,
                       model.current_limit.copy(), model.ki.copy(), 2 * model.n_dof, cfg, msha,
@@ -653,6 +780,21 @@ def _post_hinf(model: Model, config_text: str, weights: Weights, prep: _Prepared
     ctrl.info["bisection_floor"] = float(bis.floor)
     ctrl.info["bisection_skipped"] = [float(g) for g in bis.skipped]
     return ctrl, aug
+
+
+def _postprocess(K: H.SS, weights: Weights, dt: float, discretisation: str
+                 ) -> tuple[H.SS, H.SS, dict | None]:
+    """The thesis's post-processing of the synthesised controller ``K`` (y [m] -> u [A]):
+    the fast dynamics removed (:func:`rotorcli.control.hinf.freqsep` at the weights'
+    ``freqsep_rad_s``, if any), the eq. 7.13 high-pass (if any), then discretised at ``dt``
+    s. Returns (continuous, discrete, freqsep's info or None); deterministic, so the
+    synthesis child and this process get the same matrices bit for bit."""
+    Kp, fs = K, None
+    if weights.freqsep_rad_s is not None:
+        Kp, _, fs = H.freqsep(K, weights.freqsep_rad_s)
+    if weights.highpass is not None:
+        Kp = H.series_siso(Kp, weights.highpass)
+    return Kp, H.discretise(Kp, dt, discretisation), fs
 
 
 class _PendingDesign:
@@ -704,26 +846,38 @@ def _start_design(model: Model, config_text: str, weights_fn, design: tuple
 def _complete_hinf(ctrl: Controller, aug: H.Augmented, weights: Weights, model: Model,
                    config_text: str, speeds_hz: np.ndarray, sample_rate_hz: float,
                    max_zone: str, unbalance_node: str | None, progress,
-                   data: PlantData | None = None) -> Controller:
-    """A designed H-inf controller's norm on the design plant (``gamma_post``, the last of
-    the design notes), weighted-channel singular values (design plant), verification at
-    ``speeds_hz`` (:func:`_finish`) and rotor-mode shift (``data``: the model's
-    :class:`PlantData` to reuse). The verification's child (:func:`_aside`) is started
-    first, so that it runs beside the norm and the singular values too."""
+                   data: PlantData | None = None, aside: bool = True) -> Controller:
+    """A designed H-inf controller's norm on the design plant (``gamma_post``,
+    :func:`_gamma_post`, the last of the design notes), weighted-channel singular values
+    (design plant, :func:`_sigma_parts`), verification at ``speeds_hz`` (:func:`_finish`)
+    and rotor-mode shift (``data``: the model's :class:`PlantData` to reuse). The
+    verification's child (:func:`_aside`) is started first, so that it runs beside the
+    norm and the singular values too (``aside`` False: that work already runs, e.g. in the
+    synthesis child, adopted by ``data``, with the norm; the singular values are computed
+    here first, the norm taken after the verification; the loop curves come after the
+    verification in either case, so that the modal responses are checked against direct
+    solves on the verification's grids, :func:`rotorcli.control.verify.full_frf`)."""
     data = PlantData(model) if data is None else data
-    _aside(ctrl, model, speeds_hz, data)
-    try:
-        ctrl.gamma_post = H.hinf_norm(H.lft(aug, ctrl.Kc))
-        ctrl.notes.append(f"H-inf norm with the post-processed controller on the design "
-                          f"plant: {ctrl.gamma_post:.5g}")
-        f_sig = np.logspace(-1, np.log10(0.5 * sample_rate_hz), 500)
-        ctrl.sigma = H.channel_sigma(aug, ctrl.Kc, weights, ctrl.gamma_post, f_sig)
-        ctrl.sigma_freqs_hz = f_sig
-    except BaseException:
-        data.drop_aside()
-        raise
+    at = len(ctrl.notes)  # the norm's note: the last of the design notes
+    f_sig = _sigma_freqs(sample_rate_hz)
+    if aside:  # the norm and the singular values here while the child works
+        _aside(ctrl, model, speeds_hz, data)
+        try:
+            _gamma_post(aug, ctrl.Kc, data)
+            _sigma_parts(aug, ctrl.Kc, weights, f_sig, data)
+        except BaseException:
+            data.drop_aside()
+            raise
+    else:  # the synthesis child computes the norm: the singular values here first
+        _sigma_parts(aug, ctrl.Kc, weights, f_sig, data)
     ctrl = _finish(ctrl, model, speeds_hz, max_zone, unbalance_node, progress, config_text,
                    data, aside=False)
+    ctrl.gamma_post = _gamma_post(aug, ctrl.Kc, data)  # (remembered, or the child's)
+    ctrl.notes.insert(at, f"H-inf norm with the post-processed controller on the design "
+                          f"plant: {ctrl.gamma_post:.5g}")
+    ctrl.sigma = H.sigma_bounds(_sigma_parts(aug, ctrl.Kc, weights, f_sig, data),
+                                ctrl.gamma_post)
+    ctrl.sigma_freqs_hz = f_sig
     ctrl.info["rotor_mode"] = rotor_mode_shift(model, ctrl.Kc, ctrl.design_speed_hz, data)
     return ctrl
 

@@ -81,12 +81,12 @@ def test_signal_stops_a_long_measure(sig, good_record, tmp_path):
     out = tmp_path / "x.h5"
     out.write_bytes(good_record.read_bytes())
     before = _sha(out)
-    p = subprocess.Popen([ROTOR, "measure", str(TRUTH), "--test", "prbs", "--duration", "30",
+    p = subprocess.Popen([ROTOR, "measure", str(TRUTH), "--test", "prbs", "--duration", "120",
                           "-o", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, env=ENV, cwd=tmp_path)
     try:
         _wait_for_handlers(p)
-        time.sleep(1.0)  # into the computation (the 30 s record takes several seconds)
+        time.sleep(1.0)  # into the computation (the 120 s record takes several seconds)
         assert p.poll() is None, "the measurement ended before the signal"
         t0 = time.monotonic()
         p.send_signal(sig)

@@ -52,26 +52,33 @@ def test_recorded_rows_are_the_rows_times_the_modal_state(plant):
 
 
 def test_band_of_is_the_block_diagonal_product():
-    """kernel.band_of's diagonals times x (the kernel's loop) give the block-diagonal part of
-    M times x: blocks of 1 to 6 (the plant's) and one dense block; entries outside the
-    blocks are not read."""
-    from rotorcli.sim.kernel import band_of
+    """kernel.band_of's diagonals times x (the kernel's loop, kernel._band_sub) give the
+    block-diagonal part of M times x: blocks of 1 to 8 (the thesis rig's 4 and 6, the
+    overhung rig's 8), each band padded to the next of kernel.BAND_WIDTHS with zero
+    diagonals; entries outside the blocks are not read; larger blocks are left to the
+    block-by-block product."""
+    from rotorcli.sim.kernel import BAND_PAD, BAND_WIDTHS, _band_sub, band_of
 
     rng = np.random.default_rng(1)
-    for blk in ([0, 6, 10, 11, 14, 20], [0, 7]):
+    cases = {1: [0, 1, 3, 4, 6], 3: [0, 3, 4, 7], 5: [0, 6, 10, 11, 14, 20],
+             7: [0, 8, 10, 12]}  # the half-width W each must take (largest block 2, 3, 6, 8)
+    for W, blk in cases.items():
         blk = np.array(blk, dtype=np.int64)
         n = int(blk[-1])
         M = rng.standard_normal((n, n))
         x = rng.standard_normal(n)
-        want = np.zeros(n)
+        acc = rng.standard_normal(n)
+        want = acc.copy()
         for b0, b1 in zip(blk[:-1], blk[1:], strict=True):
-            want[b0:b1] = M[b0:b1, b0:b1] @ x[b0:b1]
+            want[b0:b1] -= M[b0:b1, b0:b1] @ x[b0:b1]
         B = band_of(M, blk)
-        w = (B.shape[0] - 1) // 2
-        assert w == int(np.diff(blk).max()) - 1 and B.flags["C_CONTIGUOUS"]
-        got = B[w] * x
-        for o in range(1, w + 1):
-            got[:n - o] += B[w + o, :n - o] * x[o:]
-            got[o:] += B[w - o, o:] * x[:n - o]
+        assert W in BAND_WIDTHS and B.shape == (2 * W + 1, n) and B.flags["C_CONTIGUOUS"]
+        w = int(np.diff(blk).max()) - 1  # the rows beyond the largest block's are zeros
+        assert not np.any(B[2 * w + 1:])
+        xp = np.zeros(n + 2 * BAND_PAD)
+        xp[BAND_PAD:BAND_PAD + n] = x
+        got = acc.copy()
+        _band_sub(got, B, xp, W)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)
-    assert band_of(M, blk, max_block=6).shape == (0, 7)  # a block of 7: multiplied as blocks
+    assert band_of(M, blk, max_block=6).shape == (0, n)  # a block of 8: multiplied as blocks
+    assert band_of(np.eye(9), np.array([0, 9]), max_block=20).shape == (0, 9)  # beyond 8

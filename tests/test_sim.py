@@ -179,6 +179,51 @@ def test_discrete_controller_slot(nominal):
     assert np.min(np.abs(f_rotor - f_peak)) / f_peak < 0.01
 
 
+def test_controller_layouts_run_the_state_space_recursion(nominal, monkeypatch):
+    """The kernel's controller slot (x[k+1] = Ad x + Bd y, u = Cd x + Dd y) on its own
+    internal-sensor samples: with the bearings off (the demands move nothing; the structure
+    rings from a deflection of every mode) the recorded demands equal numpy's recursion of
+    the same controller on the recorded samples to round-off, in each of the kernel's
+    layouts of Ad: 1 x 1 and 2 x 2 blocks (modal form, one pass), blocks of up to 4 (by
+    diagonals of half-width 3) and one dense block of 12 (block by block)."""
+    from rotorcli.sim import engine, kernel
+
+    m = nominal
+    plant = make_plant(m)
+    a = len(m.axes)
+    rng = np.random.default_rng(7)
+    nc = 12
+    A = rng.normal(size=(nc, nc))
+    A *= 0.97 / np.max(np.abs(np.linalg.eigvals(A)))
+    B, C, D = rng.normal(size=(nc, a)), rng.normal(size=(a, nc)), rng.normal(size=(a, a))
+    q0 = plant.basis.phi @ (rng.standard_normal(plant.r) * 1e-6)
+    modal = engine.modal_controller
+
+    def fours(*args):
+        Az, Bz, Cz, blk = modal(*args)
+        return Az, Bz, Cz, np.unique(np.append(blk[::2], blk[-1]))
+
+    def dense(Ad, Bd, Cd):
+        return Ad, Bd, Cd, np.array([0, nc], dtype=np.int64)
+
+    n = 400
+    for layout, rows in ((modal, 3), (fours, 7), (dense, 0)):
+        Az, _, _, blk = layout(A, B, C)
+        assert kernel.band_of(Az, blk).shape == (rows, nc)  # the path the kernel takes
+        monkeypatch.setattr(engine, "modal_controller", layout)
+        res = simulate(plant, n * 1e-4, q0=q0, controller=Controller(A, B, C, D),
+                       touchdown=OFF, bearings=Bearings(law="off"))
+        y = res.internal
+        assert np.ptp(y[:, 0]) > 0.1 * np.max(np.abs(y[:, 0]))  # the structure rings
+        x = np.zeros(nc)
+        want = np.empty((n, a))
+        for k in range(n):
+            want[k] = C @ x + D @ y[k]
+            x = A @ x + B @ y[k]
+        np.testing.assert_allclose(res.current, want, rtol=0,
+                                   atol=1e-9 * np.max(np.abs(want)), err_msg=layout.__name__)
+
+
 def test_sensor_effects(nominal):
     """Calibration gain, run-out (1x rotation), ADC step and seeded noise on the readings."""
     plant = make_plant(nominal)
@@ -265,6 +310,15 @@ def test_rundown_touches_down_and_records_contacts(nominal):
     assert np.all(c["penetration_m"] >= 0) and c["penetration_m"].max() < 1e-4
     assert np.all(c["force_n"] >= 0)
     assert res.touchdown_time_s == pytest.approx(c["time_s"][0])
+
+
+@pytest.mark.parametrize("touchdown", [Touchdown(slip_velocity=0.0),
+                                       Touchdown(clearance_m=np.array([2e-4, 0.0]))])
+def test_touchdown_parameters_the_kernel_divides_by_are_checked(nominal, touchdown):
+    """The compiled kernel does not check its divisions (numpy's error model): a zero slip
+    velocity or clearance is refused before it runs, not turned into NaN forces."""
+    with pytest.raises(ValueError, match="must be > 0"):
+        simulate(make_plant(nominal), 0.01, touchdown=touchdown)
 
 
 def test_rundown_record(virtual):

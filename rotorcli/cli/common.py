@@ -83,8 +83,10 @@ def check_output(output: str | Path, inputs: Sequence[str | Path | None] = (), *
     that is a file or read-only, a name too long...): OutputError, exit 2, naming ``option``
     and the path. ``siblings``: the other files the stage writes beside it (figures, the
     reduced model); ``failed``: the stage may write the .failed names instead (checked too).
-    Returns ``output`` as a Path."""
-    from ..artifacts import failed_path, output_problem
+    Returns ``output`` as a Path. The HDF5 ``inputs`` are then probed for corruption ahead,
+    in forked children (rotorcli.artifacts.probe_ahead): a stage that checks its output
+    before it loads its own modules has those walks done while it imports."""
+    from ..artifacts import failed_path, output_problem, probe_ahead
     from ..errors import OutputError
 
     paths = [Path(output), *(Path(s) for s in siblings)]
@@ -95,6 +97,7 @@ def check_output(output: str | Path, inputs: Sequence[str | Path | None] = (), *
         why = output_problem(p, ins)
         if why:
             raise OutputError(f"{p}: {why}", field=option)
+    probe_ahead(ins)
     return Path(output)
 
 

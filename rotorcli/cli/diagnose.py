@@ -35,15 +35,15 @@ def diagnose(
 ) -> None:
     """Simulate each record through the model, analyse the residual, fit and rank the effect
     library (BIC), add the winner(s), re-fit -> diagnosis artifact with the augmented model."""
+    inputs = [model, *records]
+    check_output(output, [*inputs, params], siblings=[output.with_name(  # first: its probes
+        f"{output.stem}_residual_spectra.png")] if figures else [])  # run beside the imports
     from ..artifacts import Artifact, provenance
     from ..diagnose.stage import run, summary, write_diagnosis
     from ..fe.model_io import load_model
     from ..identify.params import load_params, parse_params
     from ..records import read_record
 
-    inputs = [model, *records]
-    check_output(output, [*inputs, params], siblings=[output.with_name(
-        f"{output.stem}_residual_spectra.png")] if figures else [])
     with Artifact(model, "rotor-model") as art:
         m = load_model(art)
         text = art.text("config") if "config" in art.f else ""

@@ -52,6 +52,18 @@ def identify(
     fit_before, fit_after {channel: NRMSE, overall}, natural_frequencies_hz {member: {1x, 1y,
     2x, 2y}}, not_identifiable, at_bound, params_source.
     """
+    from ..errors import InputError
+
+    records = list(records or [])
+    if write_params is not None:  # the checks first: their probes run beside the imports
+        check_output(write_params, [model], option="--write-params")
+    else:
+        if output is None:
+            raise InputError("missing option -o / --output (the identified model's path)",
+                             field="--output")
+        stem = output.with_suffix("")
+        check_output(output, [model, *records, *([params] if params else [])], failed=True,
+                     siblings=[Path(f"{stem}.reduced.h5"), Path(f"{stem}.fit.png")])
     from ..artifacts import (
         Artifact,
         atomic_path,
@@ -63,7 +75,6 @@ def identify(
         run_set_attrs,
     )
     from ..config import parse_rig
-    from ..errors import InputError
     from ..fe.model_io import load_model
     from ..identify import (
         build_identified,
@@ -81,16 +92,6 @@ def identify(
     from ..records import read_record
     from ..reduce import reduce, write_reduced
 
-    records = list(records or [])
-    if write_params is not None:
-        check_output(write_params, [model], option="--write-params")
-    else:
-        if output is None:
-            raise InputError("missing option -o / --output (the identified model's path)",
-                             field="--output")
-        stem = output.with_suffix("")
-        check_output(output, [model, *records, *([params] if params else [])], failed=True,
-                     siblings=[Path(f"{stem}.reduced.h5"), Path(f"{stem}.fit.png")])
     with Artifact(model, "rotor-model") as art:
         m = load_model(art)
         config_text = art.text("config")

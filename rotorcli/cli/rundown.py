@@ -62,8 +62,15 @@ def rundown(
 ) -> None:
     """Spin the unbalanced rotor up (to --top-speed or the first touchdown), cut the drive and let
     it coast down; with or without a controller -> run-down artifact and figures."""
-    from ..artifacts import Artifact, provenance, sha256_bytes
     from ..errors import InputError
+
+    stem = output.with_suffix("")
+    if calibration is not None and unbalance:
+        raise InputError("give --unbalance or --calibration, not both", field="--calibration")
+    check_output(output, [model, truth, controller, calibration],  # first: its probes run
+                 siblings=[Path(f"{stem}_waterfall.png"), Path(f"{stem}_phase.png")]
+                 if figures else [])  # beside the imports
+    from ..artifacts import Artifact, provenance, sha256_bytes
     from ..fe.model_io import MODEL_FORMATS, load_model
     from ..rundown import (
         RundownOptions,
@@ -77,12 +84,6 @@ def rundown(
         write_rundown,
     )
 
-    stem = output.with_suffix("")
-    if calibration is not None and unbalance:
-        raise InputError("give --unbalance or --calibration, not both", field="--calibration")
-    check_output(output, [model, truth, controller, calibration],
-                 siblings=[Path(f"{stem}_waterfall.png"), Path(f"{stem}_phase.png")]
-                 if figures else [])
     augmentation = None
     with Artifact(model, MODEL_FORMATS) as art:
         m = load_model(art)

@@ -122,12 +122,12 @@ def pd_cmd(
     json_out: bool = JSON_OPTION,
 ) -> None:
     """Per-axis PD with a filtered derivative (Table 7.1), force demand -> current via Ki."""
+    check_output(output, [model], failed=True)  # first: its probe runs beside the imports
     from ..artifacts import provenance
     from ..control.pd import PDGains, plant_pd_gains
     from ..fe.model_io import read_model_artifact
     from ..synth import synth_pd, verification_speeds
 
-    check_output(output, [model], failed=True)
     m, text, smin, smax = read_model_artifact(model)
     auto = plant_pd_gains(m, sample_rate)
     given = (kp, kd, corner)
@@ -166,12 +166,12 @@ def hinf_cmd(
     json_out: bool = JSON_OPTION,
 ) -> None:
     """H-inf controller 2 (Figure 7.6, Table 7.3) with freqsep and the eq. 7.13 high-pass."""
+    check_output(output, [model, weights], failed=True)  # first: its probes run beside the imports
     from ..artifacts import provenance
     from ..control.weights import load_weights
     from ..fe.model_io import read_model_artifact
     from ..synth import synth_hinf, verification_speeds
 
-    check_output(output, [model, weights], failed=True)
     m, text, smin, smax = read_model_artifact(model)
     if weights is not None:
         w = load_weights(weights)

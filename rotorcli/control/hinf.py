@@ -570,11 +570,19 @@ def _floor(aug: Augmented) -> float | None:
 
 
 def _bisect_and_back_off(scaled: Augmented, aug: Augmented, rtol: float, accept: float,
-                         backoff: float, after=None):
+                         backoff: float, after=None, then=None, early=None):
     """:func:`bisect_and_back_off`; with ``after`` (a callable, run in the same process once
     the design is done), (the design, ``after()``, None if that raised: optional work
-    does not fail the design)."""
+    does not fail the design). With ``then`` and ``early`` (callables; :class:`LimitedJob`
+    with ``early=True`` gives ``early``): the design is handed to ``early`` at once (to
+    the parent), then the result is ``then(design)`` (None if that raised)."""
     des = bisect_and_back_off(scaled, aug, rtol, accept, backoff)
+    if then is not None and early is not None:
+        early(des)
+        try:
+            return then(des)
+        except Exception:  # noqa: BLE001 - the parent does that work itself then
+            return None
     if after is None:
         return des
     try:
@@ -584,7 +592,10 @@ def _bisect_and_back_off(scaled: Augmented, aug: Augmented, rtol: float, accept:
     return des, extra
 
 
-def _child(conn, fn, args: tuple) -> None:
+def _child(conn, fn, args: tuple, early: bool = False) -> None:
+    """Run ``fn(*args)`` (with ``early=``, a callable sending its argument to the parent at
+    once, if ``early``) and send ("ok", value, s) or ("error", exc, s); ("early", value, s)
+    messages come first."""
     import signal
 
     # the parent's handler (rotorcli.artifacts: raise Interrupted) is not for the child: the
@@ -592,7 +603,10 @@ def _child(conn, fn, args: tuple) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     t0 = time.monotonic()
     try:
-        value = fn(*args)
+        if early:
+            value = fn(*args, early=lambda v: conn.send(("early", v, time.monotonic() - t0)))
+        else:
+            value = fn(*args)
         conn.send(("ok", value, time.monotonic() - t0))
     except BaseException as exc:  # noqa: BLE001 - reported to the parent
         conn.send(("error", exc, time.monotonic() - t0))
@@ -636,14 +650,16 @@ class LimitedJob:
     stops (a thread cannot be stopped, and slycot's wrappers never release the GIL, so a
     thread would not even run beside the parent)."""
 
-    def __init__(self, fn, args: tuple, timeout_s: float = 120.0) -> None:
+    def __init__(self, fn, args: tuple, timeout_s: float = 120.0, early: bool = False
+                 ) -> None:
         try:
             ctx = mp.get_context("fork")
         except ValueError:
             ctx = mp.get_context("spawn")
         self.timeout_s = timeout_s
         self._parent, child = ctx.Pipe(duplex=False)
-        self._proc = ctx.Process(target=_child, args=(child, fn, args), daemon=True)
+        _widen_pipe(child)
+        self._proc = ctx.Process(target=_child, args=(child, fn, args, early), daemon=True)
         self._t0 = time.monotonic()
         self._proc.start()
         child.close()
@@ -655,9 +671,11 @@ class LimitedJob:
         if it raises, the child is stopped and the error propagates; a hung child is
         noticed when it returns. A result the child took longer than the limit to reach
         (it finished while ``while_waiting`` ran) counts as past the limit. Ends the
-        child."""
+        child, but after an early message (``early=True``: the child's first result, sent
+        while it goes on): then the child runs on and the next :meth:`wait` gives its final
+        result (the same time limit, counted from the start)."""
         proc, parent = self._proc, self._parent
-        done = False
+        done = keep = False
         late = CheckFailed(f"H-inf synthesis did not finish within {self.timeout_s:g} s; the "
                            "problem may be badly scaled or nearly singular (check the "
                            "weights)")
@@ -668,16 +686,18 @@ class LimitedJob:
             if not parent.poll(max(0.0, left)):
                 raise late
             status, value, took = parent.recv()
-            done = True
+            done = status != "early"
             if took > self.timeout_s:
                 raise late
+            keep = not done
         except EOFError:
             raise CheckFailed("the H-inf synthesis process died (exit code "
                               f"{proc.exitcode})") from None
         finally:
             if done:  # it has sent its result and is exiting: let it
                 proc.join(5)
-            self.cancel()
+            if not keep:
+                self.cancel()
         if status == "error":
             raise value
         return value
@@ -691,10 +711,29 @@ class LimitedJob:
 
 
 def start_design(scaled: Augmented, aug: Augmented, backoff: float, rtol: float = 1e-2,
-                 accept: float = 1e-3, timeout_s: float = 120.0, after=None) -> LimitedJob:
-    """:func:`synthesise_design` started, not waited for: its :class:`LimitedJob`."""
+                 accept: float = 1e-3, timeout_s: float = 120.0, after=None, then=None
+                 ) -> LimitedJob:
+    """:func:`synthesise_design` started, not waited for: its :class:`LimitedJob`. With
+    ``then`` (a callable of the design, run in the child once the design is done; a forked
+    child only): the job's first :meth:`LimitedJob.wait` gives the design as soon as it is
+    done, the second ``then(design)`` (None if it raised), while this process goes on."""
+    if then is not None:
+        return LimitedJob(_bisect_and_back_off, (scaled, aug, rtol, accept, backoff, None,
+                                                 then), timeout_s, early=True)
     return LimitedJob(_bisect_and_back_off, (scaled, aug, rtol, accept, backoff, after),
                       timeout_s)
+
+
+def _widen_pipe(conn, size: int = 1 << 20) -> None:
+    """Let the pipe of ``conn`` hold ``size`` bytes (Linux F_SETPIPE_SZ; elsewhere, or if
+    refused, it stays as it is): a child's early message (a design, ~0.1 MB) is then written
+    without waiting for the parent to read it, so the child goes on with its work at once."""
+    try:
+        import fcntl
+
+        fcntl.fcntl(conn.fileno(), getattr(fcntl, "F_SETPIPE_SZ", 1031), size)
+    except (ImportError, OSError, ValueError, AttributeError):
+        pass
 
 
 def scale_plant(aug: Augmented, y_scale: float = Y_SCALE) -> tuple[Augmented, np.ndarray]:
@@ -794,6 +833,25 @@ def channel_sigma(aug: Augmented, K: SS, weights: Weights, gamma: float,
     with controller ``K`` on the design plant, and the bound the design imposes on it,
     gamma / (|W_z(jw)| |W_w(jw)|) (the weights are scalar x I, so sigma(W_z T W_w) =
     |W_z| |W_w| sigma(T)). Returns {"e1_d1": (sigma (f,), bound (f,), label), ...}."""
+    return sigma_bounds(channel_sigma_parts(aug, K, weights, freqs_hz), gamma)
+
+
+def sigma_bounds(parts: dict, gamma: float) -> dict:
+    """:func:`channel_sigma` from :func:`channel_sigma_parts`' ``parts`` and ``gamma``:
+    each bound gamma / scale (the same arithmetic as in one piece, so the same values bit
+    for bit)."""
+    out = {}
+    for k, (sv, scale, label) in parts.items():
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out[k] = (sv, gamma / scale, label)
+    return out
+
+
+def channel_sigma_parts(aug: Augmented, K: SS, weights: Weights, freqs_hz: np.ndarray
+                        ) -> dict:
+    """The part of :func:`channel_sigma` that needs no gamma (so that the synthesis child
+    can compute it while this process computes the norm): {"e1_d1": (sigma (f,), scale
+    (f,) = |W_z(jw)| |W_w(jw)|, label), ...}."""
     from .verify import ss_frf
 
     cl = lft(aug, K)
@@ -810,6 +868,5 @@ def channel_sigma(aug: Augmented, K: SS, weights: Weights, gamma: float,
             sv = np.linalg.svd(blk, compute_uv=False)[:, 0]
             scale = np.abs(weights.tfs[wz](1j * w)) * np.abs(weights.tfs[wd](1j * w))
             with np.errstate(divide="ignore", invalid="ignore"):
-                out[f"{z}_{d}"] = (sv / scale, gamma / scale,
-                                   f"{z} ({wz}) <- {d} ({wd}), {uz}/{ud}")
+                out[f"{z}_{d}"] = (sv / scale, scale, f"{z} ({wz}) <- {d} ({wd}), {uz}/{ud}")
     return out

@@ -299,21 +299,48 @@ def ss_frf(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, s: np.nda
     s = np.asarray(s, dtype=complex)
     if A.shape[0] == 0:
         return np.broadcast_to(D.astype(complex), (len(s),) + D.shape).copy()
-    lam, V = np.linalg.eig(A)
-    if np.linalg.cond(V) < 1e8:
-        CV = C @ V
-        WB = np.linalg.solve(V, B)
+    form = _frf_form(A, B, C)
+    if form[0] == "eig":
+        _, CV, lam, WB = form
         return np.einsum("ik,fk,kj->fij", CV, 1.0 / (s[:, None] - lam[None]), WB) + D
-    return _ss_frf_schur(A, B, C, D, s)
+    return _schur_frf(*form[1:], D, s)
 
 
-def _ss_frf_schur(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, s: np.ndarray,
-                  block: int = 16) -> np.ndarray:
-    """:func:`ss_frf` when the eigenvectors are ill-conditioned: complex Schur form
-    A = Z T Z^H once, then one back-substitution of (s I - T) Y = Z^H B for all the points
-    at once (backward stable like a solve per point; O(n^2) per point instead of O(n^3)),
-    by blocks of ``block`` rows: the coupling to the rows already solved is one matrix
-    product per block (BLAS 3), the rows within a block are substituted one by one."""
+#: the last few :func:`_frf_form` decompositions, by the bytes of (A, B, C): the same system
+#: is evaluated on several point sets (the closed loop's norm sweep and its singular values,
+#: a discrete controller at every speed's grid), each time by the same decomposition
+_FRF_FORMS: dict = {}
+_FRF_FORMS_MAX = 6
+
+
+def _array_key(x) -> tuple:
+    x = np.asarray(x)
+    return (x.shape, x.dtype.str, x.tobytes())
+
+
+def _frf_form(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple:
+    """The decomposition :func:`ss_frf` evaluates (A, B, C) by (remembered for the last
+    :data:`_FRF_FORMS_MAX` systems; the same arithmetic, so the same values bit for bit):
+    ("eig", C V, lam, V^-1 B) when the eigenvectors V are well conditioned (cond < 1e8),
+    else ("schur", T, Z^H B, C Z) of :func:`_schur_form`."""
+    key = tuple(_array_key(x) for x in (A, B, C))
+    form = _FRF_FORMS.get(key)
+    if form is None:
+        lam, V = np.linalg.eig(A)
+        if np.linalg.cond(V) < 1e8:
+            form = ("eig", C @ V, lam, np.linalg.solve(V, B))
+        else:
+            form = ("schur",) + _schur_form(A, B, C)
+        while len(_FRF_FORMS) >= _FRF_FORMS_MAX:
+            _FRF_FORMS.pop(next(iter(_FRF_FORMS)))
+        _FRF_FORMS[key] = form
+    return form
+
+
+def _schur_form(A: np.ndarray, B: np.ndarray, C: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(T (n, n), Bt = Z^H B (n, m), CZ = C Z (p, n)) of the balanced A's complex Schur form
+    A_b = Z T Z^H (:func:`_ss_frf_schur`)."""
     import scipy.linalg as sla
 
     # balanced first (an exact diagonal similarity, powers of 2): the unitary Schur
@@ -323,7 +350,22 @@ def _ss_frf_schur(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, s:
     B = np.asarray(B) / sc[:, None]
     C = np.asarray(C) * sc[None, :]
     T, Z = sla.schur(Ab, output="complex")
-    Bt = Z.conj().T @ B
+    return T, Z.conj().T @ B, C @ Z
+
+
+def _ss_frf_schur(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, s: np.ndarray,
+                  block: int = 16) -> np.ndarray:
+    """:func:`ss_frf` when the eigenvectors are ill-conditioned: complex Schur form
+    A = Z T Z^H once, then one back-substitution of (s I - T) Y = Z^H B for all the points
+    at once (backward stable like a solve per point; O(n^2) per point instead of O(n^3)),
+    by blocks of ``block`` rows: the coupling to the rows already solved is one matrix
+    product per block (BLAS 3), the rows within a block are substituted one by one."""
+    return _schur_frf(*_schur_form(A, B, C), D, np.asarray(s, dtype=complex), block)
+
+
+def _schur_frf(T: np.ndarray, Bt: np.ndarray, CZ: np.ndarray, D: np.ndarray, s: np.ndarray,
+               block: int = 16) -> np.ndarray:
+    """:func:`_ss_frf_schur` from :func:`_schur_form`'s (T, Bt, CZ) at the points ``s``."""
     n, m = Bt.shape
     f = len(s)
     d = s[None, :] - np.diag(T)[:, None]  # (n, f)
@@ -336,7 +378,7 @@ def _ss_frf_schur(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, s:
         for i in range(i1 - 1, i0 - 1, -1):
             acc = R[i - i0] + T[i, i + 1:i1] @ Y[i + 1:i1] if i + 1 < i1 else R[i - i0]
             Y[i] = (acc.reshape(f, m) / d[i][:, None]).ravel()
-    H = (C @ Z) @ Y  # (p, f m)
+    H = CZ @ Y  # (p, f m)
     return H.reshape(-1, f, m).transpose(1, 0, 2) + D
 
 
@@ -521,6 +563,14 @@ class PlantData:
         self._aside = (LimitedJob(aside_entries, (self, list(calls)), timeout_s),
                        tuple(kinds))
 
+    def adopt(self, job, kinds: tuple[str, ...]) -> None:
+        """Take the running ``job`` (a :class:`rotorcli.control.hinf.LimitedJob` whose next
+        result is a dict of entries of this model, :func:`aside_entries`, e.g. the
+        synthesis child's once it has sent its design) as this data's :meth:`aside` child
+        for the entries of ``kinds``."""
+        self.drop_aside()
+        self._aside = (job, tuple(kinds))
+
     def drop_aside(self) -> None:
         """Stop the :meth:`aside` child, if any, without taking its results."""
         pending, self._aside = self._aside, None
@@ -536,7 +586,8 @@ class PlantData:
             new = pending[0].wait()
         except Exception:  # noqa: BLE001 - computed here instead when asked for
             return
-        self.take(new)
+        if new:  # None: the child's work raised (computed here instead)
+            self.take(new)
 
     def take(self, entries: dict) -> None:
         """Entries of this model computed in another process (:func:`aside_entries`: the
@@ -545,11 +596,13 @@ class PlantData:
         for key, value in entries.items():
             self._cache.setdefault(key, value)
 
-    def warm_loops(self, speeds_hz: np.ndarray, design_speed_hz: float = 0.0) -> None:
+    def warm_loops(self, speeds_hz: np.ndarray, design_speed_hz: float = 0.0,
+                   eig: bool = True) -> None:
         """The controller-independent entries of :func:`loop_curves` at the design speed
-        and the ends of ``speeds_hz`` (the open-loop poles) and of the rotor-mode shift at
-        the design speed (the plant's eigenvectors)."""
-        self.eig(design_speed_hz)
+        and the ends of ``speeds_hz`` (the open-loop poles) and, if ``eig``, of the
+        rotor-mode shift at the design speed (the plant's eigenvectors)."""
+        if eig:
+            self.eig(design_speed_hz)
         for sp in np.unique([float(design_speed_hz), float(np.min(speeds_hz)),
                              float(np.max(speeds_hz))]):
             self.poles(sp)
@@ -591,14 +644,17 @@ class PlantData:
             self.synchronous(ex, Fu)
 
 
-def aside_entries(data: PlantData, calls: list) -> dict:
+def aside_entries(data: PlantData, calls: list, keep: tuple[str, ...] | None = None
+                  ) -> dict:
     """The entries that ``calls`` (each ``fn(data)``) add to ``data`` (run in a child
     process: :meth:`PlantData.aside`'s, or the synthesis child's; the parent
-    gives them to :meth:`PlantData.take`)."""
+    gives them to :meth:`PlantData.take`); ``keep``: only those of these kinds (their
+    key's first item; None: all), so that less is pickled back."""
     before = set(data._cache)
     for fn in calls:
         fn(data)
-    return {k: v for k, v in data._cache.items() if k not in before}
+    return {k: v for k, v in data._cache.items()
+            if k not in before and (keep is None or k[0] in keep)}
 
 
 def unbalance_pattern(model: Model, unbalance: list[tuple[str, float, float]] | None

@@ -481,6 +481,10 @@ def simulate(
     tdpar = np.array([touchdown.stiffness, touchdown.damping, touchdown.friction,
                       touchdown.radius, touchdown.slip_velocity], dtype=float)
     td = bool(touchdown.enabled and len(pairs_l))
+    if td and not (touchdown.slip_velocity > 0 and np.all(clr > 0)):
+        # the kernel divides by both (numpy's error model: no check of its own)
+        raise ValueError(f"Touchdown: slip_velocity {touchdown.slip_velocity!r} m/s and "
+                         f"clearances {clr.tolist()} m must be > 0")
 
     if controller is not None:
         controller.check(ai, a)

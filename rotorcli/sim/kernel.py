@@ -22,15 +22,23 @@ or may reach its touchdown clearance within the period (the stiff contact needs 
 The block-diagonal plant and controller matrices (D on the modes' blocks, the controller's Ad
 on its 1 x 1 and 2 x 2 blocks) are stored by diagonals (:func:`band_of`), so that their
 products are loops over contiguous memory, which the compiler turns into SIMD instructions
-(the blocks' own loops run 1 to 6 long); the bearing and sensor projections Pb, Pi, Pe are
-dense rows (on the thesis rig's 28 modes dense loops cost less than a sparse layout's gathers
-of their 40 of 112 entries). The bearing-axis displacements and velocities d = Pb eta, d' =
-Pb eta' are projected once per control period; at the RK4 stages they follow by linearity
-(Pb of a stage's state is Pb of the start plus the increments' projections, one projection of
-the acceleration per stage instead of two of the state), and so do those at a sub-step's end
-that the contact bookkeeping reads. The rotor-angle sines and cosines are taken once per RK4
-stage time and combined with the fixed phases of the unbalances and run-outs by the
-angle-sum formulas.
+(the blocks' own loops run 1 to 6 long). The loop over D's diagonals has a fixed length (one
+of :data:`BAND_WIDTHS`, the band padded with zero diagonals), so that it is unrolled and each
+element's sum stays in a register (:func:`_band_sub`: one pass over the modes, not one per
+diagonal, with the terms in the same order); the controller's Cd x and Ad x are one pass
+over its states. The compiled functions use numpy's error model (no zero-division check
+and branch on every division; the divisors are non-zero by construction): the trajectory is
+the same to the last bit, a contact event's recorded peak force may differ in its last bit
+(the compiler may fuse a multiply-add it kept apart). The bearing and sensor projections
+Pb, Pi, Pe are dense rows (on the thesis rig's 28 modes dense loops cost less than a sparse
+layout's gathers of their 40 of 112 entries). The bearing-axis displacements and
+velocities d = Pb eta, d' = Pb eta' are projected once per control period; at the RK4
+stages they follow by linearity (Pb of a stage's state is Pb of the start plus the
+increments' projections, one projection of the acceleration per stage instead of two of the
+state: 10 % less time per period on the thesis rig than projecting the stages' states), and
+so do those at a sub-step's end that the contact bookkeeping reads. The rotor-angle sines
+and cosines are taken once per RK4 stage time and combined with the fixed phases of the
+unbalances and run-outs by the angle-sum formulas.
 
 A run can be *cut* at its first contact (:func:`run` ``stop_k``, ``on_cut``): the state is
 rolled back to the start of the period's integration and the caller gives the speed profile
@@ -61,6 +69,12 @@ BLOCK = 2000
 #: diagonal blocks up to this size are multiplied by diagonals (:func:`band_of`: the blocks'
 #: own loops are too short for SIMD); larger blocks block by block (their loops vectorise)
 BAND_MAX_BLOCK = 8
+#: half-widths of the diagonal layout the compiled loop has a fixed-length loop for (a band
+#: of half-width w is padded with zero diagonals to the next of these; the largest is
+#: BAND_MAX_BLOCK - 1)
+BAND_WIDTHS = (1, 3, 5, 7)
+#: zeros on either side of the stage velocity and the controller state (the diagonals' reach)
+BAND_PAD = BAND_WIDTHS[-1]
 
 
 def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
@@ -122,7 +136,7 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     nb = pairs.shape[0]
     eta = eta0.copy()
     deta = deta0.copy()
-    xc = np.zeros(Ad.shape[0])
+    xc = np.zeros(Ad.shape[0] + 2 * BAND_PAD)  # controller state at BAND_PAD.., zeros around
     buf = np.zeros((delay + 1, a))
     ip0 = np.minimum(np.maximum(bias[0, :a], 0.0), ilim[:a])
     im0 = ip0.copy()
@@ -182,7 +196,7 @@ def run(n_ctrl, nsub, nsub_c, dtc, rec_every, rec_start,
     return -1
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _cos_sin(x):
     """cos x, sin x of a small angle (|x| <= 0.2 rad: Taylor series to x^10 / x^11, error
     below 1e-16 relative; else the library's), rad."""
@@ -196,7 +210,7 @@ def _cos_sin(x):
     return c, sn
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _lag_table(wc, dtc, ns):
     """The amplifier lag exp(-wc t) at the RK4 stage times of ``ns`` sub-steps of a period
     dtc s: (ns, 3) at the sub-step's start, middle and end; wc rad/s (<= 0: zeros)."""
@@ -210,24 +224,43 @@ def _lag_table(wc, dtc, ns):
 
 
 def band_of(M: np.ndarray, blk: np.ndarray, max_block: int = BAND_MAX_BLOCK) -> np.ndarray:
-    """The block-diagonal part of M (n, n) as diagonals: B (2 w + 1, n) with B[w + o, i] =
-    M[i, i + o] when rows i and i + o lie in the same diagonal block of the offsets ``blk``
-    (nblk + 1,) and 0 otherwise, w the largest block size - 1. The product y = M x over the
-    blocks is then y[i] = sum_o B[w + o, i] x[i + o]: loops over contiguous i (SIMD), where
-    the blocks' own loops run 1 to 6 long on the thesis rig's plant and controller. Blocks
-    larger than ``max_block`` (the case study's 20-mode block): B (0, n), the caller
-    multiplies block by block (the band would hold 2 w + 1 diagonals of mostly zeros)."""
+    """The block-diagonal part of M (n, n) as diagonals: B (2 W + 1, n), row 0 the main
+    diagonal and rows 2 m - 1, 2 m the diagonals +m and -m (B[2 m - 1, i] = M[i, i + m],
+    B[2 m, i] = M[i, i - m]) where rows i and i +/- m lie in the same diagonal block of the
+    offsets ``blk`` (nblk + 1,), 0 elsewhere; W is the smallest of :data:`BAND_WIDTHS` not
+    below the largest block size - 1 (the diagonals beyond it are zeros). The product y = M x
+    over the blocks is then y[i] = sum_m B[.., i] x[i +/- m]: loops over contiguous i (SIMD),
+    where the blocks' own loops run 1 to 6 long on the thesis rig's plant and controller.
+    Blocks larger than ``max_block`` or BAND_MAX_BLOCK (the case study's 20-mode block):
+    B (0, n), the caller multiplies block by block (the band would hold mostly zeros)."""
     n = M.shape[0]
     sizes = np.diff(np.asarray(blk, dtype=np.int64))
     w = int(sizes.max()) - 1 if sizes.size and n else 0
-    if w + 1 > max_block:
+    if w + 1 > min(max_block, BAND_WIDTHS[-1] + 1):
         return np.zeros((0, n))
-    B = np.zeros((2 * w + 1, n))
+    W = min(x for x in BAND_WIDTHS if x >= w)
+    B = np.zeros((2 * W + 1, n))
     for b0, b1 in zip(blk[:-1], blk[1:], strict=True):
         for i in range(b0, b1):
             for p in range(b0, b1):
-                B[w + p - i, i] = M[i, p]
+                m = p - i
+                B[0 if m == 0 else (2 * m - 1 if m > 0 else -2 * m), i] = M[i, p]
     return np.ascontiguousarray(B)
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _band_sub(acc, B, xp, w):
+    """acc (n,) -= M x, M by diagonals (:func:`band_of`, half-width w, which the caller gives
+    as a literal: the loop over the diagonals is then unrolled and the loop over i kept in
+    SIMD registers, one pass over acc instead of 2 w + 1), x padded: xp[BAND_PAD + i] = x[i]
+    with BAND_PAD zeros either side. Per element the terms are subtracted in B's row order
+    (m = 0, +1, -1, +2, ...), as a pass per diagonal would."""
+    for i in range(acc.shape[0]):
+        s = acc[i] - B[0, i] * xp[BAND_PAD + i]
+        for m in range(1, w + 1):
+            s -= B[2 * m - 1, i] * xp[BAND_PAD + i + m]
+            s -= B[2 * m, i] * xp[BAND_PAD + i - m]
+        acc[i] = s
 
 
 def unbalance_modes(urows: np.ndarray, ume: np.ndarray, upsi: np.ndarray) -> np.ndarray:
@@ -246,7 +279,7 @@ def unbalance_modes(urows: np.ndarray, ume: np.ndarray, upsi: np.ndarray) -> np.
     return np.ascontiguousarray(U)
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
              kdiag, KoT, CT, GT, CB, GB, blk, Pb, Pi, Pe,
              U, has_unb, f0, f2,
@@ -268,6 +301,7 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
     Bd, Cd transposed; U (2, r), has_unb:
     :func:`unbalance_modes`; rci, rce (., 2) run-out amplitude x (cos, sin) of its phase;
     dbr, dbk, dbg: the dead band, rows, out_rows: the recorded projections (:func:`run`).
+    xc (nc + 2 BAND_PAD,): the controller state from BAND_PAD on, zeros either side.
     Returns -1, the period where the state diverged (>= 0), or -2 - k: the first contact in
     period k < stop_k, its integration undone."""
     if k0 == 0:
@@ -280,13 +314,14 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
     nc = AdT.shape[0]
     band_d = CB.shape[0] > 0
     band_a = AB.shape[0] > 0
-    wd = (CB.shape[0] - 1) // 2
+    wd = (CB.shape[0] - 1) // 2  # one of BAND_WIDTHS when band_d
     wa = (AB.shape[0] - 1) // 2
     n_rec = out_cur.shape[0]
     k_full = KoT.shape[0] > 0
     nblk = blk.shape[0] - 1
     xs = np.empty(r)
-    vs_ = np.empty(r)
+    vpad = np.zeros(r + 2 * BAND_PAD)  # the stage velocity, zeros either side (_band_sub)
+    vs_ = vpad[BAND_PAD:BAND_PAD + r]
     VS = np.empty((4, r))
     AS = np.empty((4, r))
     DB = np.empty(CB.shape)  # D = Cr - Omega Gr on its diagonals (band_of)
@@ -354,37 +389,47 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
             # -- controller and test signal
             for j in range(a):
                 u[j] = itest[ki_, j]
-            if has_ctrl:
-                for m in range(nc):
-                    for j in range(a):
-                        u[j] += CdT[m, j] * xc[m]
+            if has_ctrl:  # u += Cd xc + Dd y, xc <- Ad xc + Bd y (xc from BAND_PAD on)
+                if band_a and wa == BAND_WIDTHS[0]:  # 1 x 1 and 2 x 2 blocks: one pass,
+                    for m in range(nc):  # the Cd sums' latency under Ad's products
+                        xm = xc[BAND_PAD + m]
+                        for j in range(a):
+                            u[j] += CdT[m, j] * xm
+                        s = 0.0 + AB[0, m] * xm
+                        s += AB[1, m] * xc[BAND_PAD + m + 1]
+                        s += AB[2, m] * xc[BAND_PAD + m - 1]
+                        xn[m] = s
+                else:
+                    for m in range(nc):
+                        for j in range(a):
+                            u[j] += CdT[m, j] * xc[BAND_PAD + m]
+                    for m in range(nc):
+                        xn[m] = 0.0
+                    if band_a:  # Ad's diagonal blocks, by diagonals
+                        for m in range(nc):
+                            xn[m] += AB[0, m] * xc[BAND_PAD + m]
+                        for o in range(1, wa + 1):
+                            for m in range(nc):
+                                xn[m] += AB[2 * o - 1, m] * xc[BAND_PAD + m + o]
+                            for m in range(nc):
+                                xn[m] += AB[2 * o, m] * xc[BAND_PAD + m - o]
+                    else:  # block by block
+                        for bl in range(cblk.shape[0] - 1):
+                            for q in range(cblk[bl], cblk[bl + 1]):
+                                xq = xc[BAND_PAD + q]
+                                for m in range(cblk[bl], cblk[bl + 1]):
+                                    xn[m] += AdT[q, m] * xq
                 for j in range(a):
                     s = 0.0
                     for m in range(ai):
                         s += Dd[j, m] * yint[m]
                     u[j] += s
-                for m in range(nc):
-                    xn[m] = 0.0
-                if band_a:  # Ad's diagonal blocks, by diagonals
-                    for m in range(nc):
-                        xn[m] += AB[wa, m] * xc[m]
-                    for o in range(1, wa + 1):
-                        for m in range(nc - o):
-                            xn[m] += AB[wa + o, m] * xc[m + o]
-                        for m in range(o, nc):
-                            xn[m] += AB[wa - o, m] * xc[m - o]
-                else:  # block by block
-                    for bl in range(cblk.shape[0] - 1):
-                        for q in range(cblk[bl], cblk[bl + 1]):
-                            xq = xc[q]
-                            for m in range(cblk[bl], cblk[bl + 1]):
-                                xn[m] += AdT[q, m] * xq
                 for q in range(ai):
                     yq = yint[q]
                     for m in range(nc):
                         xn[m] += BdT[q, m] * yq
                 for m in range(nc):
-                    xc[m] = xn[m]
+                    xc[BAND_PAD + m] = xn[m]
             if k >= rec_start and (k - rec_start) % rec_every == 0:
                 jr = (k - rec_start) // rec_every
                 if jr < n_rec:
@@ -533,14 +578,15 @@ def _periods(k0, k1, nsub, nsub_c, dtc, rec_every, rec_start,
                             xp = xs[p]
                             for i in range(b0, b1):
                                 acc[i] -= KoT[p, i] * xp
-                if band_d:
-                    for i in range(r):
-                        acc[i] -= DB[wd, i] * vs_[i]
-                    for o in range(1, wd + 1):
-                        for i in range(r - o):
-                            acc[i] -= DB[wd + o, i] * vs_[i + o]
-                        for i in range(o, r):
-                            acc[i] -= DB[wd - o, i] * vs_[i - o]
+                if band_d:  # by diagonals, a fixed-length loop per width
+                    if wd == BAND_WIDTHS[0]:
+                        _band_sub(acc, DB, vpad, BAND_WIDTHS[0])
+                    elif wd == BAND_WIDTHS[1]:
+                        _band_sub(acc, DB, vpad, BAND_WIDTHS[1])
+                    elif wd == BAND_WIDTHS[2]:
+                        _band_sub(acc, DB, vpad, BAND_WIDTHS[2])
+                    else:
+                        _band_sub(acc, DB, vpad, BAND_WIDTHS[3])
                 else:
                     for bl in range(nblk):
                         for p in range(blk[bl], blk[bl + 1]):
