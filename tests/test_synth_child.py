@@ -8,7 +8,6 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -161,13 +160,14 @@ def test_rotor_mode_path_aside_gives_the_same_shift(model):
     assert not mp.active_children()
 
 
-def test_nearest_of_two_separates_a_close_pair(monkeypatch):
+def test_nearest_of_two_separates_a_close_pair(monkeypatch, model):
     """Two eigenvalues nearly as near the shift (a ratio of distances 0.999: the single
     vector iteration cannot converge in 40 steps): the two-vector subspace iteration
     returns the nearer one, as the full spectrum does, with its eigenvector; a rotor-mode
-    shift computed with it (the bundled H-inf controller's, whose path meets such a pair)
-    is the one computed without it (the full-spectrum fallback at those steps) bit for
-    bit, since its end point comes from the full spectrum."""
+    shift computed with it (on the thesis rig with its x1 bearing 0.1 % stiffer than the
+    others, as an identified rig is: the nearly degenerate x/y pair of the rotor mode
+    stalls the single vector) is the one computed without it (the full-spectrum fallback
+    at those steps) bit for bit, since its end point comes from the full spectrum."""
     import scipy.linalg as sla
 
     import rotorcli.synth as S
@@ -185,13 +185,17 @@ def test_nearest_of_two_separates_a_close_pair(monkeypatch):
     lu = sla.lu_factor(A - sigma * np.eye(n))
     x = rng.standard_normal(n) + 0j
     assert abs(S._nearest_of_two(lu, sigma, x / np.linalg.norm(x))[0] - lam[0]) <= 1e-9 * 5
-    # on the rig: the bundled H-inf controller's shift with and without the two-vector try
-    from rotorcli.control.verify import PlantData
-    from rotorcli.fe.model_io import read_model_artifact
+    # on the rig: a PD controller's shift with and without the two-vector try
+    import dataclasses
 
-    res = Path(__file__).parents[1] / "results" / "thesis_rig"
-    m = read_model_artifact(res / "diagnosed.h5")[0]
-    Kc = S.load_controller(res / "hinf.h5").Kc
+    from rotorcli.control import hinf as H
+    from rotorcli.control.pd import pd_state_space, plant_pd_gains
+    from rotorcli.control.verify import PlantData
+
+    kn = model.kn.copy()
+    kn[0] *= 1.001
+    m = dataclasses.replace(model, kn=kn)
+    Kc = H.SS(*pd_state_space(plant_pd_gains(m, 1e4), m.ki))
     data = PlantData(m)
     used = []
     real = S._nearest_of_two
