@@ -78,6 +78,8 @@ class Context:
     _sim: dict = field(default_factory=dict)
     _unit: dict = field(default_factory=dict)
     _nl: dict = field(default_factory=dict)
+    _measured: dict = field(default_factory=dict)
+    _plants: dict = field(default_factory=dict)
 
     def channels(self, i: int) -> list[str]:
         rec = self.records[i]
@@ -87,11 +89,17 @@ class Context:
         return out
 
     def measured(self, i: int) -> np.ndarray:
-        """(N, ny) m: the record's sensor channels in :meth:`channels` order."""
+        """(N, ny) m: the record's sensor channels in :meth:`channels` order. Stacked once per
+        record (every evaluation of a fit reads it) and returned read-only."""
         rec = self.records[i]
         if rec.external is None:
             return np.asarray(rec.internal)
-        return np.hstack([rec.internal, rec.external])
+        hit = self._measured.get(i)
+        if hit is None or hit[0] is not rec:
+            y = np.hstack([rec.internal, rec.external])
+            y.flags.writeable = False
+            hit = self._measured[i] = (rec, y)
+        return hit[1]
 
     def channel_scale(self, i: int) -> np.ndarray:
         """(ny,) m: the RMS of record i's measured channels, floored at RECORD_FLOOR x the
@@ -186,8 +194,8 @@ def _zoh_delay(A: np.ndarray, B: np.ndarray, T: float, delay: float
         E = sla.expm(np.block([[A, B], [np.zeros((nu, r + nu))]]) * t)
         return E[:r, :r], E[:r, r:]
 
-    Phi, _ = phi_gamma(T)
-    P1, Ga = phi_gamma(T - d)
+    Phi, G = phi_gamma(T)
+    P1, Ga = (Phi, G) if d == 0.0 else phi_gamma(T - d)  # T - 0 is T: the same exponential
     _, G0 = phi_gamma(d) if d > 0 else (None, np.zeros_like(B))
     return Phi, Ga, P1 @ G0, m
 
@@ -238,7 +246,8 @@ def _dsim(Phi: np.ndarray, Ga: np.ndarray, Gb: np.ndarray, m: int, u: np.ndarray
     Vi = np.linalg.inv(V)[keep]
     ud = _delayed(np.asarray(u, float), m)
     q = (Vi @ Ga) @ ud.T
-    q[:, 1:] += (Vi @ Gb) @ ud[:-1].T
+    if np.any(Gb):  # without a fractional delay Gb is zero: nothing to add
+        q[:, 1:] += (Vi @ Gb) @ ud[:-1].T
     z = np.empty_like(q)
     for j, lj in enumerate(lam[keep]):
         if lj.imag == 0.0:
@@ -250,13 +259,29 @@ def _dsim(Phi: np.ndarray, Ga: np.ndarray, Gb: np.ndarray, m: int, u: np.ndarray
     return np.real(out @ z).T
 
 
-def _plant(ctx: Context, i: int, struct: tuple, bandwidth_hz: float | None, inputs: str):
-    """Continuous (A, B, C, D) of record i's plant, the amplifier lag appended as states."""
+def _base_plant(ctx: Context, i: int, struct: tuple, inputs: str):
+    """Continuous (A, B, C, D) of record i's plant without the amplifier lag, read-only: built
+    once per (record, structure, inputs) and shared by every bandwidth and delay a fit tries
+    (the same arrays :func:`rotorcli.reduce.reduced_state_space` gives)."""
     rec = ctx.records[i]
     red = ctx.reduced(struct)
-    A, B, C, D = reduced_state_space(red, mean_speed(rec), rec.bias_current_a, inputs=inputs)
-    ny = len(ctx.channels(i))
-    C, D = C[:ny], D[:ny]
+    key = (i, struct, inputs)
+    hit = ctx._plants.get(key)
+    if hit is None or hit[0] is not rec or hit[1] is not red:
+        A, B, C, D = reduced_state_space(red, mean_speed(rec), rec.bias_current_a,
+                                         inputs=inputs)
+        ny = len(ctx.channels(i))
+        mats = (A, B, C[:ny], D[:ny])
+        for X in mats:
+            X.flags.writeable = False
+        _limit(ctx._plants)
+        hit = ctx._plants[key] = (rec, red, mats)
+    return hit[2]
+
+
+def _plant(ctx: Context, i: int, struct: tuple, bandwidth_hz: float | None, inputs: str):
+    """Continuous (A, B, C, D) of record i's plant, the amplifier lag appended as states."""
+    A, B, C, D = _base_plant(ctx, i, struct, inputs)
     if bandwidth_hz is None or inputs != "current":
         return A, B, C, D
     wb = TWO_PI * bandwidth_hz
