@@ -697,20 +697,13 @@ def test_bisection_floor_skips_only_refused_gammas(design_plant):
     assert fast.floor == floor and np.isnan(plain.floor)
 
 
-def test_synthesise_design_after_runs_in_the_child(monkeypatch):
-    """``after`` runs in the synthesis child once the design is done; its result comes
-    back beside the design (None if it raised: the design stands)."""
-    import os
-
+def test_synthesise_design_returns_the_childs_design(monkeypatch):
+    """The design comes back from the synthesis child (the child's later work, ``then``,
+    is tests/test_synth_child.py's)."""
     from rotorcli.control import hinf as H
 
     monkeypatch.setattr(H, "bisect_and_back_off", lambda *a, **k: "design")
-    here = os.getpid()
-    des, pid = H.synthesise_design(None, None, 0.1, timeout_s=30, after=os.getpid)
-    assert des == "design" and pid != here
     assert H.synthesise_design(None, None, 0.1, timeout_s=30) == "design"
-    assert H.synthesise_design(None, None, 0.1, timeout_s=30,
-                               after=lambda: 1 / 0) == ("design", None)
 
 
 def test_unbalance_sweep_refinement_split_is_the_same(model):

@@ -570,26 +570,19 @@ def _floor(aug: Augmented) -> float | None:
 
 
 def _bisect_and_back_off(scaled: Augmented, aug: Augmented, rtol: float, accept: float,
-                         backoff: float, after=None, then=None, early=None):
-    """:func:`bisect_and_back_off`; with ``after`` (a callable, run in the same process once
-    the design is done), (the design, ``after()``, None if that raised: optional work
-    does not fail the design). With ``then`` and ``early`` (callables; :class:`LimitedJob`
+                         backoff: float, then=None, early=None):
+    """:func:`bisect_and_back_off`; with ``then`` and ``early`` (callables; :class:`LimitedJob`
     with ``early=True`` gives ``early``): the design is handed to ``early`` at once (to
-    the parent), then the result is ``then(design)`` (None if that raised)."""
+    the parent), then the result is ``then(design)`` (None if that raised: optional work
+    does not fail the design)."""
     des = bisect_and_back_off(scaled, aug, rtol, accept, backoff)
-    if then is not None and early is not None:
-        early(des)
-        try:
-            return then(des)
-        except Exception:  # noqa: BLE001 - the parent does that work itself then
-            return None
-    if after is None:
+    if then is None or early is None:
         return des
+    early(des)
     try:
-        extra = after()
-    except Exception:  # noqa: BLE001 - the caller does that work itself then
-        extra = None
-    return des, extra
+        return then(des)
+    except Exception:  # noqa: BLE001 - the parent does that work itself then
+        return None
 
 
 def _child(conn, fn, args: tuple, early: bool = False) -> None:
@@ -623,14 +616,11 @@ def synthesise(aug: Augmented, rtol: float = 1e-2, accept: float = 1e-3,
 
 def synthesise_design(scaled: Augmented, aug: Augmented, backoff: float,
                       rtol: float = 1e-2, accept: float = 1e-3, timeout_s: float = 120.0,
-                      while_waiting=None, after=None):
+                      while_waiting=None):
     """:func:`bisect_gamma` on ``scaled`` and :func:`design_at_backoff` in a child process
     (:func:`run_limited`: the time limit covers the back-off's sb10fd call too): the
-    :class:`Design`. ``after``: a callable the child runs once the design is done (other
-    work for the core the synthesis leaves free while this process still works; a forked
-    child only, it is not pickled); then (the design, its result or None if it raised)."""
-    return start_design(scaled, aug, backoff, rtol, accept, timeout_s,
-                        after).wait(while_waiting)
+    :class:`Design`."""
+    return start_design(scaled, aug, backoff, rtol, accept, timeout_s).wait(while_waiting)
 
 
 def run_limited(fn, args: tuple, timeout_s: float = 120.0, while_waiting=None):
@@ -711,17 +701,13 @@ class LimitedJob:
 
 
 def start_design(scaled: Augmented, aug: Augmented, backoff: float, rtol: float = 1e-2,
-                 accept: float = 1e-3, timeout_s: float = 120.0, after=None, then=None
-                 ) -> LimitedJob:
+                 accept: float = 1e-3, timeout_s: float = 120.0, then=None) -> LimitedJob:
     """:func:`synthesise_design` started, not waited for: its :class:`LimitedJob`. With
     ``then`` (a callable of the design, run in the child once the design is done; a forked
     child only): the job's first :meth:`LimitedJob.wait` gives the design as soon as it is
     done, the second ``then(design)`` (None if it raised), while this process goes on."""
-    if then is not None:
-        return LimitedJob(_bisect_and_back_off, (scaled, aug, rtol, accept, backoff, None,
-                                                 then), timeout_s, early=True)
-    return LimitedJob(_bisect_and_back_off, (scaled, aug, rtol, accept, backoff, after),
-                      timeout_s)
+    return LimitedJob(_bisect_and_back_off, (scaled, aug, rtol, accept, backoff, then),
+                      timeout_s, early=then is not None)
 
 
 def _widen_pipe(conn, size: int = 1 << 20) -> None:
