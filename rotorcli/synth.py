@@ -635,7 +635,7 @@ def _synth_hinf_once(model: Model, config_text: str, weights: Weights, speeds_hz
 
     def warm() -> None:
         data.warm(sp, dt, design_speed_hz, _unbalance(unbalance_node, config_text),
-                  loops=not forked, zoh_speeds_hz=None if not forked else sp[:0])
+                  loops=not forked, zoh=not forked)
 
     def then(des: H.Design, aug: H.Augmented) -> dict:  # in the synthesis child, on its
         Kp, Kd, _ = _postprocess(des.K, weights, dt, discretisation)  # forked copy of data

@@ -101,7 +101,12 @@ from . import synth as _synth  # noqa: E402,F401
 def run(argv: list[str] | None = None) -> int:
     """Run the `rotor` app on ``argv`` (default: ``sys.argv[1:]``) and return its exit code
     (0 success, 1 a failed check, 2 bad input, 128 + N a signal), as the app's own
-    ``SystemExit`` gives it (a message instead of a code is printed and gives 1)."""
+    ``SystemExit`` gives it (a message instead of a code is printed and gives 1).
+
+    SciPy's import-time docstring notes are skipped first (:mod:`rotorcli.cli.startup`)."""
+    from .startup import plain_scipy_docstrings
+
+    plain_scipy_docstrings()
     try:
         app(args=argv)
     except SystemExit as exc:

@@ -615,20 +615,19 @@ class PlantData:
 
     def warm(self, speeds_hz: np.ndarray, dt: float, design_speed_hz: float = 0.0,
              unbalance: list[tuple[str, float, float]] | None = None,
-             unb_points: int = 151, loops: bool = True,
-             zoh_speeds_hz: np.ndarray | None = None) -> None:
+             unb_points: int = 151, loops: bool = True, zoh: bool = True) -> None:
         """Compute ahead what :func:`verify_controller` (at ``speeds_hz``, sample time
         ``dt``), :func:`loop_curves` (at the design speed and the range's ends) and the
         rotor-mode shift will ask for, and import the modules the margins need.
         ``loops``: the last two's entries too (:meth:`warm_loops`; False: the caller has
         them computed elsewhere, e.g. in the synthesis child, and gives them to
-        :meth:`take`); ``zoh_speeds_hz``: the speeds whose plant discretisation
-        (:meth:`zoh`) to compute (default all of ``speeds_hz``; the others likewise)."""
+        :meth:`take`); ``zoh``: the plant's discretisation at every speed (:meth:`zoh`) too
+        (False: likewise computed elsewhere)."""
         import scipy.interpolate  # noqa: F401 - frd_margins: splprep/splev
         import scipy.optimize  # noqa: F401 - frd_margins: brentq/minimize_scalar
 
         speeds_hz = np.asarray(speeds_hz, float)
-        for sp in speeds_hz if zoh_speeds_hz is None else np.asarray(zoh_speeds_hz, float):
+        for sp in speeds_hz if zoh else ():
             self.zoh(sp, dt)
         for sp in speeds_hz:
             self.modal(sp)
@@ -1089,10 +1088,9 @@ def unbalance_sweep(model: Model, Fu: np.ndarray, me: float, Ad: np.ndarray, Bd:
         fr1 = data.synchronous(sp, Fu) if cached else synchronous_frf(model, sp, Fu)
         K1 = digital_frf(Ad, Bd, Cd, Dd, dt, sp)
         c1 = closed_loop_responses(fr1, K1)
-        amp = (me * (TWO_PI * sp) ** 2)[:, None]
-        cur = amp * np.abs((K1 @ c1["rel_w"])[:, :, 0])
-        return (unbalance_amplitude(fr1.abs_w, sp, me), amp * np.abs(c1["abs_w"][:, :, 0]),
-                cur)
+        amp = (me * (TWO_PI * sp) ** 2)[:, None]  # unbalance_amplitude's factor, once
+        return (amp * np.abs(fr1.abs_w[:, :, 0]), amp * np.abs(c1["abs_w"][:, :, 0]),
+                amp * np.abs((K1 @ c1["rel_w"])[:, :, 0]))
 
     sp = np.asarray(speeds_hz, float)
     cached = data is not None
