@@ -321,6 +321,7 @@ def atomic_paths(targets: Sequence[str | Path]) -> Iterator[list[Path]]:
                 os.replace(tmp, t)
                 _LIVE.discard(str(tmp))
                 replaced.append(t)
+                _written_here(t)
     except BaseException as exc:
         with deferred_interrupts():
             for tmp, mine in zip(tmps, own, strict=False):
@@ -776,6 +777,15 @@ def _version_key(file: str) -> tuple | None:
     return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
 
 
+def _written_here(path: Path) -> None:
+    """Record the file this process has just written and renamed into place as needing
+    no corruption probe (:func:`probe_hdf5`): its current version is what this process
+    wrote (a later change, a copy or a new file give another version key)."""
+    key = _version_key(str(path))
+    if key is not None:
+        _PROBED[key] = None
+
+
 def _start_probe(file: str) -> tuple[int, int, float] | None:
     """Fork the child that walks ``file`` (:func:`_walk`): (its pid, the read end of a pipe
     whose write end closes when it exits, its start time), or None where it cannot fork."""
@@ -849,7 +859,9 @@ def probe_hdf5(file: str) -> str | None:
     not finish within :data:`PROBE_TIMEOUT_S`, the file is corrupted. A Python error in the
     child is left to the reader (which reports it in-process); without fork, no probe. The
     verdict is kept per file version (device, inode, size, mtime) for the process; a walk
-    started ahead for that version (:func:`probe_ahead`) is collected, not started again."""
+    started ahead for that version (:func:`probe_ahead`) is collected, not started again;
+    a file this process wrote (:func:`atomic_paths`) is not walked while it is that
+    version (stages chained in one process: the tests, the benchmarks, a user's script)."""
     key = _version_key(file)
     if key is None:
         return None

@@ -78,3 +78,21 @@ def test_at_most_the_limit_pending_and_all_reaped(fresh, tmp_path):
     for pid in pids:  # reaped: no child of that pid is left to wait for
         with pytest.raises(ChildProcessError):
             os.waitpid(pid, os.WNOHANG)
+
+
+def test_a_file_this_process_wrote_is_not_walked_until_it_changes(fresh, tmp_path):
+    """An artifact written here (atomic_h5: renamed into place) is this process's own; a
+    copy of it, or the file once changed, is a new version and is walked."""
+    a = tmp_path / "a.h5"
+    with artifacts.atomic_h5(a, "test", 1, {}) as f:
+        f["x"] = np.arange(10.0)
+    assert artifacts.probe_hdf5(str(a)) is None
+    artifacts.probe_ahead([a])
+    assert fresh == [] and not artifacts._PENDING
+    copy = tmp_path / "copy.h5"
+    copy.write_bytes(a.read_bytes())
+    assert artifacts.probe_hdf5(str(copy)) is None
+    assert fresh == [str(copy)]
+    os.utime(a, ns=(1, 1))
+    assert artifacts.probe_hdf5(str(a)) is None
+    assert fresh == [str(copy), str(a)]
