@@ -31,6 +31,7 @@ print(json.dumps({
     "finders": sum(isinstance(f, _Finder) for f in sys.meta_path),
     "again": plain_scipy_docstrings(),
     "value": scipy.signal.convolve([1.0, 2.0, 3.0], [0.0, 1.0, 0.5]).tolist(),
+    "source": "def xp_capabilities" in a.__loader__.get_source(a.__name__),
 }))
 """
 
@@ -53,6 +54,7 @@ def test_hook_keeps_docstrings_tables_and_results():
     # every decorated function is still registered in SciPy's capability table
     assert hooked["table"] == plain["table"] > 100
     assert hooked["value"] == plain["value"] == [0.0, 1.0, 2.5, 4.0, 1.5]
+    assert hooked["source"] and plain["source"]  # the wrapped loader still reads the source
     # the finder removed itself after its one import; a second call does nothing
     assert hooked["finders"] == 0 and hooked["again"] is False
 

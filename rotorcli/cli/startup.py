@@ -65,6 +65,10 @@ class _Loader(importlib.abc.Loader):
         self._inner.exec_module(module)
         _swap_function_doc(module)
 
+    def __getattr__(self, name: str):
+        # the rest of the loader's interface (get_source, get_filename, is_package...)
+        return getattr(self._inner, name)
+
 
 class _Finder(importlib.abc.MetaPathFinder):
     """Finds ``scipy._lib._array_api`` through the other finders, once, and wraps its
