@@ -337,13 +337,18 @@ def _rotor_mode_shift(model: Model, Kc: H.SS, speed_hz: float, data: PlantData) 
     """:func:`rotor_mode_shift`, computed: the path (:func:`rotor_mode_path`), then the end
     point from the full spectrum (the eigenvalue nearest the path's last point)."""
     open_pole, cur = rotor_mode_path(model, Kc, speed_hz, data)
-    g1 = np.linspace(0.05, 1.0, 20)[-1]  # the last gain of the path's, 1
+    g1 = ROTOR_MODE_GAINS[-1]
     ev = data.closed_poles(speed_hz, (Kc.A, g1 * Kc.B, Kc.C, g1 * Kc.D))
     cur = ev[np.argmin(np.abs(ev - cur))]
     return {"open_hz": float(abs(open_pole) / TWO_PI),
             "open_zeta": float(-open_pole.real / abs(open_pole)),
             "closed_hz": float(abs(cur) / TWO_PI), "closed_zeta": float(-cur.real / abs(cur)),
             "closed_pole_rad_s": [float(cur.real), float(cur.imag)]}
+
+
+#: the controller gains along which :func:`rotor_mode_path` follows the rotor mode (0.05 to
+#: 1); its end point at gain 1 is taken from the full closed-loop spectrum
+ROTOR_MODE_GAINS = np.linspace(0.05, 1.0, 20)
 
 
 def rotor_mode_path(model: Model, Kc: H.SS, speed_hz: float = 0.0,
@@ -379,7 +384,7 @@ def _rotor_mode_path(model: Model, Kc: H.SS, speed_hz: float, data: PlantData
         k0 = int(np.argmin(np.where(lam.imag > 0, np.abs(lam), np.inf)))
     cur = lam[k0]
     open_pole = cur
-    gains = np.linspace(0.05, 1.0, 20)
+    gains = ROTOR_MODE_GAINS
     x = None  # the last step's eigenvector: the next step's start
     for g in gains[:-1]:  # the path: the eigenvalue nearest the last, by shift-invert
         Acl = closed_loop_matrix(pl, Kc.A, g * Kc.B, Kc.C, g * Kc.D)

@@ -99,4 +99,3 @@ def plain_scipy_docstrings() -> bool:
     if not any(isinstance(f, _Finder) for f in sys.meta_path):
         sys.meta_path.insert(0, _Finder())
     return True
-

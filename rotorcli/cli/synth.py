@@ -209,6 +209,7 @@ def mixsyn_cmd(
     json_out: bool = JSON_OPTION,
 ) -> None:
     """H-inf controller 1: mixed sensitivity on absolute displacement with an observer."""
+    check_output(output, [model, weights], failed=True)  # first: its probe runs beside the imports
     import yaml
 
     from ..artifacts import provenance
@@ -217,7 +218,6 @@ def mixsyn_cmd(
     from ..synth import synth_mixsyn, verification_speeds
     from ..yaml_safe import safe_load
 
-    check_output(output, [model, weights], failed=True)
     m, text, smin, smax = read_model_artifact(model)
     spec = None
     if weights is not None:

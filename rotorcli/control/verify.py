@@ -313,17 +313,12 @@ _FRF_FORMS: dict = {}
 _FRF_FORMS_MAX = 6
 
 
-def _array_key(x) -> tuple:
-    x = np.asarray(x)
-    return (x.shape, x.dtype.str, x.tobytes())
-
-
 def _frf_form(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple:
     """The decomposition :func:`ss_frf` evaluates (A, B, C) by (remembered for the last
     :data:`_FRF_FORMS_MAX` systems; the same arithmetic, so the same values bit for bit):
     ("eig", C V, lam, V^-1 B) when the eigenvectors V are well conditioned (cond < 1e8),
     else ("schur", T, Z^H B, C Z) of :func:`_schur_form`."""
-    key = tuple(_array_key(x) for x in (A, B, C))
+    key = matrices_key((A, B, C))
     form = _FRF_FORMS.get(key)
     if form is None:
         lam, V = np.linalg.eig(A)
@@ -451,9 +446,9 @@ def loop_poles(pl: Plant, dt: float, Kc: tuple, Kd: tuple,
 
 
 def matrices_key(matrices) -> tuple:
-    """A cache key for a set of arrays (a controller's A, B, C, D): each one's shape and the
-    bytes of its float64 values."""
-    return tuple((np.shape(x), np.asarray(x, float).tobytes()) for x in matrices)
+    """A cache key for a set of arrays (a controller's A, B, C, D; a system's A, B, C):
+    each one's shape, dtype and bytes."""
+    return tuple((x.shape, x.dtype.str, x.tobytes()) for x in map(np.asarray, matrices))
 
 
 class PlantData:
@@ -1088,9 +1083,10 @@ def unbalance_sweep(model: Model, Fu: np.ndarray, me: float, Ad: np.ndarray, Bd:
         fr1 = data.synchronous(sp, Fu) if cached else synchronous_frf(model, sp, Fu)
         K1 = digital_frf(Ad, Bd, Cd, Dd, dt, sp)
         c1 = closed_loop_responses(fr1, K1)
-        amp = (me * (TWO_PI * sp) ** 2)[:, None]  # unbalance_amplitude's factor, once
-        return (amp * np.abs(fr1.abs_w[:, :, 0]), amp * np.abs(c1["abs_w"][:, :, 0]),
-                amp * np.abs((K1 @ c1["rel_w"])[:, :, 0]))
+        amp = (me * (TWO_PI * sp) ** 2)[:, None]
+        cur = amp * np.abs((K1 @ c1["rel_w"])[:, :, 0])
+        return (unbalance_amplitude(fr1.abs_w, sp, me), amp * np.abs(c1["abs_w"][:, :, 0]),
+                cur)
 
     sp = np.asarray(speeds_hz, float)
     cached = data is not None
