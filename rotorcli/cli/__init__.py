@@ -103,10 +103,11 @@ def run(argv: list[str] | None = None) -> int:
     (0 success, 1 a failed check, 2 bad input, 128 + N a signal), as the app's own
     ``SystemExit`` gives it (a message instead of a code is printed and gives 1).
 
-    SciPy's import-time docstring notes are skipped first (:mod:`rotorcli.cli.startup`)."""
-    from .startup import plain_scipy_docstrings
+    SciPy's import-time docstring notes and its import of numpy's unused submodules are
+    skipped first (:mod:`rotorcli.cli.startup`)."""
+    from .startup import light_scipy_import
 
-    plain_scipy_docstrings()
+    light_scipy_import()
     try:
         app(args=argv)
     except SystemExit as exc:
