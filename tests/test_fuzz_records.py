@@ -415,14 +415,18 @@ MUTATIONS: dict[str, Callable] = {
 
 
 def _mutated(b, family: str, mutation: str, data) -> tuple[Path, str]:
-    """A fresh mutated copy of one of ``family``'s base files: (path, base name)."""
+    """A fresh mutated copy of one of ``family``'s base files: (path, base name).
+
+    Each example is a results tree of its own, ``work/caseN/``: the rig folder ``rig/``
+    holding the mutated file, beside ``base/``, a link to the valid base files (a report
+    of the tree reads both, and only those: the same inputs whatever the order the
+    examples ran in)."""
     src = data.draw(st.sampled_from(FAMILIES[family]), label="base")
     _COUNTER[0] += 1
-    d = b["work"] / f"case{_COUNTER[0]}"
-    d.mkdir()
-    base_link = b["work"] / "base"
-    if not base_link.exists():
-        base_link.symlink_to(b["dir"])
+    tree = b["work"] / f"case{_COUNTER[0]}"
+    d = tree / "rig"
+    d.mkdir(parents=True)
+    (tree / "base").symlink_to(b["dir"])
     p = d / RESULT_NAME[family] if family != "record" else d / src
     shutil.copyfile(b["dir"] / src, p)
     return MUTATIONS[mutation](p, data), src
@@ -597,7 +601,8 @@ def test_cli_exit_0_or_2(base, family, mutation):
     @given(data=st.data())
     def run(data):
         p, src = _mutated(base, family, mutation, data)
-        outdir = b_out = p.parent.parent / f"{p.parent.name}_out"
+        tree = p.parent.parent
+        outdir = b_out = tree.with_name(f"{tree.name}_out")  # outside the tree reported on
         outdir.mkdir()
         for name, args in _commands(base, family, p, src, b_out / "out.h5"):
             outs = [a for a in args if isinstance(a, Path) and a.parent == outdir]
