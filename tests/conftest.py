@@ -18,6 +18,31 @@ ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
 
 
+def _command_once_per_app():
+    """typer's CliRunner builds the app's whole command tree (every command's parameters,
+    and on use their pydantic coercion) again on each ``invoke``: 12 ms of a 22 ms
+    `rotor inspect`. The `rotor` executable builds it once per run; so do the tests, once
+    per process and app (the tree holds no per-invocation state: click makes a new context
+    for each). Left as typer has it if typer.testing no longer has that name."""
+    import typer.testing
+
+    build = getattr(typer.testing, "_get_command", None)
+    if build is None:
+        return
+    built: dict[int, tuple[object, object]] = {}
+
+    def command(app):
+        hit = built.get(id(app))
+        if hit is None or hit[0] is not app:
+            hit = built[id(app)] = (app, build(app))
+        return hit[1]
+
+    typer.testing._get_command = command
+
+
+_command_once_per_app()
+
+
 @pytest.fixture(scope="session")
 def case_study():
     from rotorcli.config import load_rig
