@@ -156,10 +156,11 @@ class _Triplets:
         self.cols.append(np.asarray(cols, dtype=np.int64).ravel())
         self.vals.append(np.asarray(vals, dtype=float).ravel())
 
-    def block(self, first: int, A: sp.csr_array) -> None:
-        """Add the sparse block ``A`` whose first row and column sit at ``first``."""
-        c = A.tocoo()
-        self.add(c.row + first, c.col + first, c.data)
+    def block(self, first: int, A: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+        """Add the sparse block ``A`` (its COO triplets: rows, columns, values) whose first
+        row and column sit at ``first``."""
+        rows, cols, vals = A
+        self.add(rows + first, cols + first, vals)
 
     def dense_block(self, first: int, A: np.ndarray) -> None:
         r = np.arange(A.shape[0]) + first
@@ -171,6 +172,46 @@ class _Triplets:
         return sp.coo_array((np.concatenate(self.vals),
                              (np.concatenate(self.rows), np.concatenate(self.cols))),
                             shape=(n, n))
+
+
+#: :func:`_member_triplets`' results by member content (:func:`_member_key`), at most
+#: :data:`MEMBER_CACHE_SIZE` of them
+_MEMBER_TRIPLETS: dict[str, dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+MEMBER_CACHE_SIZE = 64
+
+
+def _member_key(rig: Rig, m) -> str:
+    """Everything a member's blocks depend on, as text: the member (its elements, sections,
+    damping, rotating) and the materials it uses (JSON: floats written to round-trip)."""
+    names = sorted({e.material or m.material for e in m.elements})
+    return m.model_dump_json() + "".join(
+        f"|{n}:{rig.materials[n].model_dump_json()}" for n in names)
+
+
+def _member_triplets(rig: Rig, m, n_dof: int
+                     ) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """COO triplets (rows, columns, values; read-only) of one member's blocks, local DOF
+    numbering: "M", "K", "G" (:func:`_member_blocks`) and "C", its structural (Rayleigh)
+    damping. A re-assembly that changes only supports, discs or couplings (a diagnosis
+    trying a structural effect does hundreds) takes them from a cache keyed by the
+    member's content (:func:`_member_key`): the same arrays, so the same sums."""
+    key = _member_key(rig, m)
+    hit = _MEMBER_TRIPLETS.get(key)
+    if hit is None:
+        Mm, Km, Gm = _member_blocks(rig, m, n_dof)
+        # structural (Rayleigh) damping of the bare member, before discs and supports
+        Cm = m.damping.mass * Mm + m.damping.stiffness * Km
+        hit = {}
+        for name, A in (("C", Cm), ("M", Mm), ("K", Km), ("G", Gm)):
+            c = A.tocoo()
+            arrays = (c.row, c.col, c.data)
+            for a in arrays:
+                a.flags.writeable = False
+            hit[name] = arrays
+        if len(_MEMBER_TRIPLETS) >= MEMBER_CACHE_SIZE:
+            _MEMBER_TRIPLETS.clear()
+        _MEMBER_TRIPLETS[key] = hit
+    return hit
 
 
 def _member_blocks(rig: Rig, m, n_dof: int) -> tuple[sp.csr_array, ...]:
@@ -218,12 +259,9 @@ def assemble(rig: Rig, sparse: bool = False) -> Model:
                   enumerate(info.nodes)}
 
     for m, info in zip(rig.members, members, strict=True):
-        Mm, Km, Gm = _member_blocks(rig, m, info.n_dof)
-        # structural (Rayleigh) damping of the bare member, before discs and supports
-        T["C"].block(info.first_dof, m.damping.mass * Mm + m.damping.stiffness * Km)
-        T["M"].block(info.first_dof, Mm)
-        T["K"].block(info.first_dof, Km)
-        T["G"].block(info.first_dof, Gm)
+        blocks = _member_triplets(rig, m, info.n_dof)
+        for name in ("C", "M", "K", "G"):
+            T[name].block(info.first_dof, blocks[name])
 
     rotor_name = members[0].name
     owner = rig.node_member()
