@@ -4,6 +4,8 @@
   first-order filter per mode (Phi's eigenvector basis) instead of N Python steps: checked
   against a closed form, against the stepped recursion on a lightly damped MIMO plant with a
   fractional input delay, and on a defective Phi (a Jordan block), where it must step.
+* Its modes are filtered in one compiled call (:func:`rotorcli.diagnose.modal_filter.
+  modal_filter`): bit for bit what scipy.signal.lfilter gives mode by mode.
 * :func:`rotorcli.diagnose.rank.fit_ftol` stops a fit once a step is worth less than a tenth
   of a standard error: the parameters it returns are within 0.1 of their standard error of
   the fit run to least_squares' default 1e-8.
@@ -16,6 +18,7 @@ import pytest
 import scipy.linalg as sla
 
 from rotorcli.diagnose import rank
+from rotorcli.diagnose.modal_filter import modal_filter
 from rotorcli.diagnose.residual import _dsim, _dsim_loop, _zoh_delay
 
 
@@ -53,6 +56,27 @@ def test_dsim_modal_equals_the_stepped_recursion(delay):
     scale = np.abs(ref).max()
     assert np.abs(x - ref).max() <= 1e-10 * scale
     assert np.abs(y - ref @ C.T).max() <= 1e-10 * np.abs(ref @ C.T).max()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_modal_filter_is_lfilter_bit_for_bit(seed):
+    """Each row z_j = lfilter([0, 1], [1, -lam_j], q_j) (its real part's filter for a real
+    lam_j), the same doubles: complex and real eigenvalues, growing (|lam| > 1) and
+    decaying ones."""
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(seed)
+    r, n = 12, 3000
+    lam = rng.uniform(0.5, 1.001, r) * np.exp(1j * rng.uniform(0.0, np.pi, r))
+    lam[::4] = rng.uniform(-0.999, 1.0005, len(lam[::4]))  # real ones (exactly 0j)
+    q = rng.standard_normal((r, n)) + 1j * rng.standard_normal((r, n))
+    z = modal_filter(lam, q)
+    for j in range(r):
+        ref = (lfilter([0.0, 1.0], [1.0, -lam[j].real], q[j].real) if lam[j].imag == 0.0
+               else lfilter([0.0, 1.0], [1.0, -lam[j]], q[j]))
+        assert np.array_equal(z[j], ref), j
+        assert z[j, 0] == 0.0
+    assert np.all(z[::4].imag == 0.0)
 
 
 def test_dsim_steps_a_defective_matrix():

@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 from scipy import signal
-from scipy.signal import lfilter
 
 from ..errors import InputError
 from ..fe.assembly import Model
@@ -233,8 +232,9 @@ def _dsim(Phi: np.ndarray, Ga: np.ndarray, Gb: np.ndarray, m: int, u: np.ndarray
     (ny, r) the outputs x C^T (N, ny).
 
     In Phi's eigenvector basis (Phi = V diag(lam) V^-1) the recursion is one first-order
-    filter per mode, z_j[k+1] = lam_j z_j[k] + (V^-1 (Ga u[k-m] + Gb u[k-m-1]))_j, run by
-    :func:`scipy.signal.lfilter` (compiled) instead of N Python steps; a real input makes a
+    filter per mode, z_j[k+1] = lam_j z_j[k] + (V^-1 (Ga u[k-m] + Gb u[k-m-1]))_j, all run by
+    one compiled call (:func:`.modal_filter.modal_filter`, what ``scipy.signal.lfilter``
+    gives per mode, bit for bit) instead of N Python steps; a real input makes a
     complex pair's modes conjugate, so one of each pair is filtered and counted twice. Round-
     off grows with cond(V) (1.5e4 on the thesis rig: 2e-13 of the peak); beyond
     ``MODAL_COND`` (a nearly defective Phi) the recursion is stepped instead."""
@@ -248,12 +248,11 @@ def _dsim(Phi: np.ndarray, Ga: np.ndarray, Gb: np.ndarray, m: int, u: np.ndarray
     q = (Vi @ Ga) @ ud.T
     if np.any(Gb):  # without a fractional delay Gb is zero: nothing to add
         q[:, 1:] += (Vi @ Gb) @ ud[:-1].T
-    z = np.empty_like(q)
-    for j, lj in enumerate(lam[keep]):
-        if lj.imag == 0.0:
-            z[j] = lfilter([0.0, 1.0], [1.0, -lj.real], q[j].real)
-        else:
-            z[j] = lfilter([0.0, 1.0], [1.0, -lj], q[j])
+    from .modal_filter import modal_filter
+
+    z = modal_filter(np.ascontiguousarray(lam[keep], complex), np.ascontiguousarray(q, complex))
+    if not np.iscomplexobj(q):  # every eigenvalue real: the rows are real, keep them so
+        z = z.real
     Vk = V[:, keep] * np.where(lam[keep].imag > 0.0, 2.0, 1.0)[None, :]
     out = Vk if C is None else C @ Vk
     return np.real(out @ z).T
