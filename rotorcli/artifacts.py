@@ -759,9 +759,10 @@ def _walk(file: str) -> int:
     budget = PROBE_DATA_BYTES
     read = 0
 
-    def value(obj, shape, dtype) -> np.ndarray | None:
-        """An array to read the value of ``obj`` (an attribute or a dataset) into, and its
-        memory type; None for an empty dataspace."""
+    def value(shape, dtype) -> np.ndarray | None:
+        """A zeroed array to read a value (an attribute's or a dataset's) of ``shape`` and
+        ``dtype`` into (an array type's element shape appended, as h5py's
+        reads do), or None for an empty (null) dataspace."""
         if shape is None:
             return None
         if dtype.subdtype is not None:  # an array type: its elements' shape appended
@@ -782,7 +783,7 @@ def _walk(file: str) -> int:
                     aid = h5a.open(obj, a)
                     dtype = aid.dtype
                     htype = h5t.py_create(dtype)
-                    arr = value(aid, aid.shape, dtype)
+                    arr = value(aid.shape, dtype)
                     if arr is not None:
                         aid.read(arr, mtype=htype)
                         read += 1
@@ -792,7 +793,7 @@ def _walk(file: str) -> int:
                     n = (int(np.prod(shape)) if shape is not None else 0) * dtype.itemsize
                     if shape is not None and n <= budget:
                         budget -= n
-                        arr = value(obj, shape, dtype)
+                        arr = value(shape, dtype)
                         if arr is not None and arr.size:
                             obj.read(h5s.ALL, h5s.ALL, arr, mtype=h5t.py_create(dtype))
                         read += 1
