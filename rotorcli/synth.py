@@ -887,8 +887,6 @@ def _complete_hinf(ctrl: Controller, aug: H.Augmented, weights: Weights, model: 
     return ctrl
 
 
-
-
 def synth_mixsyn(model: Model, config_text: str, weights_spec: dict | None,
                  speeds_hz: np.ndarray, design_speed_hz: float = 0.0, cutoff_hz: float = 1000.0,
                  sample_rate_hz: float = 1e4, discretisation: str = "tustin",
