@@ -118,3 +118,25 @@ def test_plain_doc_as_the_decorator_uses_it():
     kept = str(doc).split("\n", 1)[1].lstrip(" \n")
     assert kept == f.__doc__
     assert str(PlainDoc(lambda: None)).split("\n", 1)[1] == ""
+
+
+def test_lazy_clone_leaves_other_modules_and_signatures_to_scipy():
+    """Another module, or a call with arguments the copy does not know (a later SciPy's
+    helper with options), goes to SciPy's own clone_module unchanged."""
+    from rotorcli.cli.startup import _lazy_clone
+
+    calls = []
+
+    def inner(mod_name, globals_, *args, **kwargs):
+        calls.append((mod_name, args, kwargs))
+        return ["x"]
+
+    clone = _lazy_clone(inner)
+    assert clone("cupy", {}) == ["x"]
+    assert clone("numpy", {}, "extra") == ["x"]
+    assert clone("numpy", {}, exclude=("ma",)) == ["x"]
+    assert calls == [("cupy", (), {}), ("numpy", ("extra",), {}),
+                     ("numpy", (), {"exclude": ("ma",)})]
+    g: dict = {}
+    names = clone("numpy", g)  # the copy itself: numpy's public names, inner not called
+    assert len(calls) == 3 and "ndarray" in names and g["ndarray"] is __import__("numpy").ndarray

@@ -76,17 +76,18 @@ def _swap_function_doc(module: ModuleType) -> None:
         module.FunctionDoc = PlainDoc
 
 
-def _lazy_clone(inner: Callable[[str, dict], list[str]]) -> Callable[[str, dict], list[str]]:
+def _lazy_clone(inner: Callable[..., list[str]]) -> Callable[..., list[str]]:
     """``clone_module(mod_name, globals_)`` (copies a module's public names into
     ``globals_``, returns them) that, for numpy, leaves out each name that is a submodule
     numpy has not imported yet and gives ``globals_`` a module ``__getattr__`` resolving
     those names from numpy when first asked for; every other name is copied as ``inner``
     copies it (what it holds, or what ``getattr`` gives), and the names returned are the
-    same. Any other module: ``inner``."""
+    same. Any other module, or a call with more arguments than (mod_name, globals_) (a
+    SciPy whose helper has grown options): ``inner``."""
 
-    def clone_module(mod_name: str, globals_: dict) -> list[str]:
-        if mod_name != "numpy":
-            return inner(mod_name, globals_)
+    def clone_module(mod_name: str, globals_: dict, *args, **kwargs) -> list[str]:
+        if mod_name != "numpy" or args or kwargs:  # another module, or another signature
+            return inner(mod_name, globals_, *args, **kwargs)
         mod = importlib.import_module(mod_name)
         star = list(mod.__all__)  # what ``from numpy import *`` takes
         names = dict.fromkeys([*star, *(n for n in dir(mod) if not n.startswith("_"))])
