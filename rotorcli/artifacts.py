@@ -793,8 +793,8 @@ def _walk(file: str) -> int:
                     n = (int(np.prod(shape)) if shape is not None else 0) * dtype.itemsize
                     if shape is not None and n <= budget:
                         budget -= n
-                        arr = value(shape, dtype)
-                        if arr is not None and arr.size:
+                        arr = value(shape, dtype)  # shape is not None: an array
+                        if arr.size:
                             obj.read(h5s.ALL, h5s.ALL, arr, mtype=h5t.py_create(dtype))
                         read += 1
             except Exception:  # noqa: BLE001, S112 - not a crash: the next object

@@ -81,11 +81,13 @@ def test_an_error_on_one_value_does_not_stop_the_walk(tmp_path, monkeypatch):
     assert artifacts._walk(str(p)) == n - 1
 
 
-@pytest.mark.parametrize("budget", [0, 8 * 12])
-def test_walk_reads_datasets_within_its_byte_budget(tmp_path, monkeypatch, budget):
+@pytest.mark.parametrize("budget, datasets", [(0, 1), (8 * 12, 2), (1 << 20, N_DATASETS - 1)])
+def test_walk_reads_datasets_within_its_byte_budget(tmp_path, monkeypatch, budget, datasets):
+    """The attributes are read whatever the budget; the datasets, in the walk's order (by
+    name), while their bytes fit in what is left: 0 bytes, only the zero-size one; 96
+    bytes, also a/b/K (12 float64, the first visited), which uses it all; 1 MiB, all."""
     p = tmp_path / "kinds.h5"
     n = _kinds(p)
     monkeypatch.setattr(artifacts, "PROBE_DATA_BYTES", budget)
-    read = artifacts._walk(str(p))
-    assert read < n if budget == 0 else read <= n
-    assert read >= N_ATTRS - 1  # the attributes are read whatever the budget
+    assert artifacts._walk(str(p)) == (N_ATTRS - 1) + datasets
+    assert (N_ATTRS - 1) + N_DATASETS - 1 == n
