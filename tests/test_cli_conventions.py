@@ -8,6 +8,7 @@ defects (round-off damping, per-member JSON lists of equal length, touchdown at 
 
 from __future__ import annotations
 
+import inspect
 import io
 import json
 import re
@@ -93,9 +94,12 @@ def test_one_name_per_concept():
     assert {c for c, _ in opts["--end-speed"]} >= {"measure", "rundown"}
     assert {c for c, _ in opts["--top-speed"]} >= {"measure", "rundown"}
     assert {c for c, _ in opts["--test"]} >= {"measure", "import-csv"}
-    # --controller names a file wherever it appears
+    # --controller names a file wherever it appears (the command function's annotation:
+    # typer's own record of it differs between its versions)
+    cmds = _commands()
     for cmd, p in opts["--controller"]:
-        assert p.type_descriptor.annotation is Path, (cmd, p.type_descriptor)
+        sig = inspect.signature(cmds[cmd].callback, eval_str=True)
+        assert sig.parameters[p.name].annotation is Path, (cmd, sig.parameters[p.name])
 
 
 def test_frequency_options_are_in_hz_and_ki_is_the_current_gain():
@@ -278,3 +282,25 @@ def test_defaults_follow_the_rig_not_the_thesis(thesis_rig):
         assert default_balance_speed(r) == pytest.approx(
             min(BALANCE_FRACTION * first, r.speed_range.max))
     assert default_balance_speed(ov) > 2 * default_balance_speed(rig)  # 125 Hz vs 44 Hz modes
+
+
+def test_option_parsing_leaves_pydantic_unloaded():
+    """Reading a command's options (paths, floats, strings, units, a flag) imports no
+    pydantic: typer from 0.29 on coerces every option through a pydantic TypeAdapter,
+    which put about 0.07 s of imports and adapters ahead of every command, on `synth
+    hinf`'s serial start before its synthesis child (issue 21; pyproject.toml caps typer
+    for it). A command that validates a config imports pydantic itself, later."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, typer; from rotorcli.cli import app; "
+        "hinf = typer.main.get_command(app).commands['synth'].commands['hinf']; "
+        "ctx = hinf.make_context('hinf', ['m.h5', '-o', 'c.h5', '--gamma-backoff', '0.2', "
+        "'--cutoff-hz', '1 kHz', '--discretisation', 'zoh', '--json']); "
+        "p = ctx.params; "
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'pydantic'), "
+        "p['gamma_backoff'], p['cutoff_hz'], p['discretisation'], p['json_out'])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "[] 0.2 1000.0 zoh True", out
