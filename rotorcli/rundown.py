@@ -284,9 +284,9 @@ def plan_model(model: Model, config_text: str, f_max_hz: float,
     `rotor diagnose` found a lag or delay), ideal sensors (a scale error found by diagnose is
     in the model's sensor rows). ``augmentation``: the diagnosis's truth mapping; its
     engine-level effects (bearing eccentricity, run-out, aerodynamic load) are run too."""
-    from .synth import config_unbalance
+    from .synth import model_unbalance
 
-    pattern = config_unbalance(config_text)
+    pattern = model_unbalance(model, config_text)
     source = "the model config's declared unbalance"
     if not pattern:
         rn = rotor_nodes(model)

@@ -30,6 +30,7 @@ from .artifacts import Artifact, atomic_h5, sha256_file, write_array, write_text
 from .control import hinf as H
 from .control.pd import PDGains, pd_state_space, table_consistency
 from .control.verify import (
+    Kinds,
     LoopCurves,
     PlantData,
     Verification,
@@ -107,6 +108,17 @@ def config_unbalance(config_text: str) -> list[tuple[str, float, float]]:
     return list(_config_unbalance(config_text))
 
 
+def model_unbalance(model: Model, config_text: str) -> list[tuple[str, float, float]]:
+    """The rig's declared unbalance set [(node, m e kg m, phase deg)]: the one the model
+    carries (:attr:`Model.unbalance`, stored in its artifact since it was built), else the
+    config text's (:func:`config_unbalance`: an older artifact). The same values either
+    way; the stored set spares a stage the import and validation of the whole rig schema
+    (about 0.1 s, pydantic's)."""
+    if model.unbalance is not None:
+        return list(model.unbalance)
+    return config_unbalance(config_text)
+
+
 @functools.lru_cache(maxsize=8)
 def _config_unbalance(config_text: str) -> tuple[tuple[str, float, float], ...]:
     """:func:`config_unbalance`, remembered per text (a stage asks for it several times and
@@ -119,14 +131,15 @@ def _config_unbalance(config_text: str) -> tuple[tuple[str, float, float], ...]:
         rig = parse_rig(config_text)
     except Exception:  # noqa: BLE001 - the model's own text; fall back on the default
         return ()
-    return tuple((u.node, float(u.mass) * float(u.radius),
-                  float(getattr(u, "phase", 0.0) or 0.0)) for u in (rig.unbalance or []))
+    return rig.unbalance_set()
 
 
-def _unbalance(unbalance_node: str | None, config_text: str) -> list[tuple[str, float, float]]:
-    """The stage's unbalance set: 1e-4 kg m at ``unbalance_node`` if given, else the rig
-    config's (empty: verify_controller's default)."""
-    return [(unbalance_node, 1e-4, 0.0)] if unbalance_node else config_unbalance(config_text)
+def _unbalance(unbalance_node: str | None, model: Model, config_text: str
+               ) -> list[tuple[str, float, float]]:
+    """The stage's unbalance set: 1e-4 kg m at ``unbalance_node`` if given, else the rig's
+    (:func:`model_unbalance`; empty: verify_controller's default)."""
+    return ([(unbalance_node, 1e-4, 0.0)] if unbalance_node
+            else model_unbalance(model, config_text))
 
 
 def _verify(ctrl: Controller, model: Model, speeds_hz: np.ndarray, max_zone: str,
@@ -137,7 +150,7 @@ def _verify(ctrl: Controller, model: Model, speeds_hz: np.ndarray, max_zone: str
     return verify_controller(model, (ctrl.Kc.A, ctrl.Kc.B, ctrl.Kc.C, ctrl.Kc.D),
                              (ctrl.Kd.A, ctrl.Kd.B, ctrl.Kd.C, ctrl.Kd.D), ctrl.dt, speeds_hz,
                              ctrl.design_speed_hz, max_zone=max_zone,
-                             unbalance=_unbalance(unbalance_node, config_text),
+                             unbalance=_unbalance(unbalance_node, model, config_text),
                              progress=progress, data=data)
 
 
@@ -199,11 +212,17 @@ def _loops_of(Kd: H.SS, dt: float, design_speed_hz: float, model: Model,
 ASIDE_KINDS = ("digital", "rotor_mode_path", "loops")
 
 
-#: the kinds of entries the synthesis child computes after its design: the sampled loop's
-#: poles, the rotor-mode continuation, the norm on the design plant and the open-loop poles
-#: the loop curves need (the verification, the loop curves, :func:`_loops`, and the
-#: weighted-channel singular values are this process's share of the work)
-CHILD_KINDS = ("digital", "rotor_mode_path", "gamma_post", "poles")
+def _child_kinds(speeds_hz: np.ndarray) -> Kinds:
+    """The entries the synthesis child computes after its design (:func:`_synth_hinf_once`):
+    the sampled loop's poles at every speed of ``speeds_hz`` (Hz) but the first, the
+    rotor-mode continuation and the norm on the design plant. This process computes the
+    rest: while the design runs, beside its warm-up, the plant's discretisation at the
+    first speed and the loop curves' open-loop poles; after it, the singular values, the
+    verification (with the sampled loop at the first speed, before it takes the child's
+    entries) and the loop curves. Measured on the thesis rig, the two shares after the
+    design then end within about 0.01 s of each other, and this process does not wait."""
+    return tuple(("digital", float(s)) for s in np.asarray(speeds_hz, float)[1:]) + (
+        "rotor_mode_path", "gamma_post")
 
 
 def _sigma_freqs(sample_rate_hz: float) -> np.ndarray:
@@ -532,7 +551,7 @@ def synth_hinf(model: Model, config_text: str, weights: Weights, speeds_hz: np.n
     first = rules[key]
     screen = np.unique([float(design_speed_hz), float(np.min(speeds_hz)),
                         float(np.max(speeds_hz))])
-    unb = config_unbalance(config_text)
+    unb = model_unbalance(model, config_text)
     expected = retry_errors()
 
     def relaxed(k: int) -> dict:
@@ -622,9 +641,9 @@ def _synth_hinf_once(model: Model, config_text: str, weights: Weights, speeds_hz
     (:meth:`PlantData.warm`; ``data``: the model's PlantData, made if None), but for those
     of the sampled loop, the loop curves and the rotor-mode shift. Where it can fork, the
     synthesis child sends the design as soon as it is done, post-processes it itself (the
-    same matrices) and goes on with its share of the rest (:data:`CHILD_KINDS`: the
-    sampled loop's poles with the plant's discretisations, the rotor-mode continuation,
-    the norm on the design plant, the loop curves' open-loop poles), which ``data`` adopts
+    same matrices) and goes on with its share of the rest (:func:`_child_kinds`: the
+    sampled loop's poles with the plant's discretisations but at the first speed, the
+    rotor-mode continuation, the norm on the design plant), which ``data`` adopts
     (:meth:`PlantData.adopt`) while this process computes the singular values, the
     verification and the loop curves: one child for both, no second fork, the two
     processes' shares after the design about equal. Elsewhere everything is computed
@@ -638,22 +657,26 @@ def _synth_hinf_once(model: Model, config_text: str, weights: Weights, speeds_hz
     dt = _check_rate(sample_rate_hz)
     sp = np.asarray(speeds_hz, float)
 
+    kinds = _child_kinds(sp)
+
     def warm() -> None:
-        data.warm(sp, dt, design_speed_hz, _unbalance(unbalance_node, config_text),
+        data.warm(sp, dt, design_speed_hz, _unbalance(unbalance_node, model, config_text),
                   loops=not forked, zoh=not forked)
+        if forked:  # this process's share of the rest (_child_kinds)
+            data.warm_loops(sp, design_speed_hz, eig=False)  # the loop curves' poles
+            data.zoh(sp[0], dt)  # the sampled loop at the first speed
 
     def then(des: H.Design, aug: H.Augmented) -> dict:  # in the synthesis child, on its
         Kp, Kd, _ = _postprocess(des.K, weights, dt, discretisation)  # forked copy of data
-        calls = _aside_calls(model, Kp, Kd, dt, design_speed_hz, sp, loops=False)
+        calls = _aside_calls(model, Kp, Kd, dt, design_speed_hz, sp[1:], loops=False)
         calls.append(lambda d: _gamma_post(aug, Kp, d))
-        calls.append(lambda d: d.warm_loops(sp, design_speed_hz, eig=False))  # for _loops
-        return aside_entries(data, calls, keep=CHILD_KINDS)
+        return aside_entries(data, calls, keep=kinds)
 
     ctrl, aug = _design_hinf(model, config_text, weights, design_speed_hz, cutoff_hz,
                              sample_rate_hz, discretisation, gamma_backoff, gamma_rtol,
                              timeout_s, model_path, progress, while_waiting=warm,
                              then=then if forked else None,
-                             adopt=lambda job: data.adopt(job, CHILD_KINDS))
+                             adopt=lambda job: data.adopt(job, kinds))
     return _complete_hinf(ctrl, aug, weights, model, config_text, speeds_hz, sample_rate_hz,
                           max_zone, unbalance_node, progress, data, aside=not forked)
 
@@ -916,7 +939,7 @@ def synth_mixsyn(model: Model, config_text: str, weights_spec: dict | None,
         progress("synthesis", 0, 1)
     data = PlantData(model)
     bis = H.synthesise(aug, timeout_s=timeout_s, while_waiting=lambda: data.warm(
-        speeds_hz, dt, design_speed_hz, _unbalance(unbalance_node, config_text)))
+        speeds_hz, dt, design_speed_hz, _unbalance(unbalance_node, model, config_text)))
     if progress:
         progress("synthesis", 1, 1)
     K = bis.K

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import time
+import types
 from pathlib import Path
 
 import control
@@ -394,6 +395,11 @@ def test_hinf_sigma_and_figures(hinf_run, tmp_path):
 # derived weights: the relaxation retries catch only the errors they expect
 
 
+#: the model the relaxation tests pass (their designs are stubs): the retries read only its
+#: declared unbalance set, for the weights derived from the plant
+STUB_MODEL = types.SimpleNamespace(unbalance=())
+
+
 def _relax_setup(monkeypatch, retry_error: BaseException):
     """synth_hinf with a stubbed first design that fails verification on derived weights
     and retries that raise ``retry_error``; returns (call counter, first controller)."""
@@ -428,7 +434,7 @@ def _relax_setup(monkeypatch, retry_error: BaseException):
 ])
 def test_relaxation_skips_expected_retry_errors(monkeypatch, make):
     S, w, calls, first = _relax_setup(monkeypatch, make())
-    out = S.synth_hinf(None, "", w, np.array([0.0, 100.0]))
+    out = S.synth_hinf(STUB_MODEL, "", w, np.array([0.0, 100.0]))
     assert out is first and not out.verified
     assert calls["n"] == 1 + S.RELAX_MAX  # every retry was tried, each failure skipped
     assert "did not give a design that passes" in out.notes[-1]
@@ -439,7 +445,7 @@ def test_relaxation_skips_expected_retry_errors(monkeypatch, make):
 def test_relaxation_propagates_unexpected_errors(monkeypatch, exc):
     S, w, calls, _ = _relax_setup(monkeypatch, exc)
     with pytest.raises(type(exc)):
-        S.synth_hinf(None, "", w, np.array([0.0, 100.0]))
+        S.synth_hinf(STUB_MODEL, "", w, np.array([0.0, 100.0]))
     assert calls["n"] == 2  # the first design, then the first retry raised
 
 
@@ -541,7 +547,7 @@ def test_relaxation_retry_started_ahead_changes_nothing(monkeypatch, second):
     monkeypatch.setattr(S, "_unstable_at", lambda *a, **k: False)
     monkeypatch.setattr(S, "_verify", lambda *a, **k: type("V", (), {"reasons": []})())
     monkeypatch.setattr(S, "_complete_hinf", lambda c, *a, **k: c)
-    out = S.synth_hinf(None, "", w, np.array([0.0, 100.0]))
+    out = S.synth_hinf(STUB_MODEL, "", w, np.array([0.0, 100.0]))
     assert out is passed and out.info["weights_relaxed"]["factor"] == S.RELAX_FACTOR
     assert len(prepared) == 2  # retry 1 and retry 2 (started ahead), nothing more
     assert cancelled == ([] if second == "raises" else [2])

@@ -206,3 +206,78 @@ def test_nearest_of_two_separates_a_close_pair(monkeypatch, model):
     data._cache = {k: v for k, v in data._cache.items()
                    if k[0] not in ("rotor_mode", "rotor_mode_path")}
     assert S.rotor_mode_shift(m, Kc, 0.0, data) == with_two
+
+
+def test_kinds_by_speed_leave_the_other_speeds_here(monkeypatch):
+    """A (kind, speed) pair names that kind's entries at that speed only: an entry of the
+    kind at another speed is computed here at once, without waiting for the child, and
+    the child's entry is taken when asked for (issue 21: the synthesis child computes the
+    sampled loop's poles at every speed but the first)."""
+    from rotorcli.control import hinf as H
+    from rotorcli.control.verify import PlantData, aside_entries, of_kinds
+
+    assert of_kinds(("digital", 25.0, 1e-4, b"K"), (("digital", 25.0),))
+    assert not of_kinds(("digital", 0.0, 1e-4, b"K"), (("digital", 25.0),))
+    assert of_kinds(("digital", 0.0, 1e-4), ("digital",))
+    assert of_kinds(("gamma_post", b"P"), (("digital", 25.0), "gamma_post"))
+    assert not of_kinds(("poles",), (("digital", 25.0), "gamma_post"))
+
+    monkeypatch.setattr(H, "bisect_and_back_off", lambda *a, **k: "design")
+
+    def then(des):
+        time.sleep(1.0)
+        data = PlantData(None)
+        calls = [lambda d, s=s: d.memo(("digital", s, 1e-4), lambda: ("child", os.getpid()))
+                 for s in (0.0, 25.0)]
+        return aside_entries(data, calls, keep=(("digital", 25.0),))
+
+    job = H.start_design(None, None, 0.1, timeout_s=30, then=then)
+    assert job.wait() == "design"
+    data = PlantData(None)
+    data.adopt(job, (("digital", 25.0),))
+    t = time.monotonic()
+    assert data.memo(("digital", 0.0, 1e-4), lambda: "here") == "here"
+    assert time.monotonic() - t < 0.5 and data._aside is not None  # not waited for
+    got = data.memo(("digital", 25.0, 1e-4), lambda: pytest.fail("computed here"))
+    assert got[0] == "child" and got[1] != os.getpid()
+    assert data._aside is None and ("digital", 0.0, 1e-4) in data._cache
+    assert data.memo(("digital", 0.0, 1e-4), lambda: "again") == "here"  # kept only 25 Hz
+    time.sleep(0.1)
+    assert not mp.active_children()
+
+
+def test_the_forked_share_gives_the_one_process_controller(model, monkeypatch):
+    """`synth hinf`'s design and verification with the work shared between this process
+    and the synthesis child (the sampled loop's poles but at the first speed, the
+    rotor-mode continuation and the norm there; the first speed's plant discretisation and
+    the loop curves' poles here while the design runs) gives the controller, the
+    verification, the loop curves, the singular values and the rotor-mode shift of the
+    path that computes all of it here, bit for bit."""
+    from pathlib import Path
+
+    from rotorcli import synth as S
+    from rotorcli.control.weights import load_weights
+
+    w = load_weights(Path(__file__).resolve().parents[1] / "configs" /
+                     "thesis_rig_weights.yaml")
+    sp = np.array([0.0, 75.0, 150.0])
+    shared = S._synth_hinf_once(model, "", w, sp)
+    monkeypatch.setattr(mp, "get_all_start_methods", lambda: ["spawn"])
+    here = S._synth_hinf_once(model, "", w, sp)
+    assert shared.verified and here.verified
+    for name in ("A", "B", "C", "D"):
+        np.testing.assert_array_equal(getattr(shared.Kd, name), getattr(here.Kd, name))
+    assert shared.gamma_post == here.gamma_post and shared.gamma == here.gamma
+    for f in ("max_real_continuous", "spectral_radius_digital", "gm_db", "pm_deg",
+              "sens_peak", "unb_closed", "closed_abs_d"):
+        np.testing.assert_array_equal(getattr(shared.verification, f),
+                                      getattr(here.verification, f), err_msg=f)
+    assert shared.sigma.keys() == here.sigma.keys()
+    for k, (sv, bound, label) in shared.sigma.items():
+        np.testing.assert_array_equal(sv, here.sigma[k][0], err_msg=k)
+        np.testing.assert_array_equal(bound, here.sigma[k][1], err_msg=k)
+        assert label == here.sigma[k][2]
+    assert shared.info["rotor_mode"] == here.info["rotor_mode"]
+    for a, b in zip(vars(shared.loops).values(), vars(here.loops).values(), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert not mp.active_children()

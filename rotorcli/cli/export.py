@@ -85,7 +85,7 @@ def export(
     if order is not None:
         from ..control.verify import verify_controller
         from ..fe.model_io import read_model_artifact
-        from ..synth import config_unbalance
+        from ..synth import model_unbalance
 
         mpath = _find_model(ctrl, model)
         m, text, _, _ = read_model_artifact(mpath)
@@ -102,7 +102,7 @@ def export(
             full_gm = float(v0["gain_margin_db"][()].min())
         v = verify_controller(m, (Kr.A, Kr.B, Kr.C, Kr.D), (Kd.A, Kd.B, Kd.C, Kd.D),
                               float(Kd.dt), speeds, design, max_zone=max_zone,
-                              unbalance=config_unbalance(text))
+                              unbalance=model_unbalance(m, text))
         j_peak = np.unravel_index(np.argmax(v.sens_peak), v.sens_peak.shape)
         ver = {"reduced_from": info["order_from"], "reduced_to": info["order_to"],
                "reverified_on": str(mpath), "reverified": v.verified, "reasons": v.reasons,

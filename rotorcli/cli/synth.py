@@ -177,9 +177,9 @@ def hinf_cmd(
         w = load_weights(weights)
     else:
         from ..control.weights import plant_weights
-        from ..synth import config_unbalance
+        from ..synth import model_unbalance
 
-        w = plant_weights(m, config_unbalance(text), sample_rate)
+        w = plant_weights(m, model_unbalance(m, text), sample_rate)
     with progress_bar("synth hinf") as prog:
         ctrl = synth_hinf(m, text, w, verification_speeds(smin, smax, speed_step),
                           design_speed, cutoff_hz, sample_rate, discretisation, gamma_backoff,

@@ -451,6 +451,11 @@ def matrices_key(matrices) -> tuple:
     return tuple((x.shape, x.dtype.str, x.tobytes()) for x in map(np.asarray, matrices))
 
 
+#: kinds of :class:`PlantData` entries (:func:`of_kinds`): a kind's name, or a (kind, speed Hz)
+#: pair for that kind's entries at one speed
+Kinds = tuple[str | tuple[str, float], ...]
+
+
 class PlantData:
     """The controller-independent parts of the verification of controllers on ``model``,
     each computed once (on first use, or ahead by :meth:`warm`, e.g. while the H-inf
@@ -481,7 +486,7 @@ class PlantData:
     def _get(self, key: tuple, fn):
         if key not in self._cache:
             pending = self._aside
-            if pending is not None and key[0] in pending[1]:
+            if pending is not None and of_kinds(key, pending[1]):
                 self._collect()
         if key not in self._cache:
             self._cache[key] = fn()
@@ -539,15 +544,16 @@ class PlantData:
         entry, e.g. a caller's per-controller result; :meth:`aside` can compute it)."""
         return self._get(key, fn)
 
-    def aside(self, calls: list, kinds: tuple[str, ...], timeout_s: float = 120.0) -> None:
+    def aside(self, calls: list, kinds: Kinds, timeout_s: float = 120.0) -> None:
         """Compute the entries that the callables ``calls`` (each ``fn(data)`` calling
         methods of this data) make, in a forked child process
         (:class:`rotorcli.control.hinf.LimitedJob`), while this process does other work on
         the other core; an entry of one of the ``kinds`` (its key's first item) asked for
-        later first takes the child's results. They are the same computations, so the same
-        values bit for bit. Where the platform cannot fork, or the child fails, is stopped
-        or runs out of time, nothing is taken from it: the entries are computed here when
-        asked for (a child's error is met again then)."""
+        later first takes the child's results (a kind: its key's first item, or a (kind,
+        speed) pair: the entries of that kind at that speed, :func:`of_kinds`). They are the
+        same computations, so the same values bit for bit. Where the platform cannot fork,
+        or the child fails, is stopped or runs out of time, nothing is taken from it: the
+        entries are computed here when asked for (a child's error is met again then)."""
         import multiprocessing as mp
 
         self.drop_aside()
@@ -558,7 +564,7 @@ class PlantData:
         self._aside = (LimitedJob(aside_entries, (self, list(calls)), timeout_s),
                        tuple(kinds))
 
-    def adopt(self, job, kinds: tuple[str, ...]) -> None:
+    def adopt(self, job, kinds: Kinds) -> None:
         """Take the running ``job`` (a :class:`rotorcli.control.hinf.LimitedJob` whose next
         result is a dict of entries of this model, :func:`aside_entries`, e.g. the
         synthesis child's once it has sent its design) as this data's :meth:`aside` child
@@ -638,7 +644,7 @@ class PlantData:
             self.synchronous(ex, Fu)
 
 
-def aside_entries(data: PlantData, calls: list, keep: tuple[str, ...] | None = None
+def aside_entries(data: PlantData, calls: list, keep: Kinds | None = None
                   ) -> dict:
     """The entries that ``calls`` (each ``fn(data)``) add to ``data`` (run in a child
     process: :meth:`PlantData.aside`'s, or the synthesis child's; the parent
@@ -648,7 +654,14 @@ def aside_entries(data: PlantData, calls: list, keep: tuple[str, ...] | None = N
     for fn in calls:
         fn(data)
     return {k: v for k, v in data._cache.items()
-            if k not in before and (keep is None or k[0] in keep)}
+            if k not in before and (keep is None or of_kinds(k, keep))}
+
+
+def of_kinds(key: tuple, kinds: Kinds) -> bool:
+    """Whether the :class:`PlantData` entry ``key`` is of one of ``kinds``: a kind (the
+    key's first item, e.g. "digital") or a (kind, speed Hz) pair (e.g. ("digital", 25.0):
+    that kind's entries at that speed, the key's second item)."""
+    return key[0] in kinds or (len(key) > 1 and key[:2] in kinds)
 
 
 def unbalance_pattern(model: Model, unbalance: list[tuple[str, float, float]] | None

@@ -91,6 +91,10 @@ class Model:
     # that `rotor diagnose` augmented with an amplifier lag or loop delay
     amplifier_bandwidth_hz: float | None = None  # first-order lag corner, Hz
     loop_delay_s: float = 0.0  # pure delay, s
+    # the rig's declared unbalance set ((rotor node, m e kg m, phase deg), ...) as the config
+    # gives it (Rig.unbalance_set); None when not known (a model artifact written before it
+    # was stored: rotorcli.synth.model_unbalance reads the config text then)
+    unbalance: tuple[tuple[str, float, float], ...] | None = None
     # CSR copies of the dense matrices for the sparse solvers, keyed by name and checked
     # against the dense array they copy (a replaced matrix is converted again; a matrix
     # edited in place is not seen: build a new Model with dataclasses.replace instead)
@@ -339,7 +343,7 @@ def assemble(rig: Rig, sparse: bool = False) -> Model:
         Bf=Bf, kn=kn, ki=ki,
         bias_current=ib, bearing_constant=k0, gap=g0, current_limit=ilim, clearance=clr,
         C_internal=C_int, external_axes=[t[0] for t in ext_rows], C_external=C_ext,
-        node_index=node_index,
+        node_index=node_index, unbalance=rig.unbalance_set(),
     )
     for name, A in mats.items():
         model._sparse[name] = (getattr(model, name), A)

@@ -4,7 +4,8 @@ Layout under the model artifact's root:
 ``/matrices/{M,K,C,G,K_active,C_active,K_inactive,C_inactive,Bf,C_internal,C_external}``,
 ``/dofs/labels``, ``/members/<name>/{nodes,z,first_dof}`` (+ attr ``rotating``),
 ``/bearings/{axes,kn,ki,bias_current,bearing_constant,gap,current_limit,clearance}``,
-``/sensors/external_axes``.
+``/sensors/external_axes``, ``/rig_unbalance/{node,me,phase_deg}`` (the rig's declared unbalance
+set: rotor node, m e kg m, phase deg; absent in artifacts written before it was stored).
 
 A sparse model's (n, n) matrices (and B_unbalance) are stored as CSR groups instead of dense
 datasets: ``/matrices/<name>/{data,indices,indptr}`` with attributes ``layout = "csr"``,
@@ -20,6 +21,7 @@ import scipy.sparse as sp
 
 from ..artifacts import Artifact, write_array
 from ..errors import InputError
+from ..limits import ANGLE, MAX_UNBALANCE
 from .assembly import MemberInfo, Model
 
 MATRIX_UNITS = {
@@ -97,7 +99,42 @@ def save_model(f: h5py.Group, model: Model) -> None:
                   note="columns: Fx, Fy at each rotor node in order")
     write_array(f.require_group("sensors"), "external_axes",
                 np.array(model.external_axes, dtype=object), "1")
+    if model.unbalance is not None:
+        _write_unbalance(f.create_group("rig_unbalance"), model.unbalance)
     f.attrs["model_name"] = model.name
+
+
+def _write_unbalance(g: h5py.Group, unbalance) -> None:
+    g.attrs["note"] = ("the rig config's declared unbalance set, one entry per row: rotor "
+                       "node, m e (mass x radius), phase from the x axis")
+    write_array(g, "node", np.array([u[0] for u in unbalance], dtype=object), "1")
+    write_array(g, "me", np.array([u[1] for u in unbalance], float), "kg m")
+    write_array(g, "phase_deg", np.array([u[2] for u in unbalance], float), "deg")
+
+
+def _read_unbalance(art: Artifact, rotor_nodes: list[str]
+                    ) -> tuple[tuple[str, float, float], ...] | None:
+    """The stored ``/rig_unbalance`` set, checked as the config schema checks it (a rotor
+    node, 0 < m e <= MAX_UNBALANCE kg m, a phase within ANGLE); None if not stored."""
+    if "rig_unbalance" not in art.f:
+        return None
+    nodes = [str(x) for x in art.array("rig_unbalance/node", (None,), kind="text")]
+    k = len(nodes)
+    me = art.array("rig_unbalance/me", (k,))
+    phase = art.array("rig_unbalance/phase_deg", (k,), kind="real")
+    for i, (nd, v, ph) in enumerate(zip(nodes, me, phase, strict=True)):
+        if nd not in rotor_nodes:
+            raise InputError(f"dataset /rig_unbalance/node row {i} is {nd!r}, not a rotor node"
+                             f"; allowed: {', '.join(rotor_nodes)}", file=art.path,
+                             field="/rig_unbalance/node")
+        if not 0 < v <= MAX_UNBALANCE:
+            raise InputError(f"dataset /rig_unbalance/me row {i} is {v:g} kg m; allowed: > 0 "
+                             f"and up to {MAX_UNBALANCE:g} kg m", file=art.path,
+                             field="/rig_unbalance/me")
+        if not ANGLE.contains(float(ph)):
+            raise InputError(f"dataset /rig_unbalance/phase_deg row {i} is {ph:g} deg; allowed: "
+                             f"{ANGLE}", file=art.path, field="/rig_unbalance/phase_deg")
+    return tuple((nd, float(v), float(ph)) for nd, v, ph in zip(nodes, me, phase, strict=True))
 
 
 def load_model(art: Artifact, sparse: bool = False) -> Model:
@@ -148,6 +185,7 @@ def load_model(art: Artifact, sparse: bool = False) -> Model:
         dof_labels=labels, M=M, **mats, axes=axes, Bf=Bf, C_internal=C_int,
         external_axes=ext_axes, C_external=C_ext, node_index=node_index, **bearing,
         amplifier_bandwidth_hz=None if np.isnan(bw) else bw, loop_delay_s=delay,
+        unbalance=_read_unbalance(art, members[0].nodes if members else []),
     )
 
 

@@ -120,14 +120,14 @@ def _speeds(inp: Inputs, speeds: str | None, step: float) -> np.ndarray:
 
 def _problem(inp: Inputs, spread: Spread, speeds_hz: np.ndarray, max_zone: str,
              points: tuple[int, int]) -> Problem:
-    from ..synth import config_unbalance
+    from ..synth import model_unbalance
 
     nf, nu = points
     for v, opt in ((nf, "--freq-points"), (nu, "--unbalance-points")):
         if not (isinstance(v, int) and 10 <= v <= 20000):
             raise InputError(f"{v!r}: allowed 10 .. 20000", field=opt)
     pr = build_problem(inp.model, inp.config_text, inp.ctrl, spread, speeds_hz,
-                       config_unbalance(inp.config_text), max_zone, inp.model_path)
+                       model_unbalance(inp.model, inp.config_text), max_zone, inp.model_path)
     pr.n_freq, pr.unb_points = nf, nu
     return pr
 

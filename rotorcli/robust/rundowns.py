@@ -49,10 +49,10 @@ def rundown_settings(problem: Problem, config_text: str, ctrl, speed_max_hz: flo
     """Settings with the fixed unbalance (module docstring) at the controller's rate."""
     from ..rundown import RundownOptions, check_controller, rotor_nodes
     from ..sim import profile as P
-    from ..synth import config_unbalance
+    from ..synth import model_unbalance
 
     m = problem.model
-    unb = config_unbalance(config_text)
+    unb = model_unbalance(m, config_text)
     if not unb:
         rn = rotor_nodes(m)
         unb = [(rn[len(rn) // 2], 1e-4, 0.0)]
