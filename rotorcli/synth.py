@@ -220,7 +220,7 @@ def _child_kinds(speeds_hz: np.ndarray) -> Kinds:
     first speed and the loop curves' open-loop poles; after it, the singular values, the
     verification (with the sampled loop at the first speed, before it takes the child's
     entries) and the loop curves. Measured on the thesis rig, the two shares after the
-    design then end within about 0.01 s of each other, and this process does not wait."""
+    design then end within about 0.02 s of each other (docs/performance.md)."""
     return tuple(("digital", float(s)) for s in np.asarray(speeds_hz, float)[1:]) + (
         "rotor_mode_path", "gamma_post")
 
