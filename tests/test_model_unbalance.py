@@ -10,6 +10,7 @@ written before the set was stored still works: the set is then read from its con
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -41,6 +42,19 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
+@pytest.fixture(scope="module")
+def overhung_h5(tmp_path_factory) -> Path:
+    """The overhung rig's model artifact, written once (each test edits a copy)."""
+    return _write(tmp_path_factory.mktemp("unbalance") / "overhung.h5",
+                  (CONFIGS / "overhung_rig.yaml").read_text())
+
+
+def _copy(src: Path, folder: Path) -> Path:
+    dst = folder / src.name
+    shutil.copyfile(src, dst)
+    return dst
+
+
 def _without_unbalance(text: str) -> str:
     doc = yaml.safe_load(text)
     doc.pop("unbalance", None)
@@ -69,9 +83,9 @@ def test_none_declared_is_stored_as_none_declared(tmp_path):
     assert model_unbalance(back, text) == [] == config_unbalance(text)
 
 
-def test_an_artifact_from_before_reads_the_config_text(tmp_path):
+def test_an_artifact_from_before_reads_the_config_text(tmp_path, overhung_h5):
     text = (CONFIGS / "overhung_rig.yaml").read_text()
-    path = _write(tmp_path / "m.h5", text)
+    path = _copy(overhung_h5, tmp_path)
     with h5py.File(path, "a") as f:
         del f["rig_unbalance"]
     back, btext, _, _ = read_model_artifact(path)
@@ -89,9 +103,9 @@ def test_an_artifact_from_before_reads_the_config_text(tmp_path):
     ("phase_deg", np.array([1e6]), "-3600 .. 3600 deg"),
     ("phase_deg", np.array(["0"], dtype=object), "/rig_unbalance/phase_deg"),
 ])
-def test_a_corrupted_set_is_refused_naming_the_dataset(tmp_path, dataset, value, needle):
-    text = (CONFIGS / "overhung_rig.yaml").read_text()
-    path = _write(tmp_path / "m.h5", text)
+def test_a_corrupted_set_is_refused_naming_the_dataset(tmp_path, overhung_h5, dataset, value,
+                                                       needle):
+    path = _copy(overhung_h5, tmp_path)
     assert len(read_model_artifact(path)[0].unbalance) == 1  # the rows below replace it
     with h5py.File(path, "a") as f:
         del f[f"rig_unbalance/{dataset}"]
@@ -103,12 +117,12 @@ def test_a_corrupted_set_is_refused_naming_the_dataset(tmp_path, dataset, value,
     assert str(path) in str(e.value)
 
 
-def test_a_corrupted_set_exits_2_and_writes_nothing(tmp_path):
+def test_a_corrupted_set_exits_2_and_writes_nothing(tmp_path, overhung_h5):
     from typer.testing import CliRunner
 
     from rotorcli.cli import app
 
-    path = _write(tmp_path / "m.h5", (CONFIGS / "overhung_rig.yaml").read_text())
+    path = _copy(overhung_h5, tmp_path)
     with h5py.File(path, "a") as f:
         f["rig_unbalance/me"][0] = -1.0
     out = tmp_path / "c.h5"

@@ -225,7 +225,7 @@ def test_kinds_by_speed_leave_the_other_speeds_here(monkeypatch):
     monkeypatch.setattr(H, "bisect_and_back_off", lambda *a, **k: "design")
 
     def then(des):
-        time.sleep(1.0)
+        time.sleep(0.6)
         data = PlantData(None)
         calls = [lambda d, s=s: d.memo(("digital", s, 1e-4), lambda: ("child", os.getpid()))
                  for s in (0.0, 25.0)]
@@ -237,7 +237,7 @@ def test_kinds_by_speed_leave_the_other_speeds_here(monkeypatch):
     data.adopt(job, (("digital", 25.0),))
     t = time.monotonic()
     assert data.memo(("digital", 0.0, 1e-4), lambda: "here") == "here"
-    assert time.monotonic() - t < 0.5 and data._aside is not None  # not waited for
+    assert time.monotonic() - t < 0.3 and data._aside is not None  # not waited for
     got = data.memo(("digital", 25.0, 1e-4), lambda: pytest.fail("computed here"))
     assert got[0] == "child" and got[1] != os.getpid()
     assert data._aside is None and ("digital", 0.0, 1e-4) in data._cache
