@@ -92,6 +92,29 @@ def thesis_pd_h5(tmp_path_factory, thesis_model_h5) -> tuple[Path, dict]:
     return out, json.loads(r.output.strip().splitlines()[-1])
 
 
+def write_model_artifact(path: Path, text: str, model, speed_range_hz=(0.0, 100.0)) -> Path:
+    """A model artifact of ``model`` with its config ``text``, as `rotor build` writes its
+    model part (no modes, Campbell or responses), over ``speed_range_hz``; returns ``path``."""
+    from rotorcli.artifacts import atomic_h5, provenance, write_text
+    from rotorcli.fe.model_io import save_model
+
+    with atomic_h5(path, "rotor-model", 1, provenance(text)) as f:
+        write_text(f, "config", text)
+        save_model(f, model)
+        f.attrs["speed_min_hz"], f.attrs["speed_max_hz"] = map(float, speed_range_hz)
+    return path
+
+
+def python_stdout(code: str) -> str:
+    """The stripped stdout of ``code`` run by this interpreter in a fresh process (what a
+    new command starts from: nothing imported yet)."""
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True).stdout.strip()
+
+
 def thesis_model_copy(thesis_model_h5: tuple[Path, dict], folder: Path) -> Path:
     """The session's thesis-rig model artifact copied to ``folder``/model.h5 (byte for byte:
     the same build); returns that path."""

@@ -290,10 +290,9 @@ def test_option_parsing_leaves_pydantic_unloaded():
     which put about 0.07 s of imports and adapters ahead of every command, on `synth
     hinf`'s serial start before its synthesis child (issue 21; pyproject.toml caps typer
     for it). A command that validates a config imports pydantic itself, later."""
-    import subprocess
-    import sys
+    from conftest import python_stdout
 
-    code = (
+    out = python_stdout(
         "import sys, typer; from rotorcli.cli import app; "
         "hinf = typer.main.get_command(app).commands['synth'].commands['hinf']; "
         "ctx = hinf.make_context('hinf', ['m.h5', '-o', 'c.h5', '--gamma-backoff', '0.2', "
@@ -301,6 +300,4 @@ def test_option_parsing_leaves_pydantic_unloaded():
         "p = ctx.params; "
         "print(sorted(m for m in sys.modules if m.split('.')[0] == 'pydantic'), "
         "p['gamma_backoff'], p['cutoff_hz'], p['discretisation'], p['json_out'])")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.strip()
     assert out == "[] 0.2 1000.0 zoh True", out

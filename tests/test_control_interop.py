@@ -121,16 +121,14 @@ def test_synthesis_path_does_not_import_python_control():
     """`import rotorcli.synth` and a design-plant closed loop leave python-control (and
     scipy.signal, which it imports) unloaded: its import cost a second per command
     (issue 21)."""
-    import subprocess
-    import sys
+    from conftest import python_stdout
 
-    code = ("import sys, numpy as np; import rotorcli.synth; "
-            "from rotorcli.control import hinf as H; "
-            "K = H.SS(-np.eye(2), np.ones((2, 1)), np.ones((1, 2)), np.zeros((1, 1))); "
-            "H.discretise(K, 1e-3, 'zoh'); H.discretise(K, 1e-3, 'tustin'); "
-            "print(sorted(m for m in ('control', 'scipy.signal') if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.strip()
+    out = python_stdout(
+        "import sys, numpy as np; import rotorcli.synth; "
+        "from rotorcli.control import hinf as H; "
+        "K = H.SS(-np.eye(2), np.ones((2, 1)), np.ones((1, 2)), np.zeros((1, 1))); "
+        "H.discretise(K, 1e-3, 'zoh'); H.discretise(K, 1e-3, 'tustin'); "
+        "print(sorted(m for m in ('control', 'scipy.signal') if m in sys.modules))")
     assert out == "[]"
 
 

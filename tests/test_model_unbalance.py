@@ -11,20 +11,18 @@ written before the set was stored still works: the set is then read from its con
 from __future__ import annotations
 
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
 import yaml
+from conftest import python_stdout, write_model_artifact
 
-from rotorcli.artifacts import atomic_h5, provenance, write_text
 from rotorcli.config import parse_rig
 from rotorcli.errors import InputError
 from rotorcli.fe.assembly import assemble
-from rotorcli.fe.model_io import read_model_artifact, save_model
+from rotorcli.fe.model_io import read_model_artifact
 from rotorcli.synth import config_unbalance, model_unbalance
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -33,13 +31,7 @@ RIGS = ("thesis_rig", "overhung_rig", "case_study")
 
 def _write(path: Path, text: str) -> Path:
     """A model artifact of the rig ``text`` as `rotor build` writes its model part."""
-    model = assemble(parse_rig(text))
-    with atomic_h5(path, "rotor-model", 1, provenance(text)) as f:
-        write_text(f, "config", text)
-        save_model(f, model)
-        f.attrs["speed_min_hz"] = 0.0
-        f.attrs["speed_max_hz"] = 100.0
-    return path
+    return write_model_artifact(path, text, assemble(parse_rig(text)))
 
 
 @pytest.fixture(scope="module")
@@ -135,11 +127,9 @@ def test_a_corrupted_set_exits_2_and_writes_nothing(tmp_path, overhung_h5):
 def test_reading_the_set_leaves_the_rig_schema_unloaded(tmp_path):
     """The point of storing it: no pydantic (the schema's) import to get it."""
     path = _write(tmp_path / "m.h5", (CONFIGS / "thesis_rig.yaml").read_text())
-    code = ("import sys; from rotorcli.fe.model_io import read_model_artifact; "
-            "from rotorcli.synth import model_unbalance; "
-            f"m, t, _, _ = read_model_artifact({str(path)!r}); u = model_unbalance(m, t); "
-            "print(len(u), sorted(k for k in ('pydantic', 'rotorcli.config') "
-            "if k in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.strip()
+    out = python_stdout(
+        "import sys; from rotorcli.fe.model_io import read_model_artifact; "
+        "from rotorcli.synth import model_unbalance; "
+        f"m, t, _, _ = read_model_artifact({str(path)!r}); u = model_unbalance(m, t); "
+        "print(len(u), sorted(k for k in ('pydantic', 'rotorcli.config') if k in sys.modules))")
     assert out == "1 []", out

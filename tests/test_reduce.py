@@ -408,17 +408,9 @@ def test_thesis_rig_acceptance(thesis_rig):
 
 @pytest.fixture(scope="module")
 def toy_artifact(tmp_path_factory, toy):
-    from rotorcli.artifacts import atomic_h5, provenance, write_text
-    from rotorcli.fe.model_io import save_model
+    from conftest import write_model_artifact
 
-    path = tmp_path_factory.mktemp("reduce") / "toy.h5"
-    text = toy_text()
-    with atomic_h5(path, "rotor-model", 1, provenance(text)) as f:
-        write_text(f, "config", text)
-        save_model(f, toy)
-        f.attrs["speed_min_hz"] = 0.0
-        f.attrs["speed_max_hz"] = 100.0
-    return path
+    return write_model_artifact(tmp_path_factory.mktemp("reduce") / "toy.h5", toy_text(), toy)
 
 
 def _run(args):

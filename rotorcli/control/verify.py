@@ -1096,10 +1096,8 @@ def unbalance_sweep(model: Model, Fu: np.ndarray, me: float, Ad: np.ndarray, Bd:
         fr1 = data.synchronous(sp, Fu) if cached else synchronous_frf(model, sp, Fu)
         K1 = digital_frf(Ad, Bd, Cd, Dd, dt, sp)
         c1 = closed_loop_responses(fr1, K1)
-        amp = (me * (TWO_PI * sp) ** 2)[:, None]
-        cur = amp * np.abs((K1 @ c1["rel_w"])[:, :, 0])
-        return (unbalance_amplitude(fr1.abs_w, sp, me), amp * np.abs(c1["abs_w"][:, :, 0]),
-                cur)
+        return (unbalance_amplitude(fr1.abs_w, sp, me), unbalance_amplitude(c1["abs_w"], sp, me),
+                unbalance_amplitude(K1 @ c1["rel_w"], sp, me))
 
     sp = np.asarray(speeds_hz, float)
     cached = data is not None
@@ -1115,8 +1113,9 @@ def unbalance_sweep(model: Model, Fu: np.ndarray, me: float, Ad: np.ndarray, Bd:
 
 
 def unbalance_amplitude(abs_w: np.ndarray, speeds_hz: np.ndarray, me: float) -> np.ndarray:
-    """(k, e) amplitude, m, of the synchronous response ``abs_w`` (k, e, >= 1) (m per kg m
-    per (rad/s)^2, first pattern) to the unbalance ``me`` kg m at ``speeds_hz`` (k,)."""
+    """(k, c) amplitude of the synchronous response ``abs_w`` (k, c, >= 1) (per kg m per
+    (rad/s)^2, first pattern; c channels: displacements in m, or current demands in A) to
+    the unbalance ``me`` kg m at ``speeds_hz`` (k,)."""
     return (me * (TWO_PI * speeds_hz) ** 2)[:, None] * np.abs(abs_w[:, :, 0])
 
 
